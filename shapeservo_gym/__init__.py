@@ -1,0 +1,42 @@
+"""shapeservo-gym: contour-moment shape servoing of composite rigid-deformable objects.
+
+Importing the package registers the six environments with Gymnasium::
+
+    >>> import gymnasium as gym
+    >>> import shapeservo_gym
+    >>> len(shapeservo_gym.ENV_IDS)
+    6
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+#: Object names, in the paper's order (Fig. 18, Exp1-Exp6).
+OBJECT_NAMES: tuple[str, ...] = (
+    "ElasticCable",
+    "LinearSponge",
+    "PlasticFolder",
+    "NHBeam",
+    "ArticulatedWallet",
+    "RigidBox",
+)
+
+#: Episode length at registration (control steps of 1/30 s, i.e. 15 s).
+MAX_EPISODE_STEPS: int = 450
+
+#: The registered environment ids, one per object.
+ENV_IDS: tuple[str, ...] = tuple(f"ShapeServo/{name}-v0" for name in OBJECT_NAMES)
+
+for _name, _env_id in zip(OBJECT_NAMES, ENV_IDS):
+    if _env_id not in registry:
+        register(
+            id=_env_id,
+            entry_point="shapeservo_gym.envs.shape_servo_env:ShapeServoEnv",
+            kwargs={"object_name": _name},
+            max_episode_steps=MAX_EPISODE_STEPS,
+        )
+
+__all__ = ["ENV_IDS", "MAX_EPISODE_STEPS", "OBJECT_NAMES", "__version__"]
