@@ -1,0 +1,283 @@
+"""Contour -> 10-D contour-moment feature vector (paper Sect. III, Algorithm 1, eq2-eq65); pure NumPy.
+
+All lengths are pixels (u right, v down). The input is a closed contour ``c_k = (u_k, v_k)``, k = 1..N, with
+``c_0 = c_N`` (the first point's predecessor is the last point):
+
+* ``dm_k = ||c_k - c_{k-1}||`` (px); ``h_ij = sum_k u_k^i v_k^j dm_k`` (eq2, px^(i+j+1));
+  centroid ``ub = h10 / h00``, ``vb = h01 / h00`` (px); ``h00`` is the perimeter.
+* ``eta_ij = sum_k (u_k - ub)^i (v_k - vb)^j dm_k`` (eq3, px^(i+j+1)), raw (not scale-normalised).
+* ``phi_1..phi_7`` (eq6): Hu's invariants of the eta's, with Hu's *standard* ``phi_7`` (the paper prints
+  ``(e12 - e30)^2`` in its first bracket, which breaks rotation invariance)::
+
+      phi1 = e20 + e02                                   phi2 = (e20 - e02)^2 + 4 e11^2
+      phi3 = (e30 - 3 e12)^2 + (3 e21 - e03)^2           phi4 = (e30 + e12)^2 + (e21 + e03)^2
+      phi5 = (e30 - 3 e12)(e30 + e12)[(e30 + e12)^2 - 3 (e21 + e03)^2]
+           + (3 e21 - e03)(e21 + e03)[3 (e30 + e12)^2 - (e21 + e03)^2]
+      phi6 = (e20 - e02)[(e30 + e12)^2 - (e21 + e03)^2] + 4 e11 (e30 + e12)(e21 + e03)
+      phi7 = (3 e21 - e03)(e30 + e12)[(e30 + e12)^2 - 3 (e21 + e03)^2]
+           - (e30 - 3 e12)(e21 + e03)[3 (e30 + e12)^2 - (e21 + e03)^2]
+
+  ``phi_k`` scales as ``length^p_k`` with ``p = (3, 6, 8, 8, 16, 11, 16)`` (:data:`PHI_SCALE_POWERS`).
+* ``sbar_k = |log max(|phi_k|, PHI_FLOORS[k] * h00^p_k)|``, k = 1..7 (eq44 with a floor, see below);
+  ``sbar_8 = ub``, ``sbar_9 = vb`` (eq63, px); ``sbar_10 = 0.5 atan2(2 eta11, eta20 - eta02)`` (eq61, rad).
+* ``s_i = (sbar_i - mean(sbar_1..7)) / (max(sbar_1..7) - min(sbar_1..7))``, i = 1..7 (eq62; all zeros when the
+  seven are equal); ``s_8 = (2 ub - W) / W``, ``s_9 = (2 vb - H) / H`` (eq66); ``s_10 = sbar_10 / pi`` (eq65).
+  So ``s1..s9`` lie in [-1, 1] (s8, s9 for a centroid inside the image) and ``s10`` in [-0.5, 0.5].
+
+Decisions (SPEC section 5 leaves them open):
+
+* **Floor.** Moments are computed in dimensionless form (coordinates centred and divided by the perimeter
+  ``h00``), so ``phi_k = phi'_k * h00^p_k`` and ``log|phi_k| = log|phi'_k| + p_k log h00`` never overflows.
+  A symmetric shape makes some invariants vanish (circle, square: phi_2..phi_7; rectangle: phi_3..phi_7;
+  mirror symmetry: phi_7) through factors such as ``e30 - 3 e12`` or ``e20 - e02``; phi_k is a product of
+  ``q_k = (2, 2, 2, 2, 4, 2, 4)`` such factors (:data:`PHI_FLOOR_ORDERS`). The floor on ``|phi'_k|`` is
+  ``PHI_FLOORS[k] = MOMENT_FLOOR^q_k`` with :data:`MOMENT_FLOOR` = 1e-12, i.e. a dimensionless factor below
+  1e-12 counts as zero. Measured, an exactly symmetric outline of 3 px or more anywhere in a 640 x 480 image
+  leaves rounding noise of at most 2e-15 in those factors (``|phi'_3| < 3e-30``, ``|phi'_5| < 7e-60``),
+  while moving one corner of a 1000 px outline by 0.01 px already gives 2e-8 (a buckled cable: 1e-3). So
+  exactly symmetric shapes give deterministic, finite features (not the log of rounding noise, or
+  ``-inf``), and no asymmetry that a camera could resolve is floored.
+* **Direction.** eq2 attaches to ``c_k`` the segment arriving at it, which depends on the traversal
+  direction. The contour is read in the canonical direction, counter-clockwise on screen and in the world
+  (signed area ``0.5 sum (u_k v_{k+1} - u_{k+1} v_k) < 0`` in (u, v)); a contour given the other way round is
+  read backwards. eq2 stays literal and ``s`` is independent of start index and traversal direction.
+* **Degenerate contours.** A contour whose perimeter is below :data:`MIN_PERIMETER` (all points coincide)
+  raises :class:`DegenerateContourError` (a ``ValueError``); nothing ever returns NaN or inf.
+  Collinear contours (a one-pixel-wide line, traversed out and back) have a positive perimeter and finite
+  features.
+* **Accuracy of the image path** (measured at 640 x 480, max over random in-view poses of the max abs
+  difference per component between :func:`shapeservo_gym.vision.image_contour` and the exact outline):
+  about 0.003 for asymmetric shapes of 100-400 px (a bent 400 x 16 px strip, L-shapes), 0.007 for a
+  50 px L-shape. Features built on Hu invariants that vanish by symmetry are ill-conditioned, because the
+  image path takes the log of pixel noise where the exact path hits the floor: for a mirror-symmetric
+  shape (phi_7 = 0) s7 differs by about 0.05 and, through the max-min normalisation, s1..s6 by about 0.008;
+  for a centrally symmetric one (rectangle: phi_3..phi_7 = 0) s1..s7 differ by O(1). s8..s10 stay within
+  0.002 (0.01 for s10 of a 50 px rectangle).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = [
+    "MIN_PERIMETER",
+    "MOMENT_FLOOR",
+    "PHI_FLOORS",
+    "PHI_FLOOR_ORDERS",
+    "PHI_SCALE_POWERS",
+    "ContourMoments",
+    "DegenerateContourError",
+    "contour_features",
+    "contour_moments",
+    "hu_invariants",
+    "resample_contour",
+    "validate_contour",
+]
+
+#: A dimensionless symmetry-breaking moment factor below this counts as zero (see module docstring).
+MOMENT_FLOOR: float = 1e-12
+#: Number of factors that vanish by symmetry in phi_1..phi_7.
+PHI_FLOOR_ORDERS: tuple[int, ...] = (2, 2, 2, 2, 4, 2, 4)
+#: Floors on the dimensionless ``|phi'_k| = |phi_k| / h00^p_k`` before the log: ``MOMENT_FLOOR^q_k``.
+PHI_FLOORS: tuple[float, ...] = tuple(MOMENT_FLOOR**q for q in PHI_FLOOR_ORDERS)
+#: ``phi_k`` scales as ``length^p_k``: eta_ij ~ length^(i+j+1), so phi1 ~ L^3, phi2 ~ L^6, phi3,4 ~ L^8, ...
+PHI_SCALE_POWERS: tuple[int, ...] = (3, 6, 8, 8, 16, 11, 16)
+#: Contours with a perimeter below this (px) are degenerate (all points coincide).
+MIN_PERIMETER: float = 1e-6
+#: Largest accepted |coordinate| (px); keeps raw moments far from overflow.
+MAX_COORDINATE: float = 1e9
+
+_LOG_FLOORS = tuple(math.log(f) for f in PHI_FLOORS)
+
+
+class DegenerateContourError(ValueError):
+    """A contour with (numerically) zero perimeter: its points all coincide, so it has no shape."""
+
+
+class ContourMoments(NamedTuple):
+    """Raw contour moments in pixel units (eq2, eq3); direction-canonical (see module docstring)."""
+
+    h00: float  #: perimeter (px)
+    ub: float  #: centroid u = h10 / h00 (px)
+    vb: float  #: centroid v = h01 / h00 (px)
+    eta20: float  #: px^3
+    eta11: float  #: px^3
+    eta02: float  #: px^3
+    eta30: float  #: px^4
+    eta21: float  #: px^4
+    eta12: float  #: px^4
+    eta03: float  #: px^4
+
+
+def validate_contour(contour: object, name: str = "contour") -> np.ndarray:
+    """Return ``contour`` as an (N, 2) float64 array of pixel points.
+
+    Raises ``ValueError`` naming ``name`` unless N >= 3 and every coordinate is finite with
+    ``|value| <= MAX_COORDINATE``.
+    """
+    c = np.asarray(contour, dtype=np.float64)
+    if c.ndim != 2 or c.shape[1] != 2:
+        raise ValueError(f"{name} must be an (N, 2) array of (u, v) points, got shape {c.shape}")
+    if c.shape[0] < 3:
+        raise ValueError(f"{name} must have at least 3 points, got {c.shape[0]}")
+    # One reduction checks both: NaN compares False, inf exceeds the bound.
+    if not np.abs(c).max() <= MAX_COORDINATE:
+        raise ValueError(f"{name} must have finite coordinates with |value| <= {MAX_COORDINATE:g} px")
+    return c
+
+
+def _scaled_moments(c: np.ndarray) -> tuple[float, float, float, list[float]]:
+    """Return ``(h00, ub, vb, eta')``, ``eta'_ij = eta_ij / h00^(i+j+1)`` in the order of ContourMoments."""
+    u = c[:, 0]
+    v = c[:, 1]
+    d = np.empty_like(c)
+    np.subtract(c[1:], c[:-1], out=d[1:])
+    np.subtract(c[0], c[-1], out=d[0])
+    du = d[:, 0]
+    dv = d[:, 1]
+    dm = np.hypot(du, dv)
+    h00 = float(dm.sum())
+    if not h00 >= MIN_PERIMETER:
+        raise DegenerateContourError(
+            f"contour has perimeter {h00:g} px < {MIN_PERIMETER:g} px: its points coincide"
+        )
+    # Twice the signed area, 2A = sum (u_k dv_k - v_k du_k) (shoelace with d_k = c_k - c_{k-1}).
+    # Canonical direction has A < 0; otherwise read backwards: c_k's arriving segment is then c_{k+1} - c_k.
+    if float(u @ dv - v @ du) > 0.0:
+        dm = np.concatenate((dm[1:], dm[:1]))
+    w = dm / h00
+    ub = float(u @ w)
+    vb = float(v @ w)
+    x = (u - ub) / h00
+    y = (v - vb) / h00
+    m = np.empty((7, c.shape[0]))
+    np.multiply(x, x, out=m[0])
+    np.multiply(x, y, out=m[1])
+    np.multiply(y, y, out=m[2])
+    np.multiply(m[0], x, out=m[3])
+    np.multiply(m[0], y, out=m[4])
+    np.multiply(m[2], x, out=m[5])
+    np.multiply(m[2], y, out=m[6])
+    return h00, ub, vb, (m @ w).tolist()
+
+
+def contour_moments(contour: np.ndarray) -> ContourMoments:
+    """Raw perimeter, centroid and central moments (eq2, eq3) of a closed contour, in pixel units.
+
+    Raises ``ValueError`` for a bad ``contour`` and :class:`DegenerateContourError` for a zero perimeter.
+    """
+    c = validate_contour(contour)
+    h00, ub, vb, eta = _scaled_moments(c)
+    e2 = h00**3
+    e3 = h00**4
+    return ContourMoments(
+        h00, ub, vb, eta[0] * e2, eta[1] * e2, eta[2] * e2, eta[3] * e3, eta[4] * e3, eta[5] * e3, eta[6] * e3
+    )
+
+
+def hu_invariants(
+    eta20: float, eta11: float, eta02: float, eta30: float, eta21: float, eta12: float, eta03: float
+) -> tuple[float, float, float, float, float, float, float]:
+    """Hu's seven invariants ``phi_1..phi_7`` (eq6, standard ``phi_7``) of the given central moments."""
+    a = eta30 + eta12
+    b = eta21 + eta03
+    p = eta30 - 3.0 * eta12
+    q = 3.0 * eta21 - eta03
+    a2 = a * a
+    b2 = b * b
+    dd = eta20 - eta02
+    return (
+        eta20 + eta02,
+        dd * dd + 4.0 * eta11 * eta11,
+        p * p + q * q,
+        a2 + b2,
+        p * a * (a2 - 3.0 * b2) + q * b * (3.0 * a2 - b2),
+        dd * (a2 - b2) + 4.0 * eta11 * a * b,
+        q * a * (a2 - 3.0 * b2) - p * b * (3.0 * a2 - b2),
+    )
+
+
+def _image_size(image_size: object) -> tuple[float, float]:
+    try:
+        W, H = image_size  # type: ignore[misc]
+        W = float(W)
+        H = float(H)
+    except (TypeError, ValueError):
+        W = H = math.nan
+    if not (0.0 < W < math.inf and 0.0 < H < math.inf):
+        raise ValueError(f"image_size must be a pair (W, H) of numbers > 0 (px), got {image_size!r}")
+    return W, H
+
+
+def contour_features(
+    contour: np.ndarray, image_size: tuple[int, int] = (640, 480), *, moment_floor: float = MOMENT_FLOOR
+) -> np.ndarray:
+    """The paper's 10-D shape feature vector ``s`` (Algorithm 1) of a closed (N, 2) pixel contour.
+
+    ``image_size = (W, H)`` (px) normalises the centroid (eq66); ``moment_floor`` sets the floors
+    ``moment_floor^q_k`` on the dimensionless ``|phi_k| / h00^p_k`` (default :data:`MOMENT_FLOOR`). Returns
+    a float64 array of shape (10,), see the module docstring for the formulas. Independent of the contour's
+    start index and direction. Raises ``ValueError`` naming a bad argument, :class:`DegenerateContourError`
+    for a zero perimeter.
+    """
+    W, H = _image_size(image_size)
+    if moment_floor == MOMENT_FLOOR:
+        floors, log_floors = PHI_FLOORS, _LOG_FLOORS
+    elif isinstance(moment_floor, (int, float)) and 1e-70 <= moment_floor < 1.0:
+        floors = tuple(float(moment_floor) ** q for q in PHI_FLOOR_ORDERS)
+        log_floors = tuple(math.log(f) for f in floors)
+    else:
+        raise ValueError(f"moment_floor must be a number in [1e-70, 1), got {moment_floor!r}")
+    c = validate_contour(contour)
+    h00, ub, vb, eta = _scaled_moments(c)
+    phi = hu_invariants(*eta)
+    log_h00 = math.log(h00)
+    sbar = [
+        abs((math.log(abs(f)) if abs(f) > floor else log_floor) + p * log_h00)
+        for f, floor, log_floor, p in zip(phi, floors, log_floors, PHI_SCALE_POWERS, strict=True)
+    ]
+    lo = min(sbar)
+    span = max(sbar) - lo
+    out = np.empty(10)
+    if span > 0.0:
+        mean = math.fsum(sbar) / 7.0
+        out[:7] = [(s - mean) / span for s in sbar]
+    else:
+        out[:7] = 0.0
+    out[7] = (2.0 * ub - W) / W
+    out[8] = (2.0 * vb - H) / H
+    # eta' = eta / h00^3 for second order: same angle as the raw moments.
+    out[9] = 0.5 * math.atan2(2.0 * eta[1], eta[0] - eta[2]) / math.pi
+    return out
+
+
+def resample_contour(contour: np.ndarray, n: int = 300) -> np.ndarray:
+    """Resample a closed contour to ``n`` points at a fixed arc-length step ``perimeter / n`` (px).
+
+    Point k lies at arc length ``k * perimeter / n`` from the input's first point along the closed polyline
+    ``c_0 .. c_{N-1} c_0`` (linear interpolation), so the output starts at ``contour[0]`` and keeps its
+    direction. Repeated points (zero-length segments) are allowed. Raises ``ValueError`` for a bad ``contour``
+    or ``n`` (an int >= 3), :class:`DegenerateContourError` for a zero perimeter.
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
+        raise ValueError(f"n must be an int >= 3, got {n!r}")
+    c = validate_contour(contour)
+    closed = np.concatenate((c, c[:1]))
+    d = closed[1:] - closed[:-1]
+    cum = np.empty(closed.shape[0])
+    cum[0] = 0.0
+    np.cumsum(np.hypot(d[:, 0], d[:, 1]), out=cum[1:])
+    total = float(cum[-1])
+    if not total >= MIN_PERIMETER:
+        raise DegenerateContourError(
+            f"contour has perimeter {total:g} px < {MIN_PERIMETER:g} px: its points coincide"
+        )
+    s = np.arange(int(n)) * (total / int(n))
+    out = np.empty((int(n), 2))
+    # A zero-length segment (cum[i] == cum[i + 1]) joins two equal points, so either side is right.
+    out[:, 0] = np.interp(s, cum, closed[:, 0])
+    out[:, 1] = np.interp(s, cum, closed[:, 1])
+    return out
