@@ -1,0 +1,430 @@
+"""The physics scene: one object, two kinematic grippers, fixed substeps, health check and snapshots.
+
+A :class:`Scene` owns a fresh ``pymunk.Space`` (top view: no gravity; table friction is viscous damping,
+``space.damping = velocity_retention``, the fraction of velocity a body keeps per second). The object is
+built from its preset (:mod:`shapeservo_gym.sim.objects`); each of the two **kinematic** grippers sits on a
+grasp point and holds the object through a ``PivotJoint`` there (force capped at ``grasp_max_force``, N) and
+a ``GearJoint`` (torque capped at ``grasp_max_force * grasp_span``, N m), so an impossible motion (pulling an
+inextensible object apart, twisting the box) makes the grasp strain instead of exploding. The object's own
+joints are uncapped, hence stronger than the grasp. (Two force-capped pivots at offset anchors were tried
+first: once both saturate they act like a stiff explicit spring on the light end link and blow it up.)
+Strain is reported as the larger error of two virtual anchors ``grasp_span`` apart (m); the grasp counts as
+slipping above ``slip_distance``. A saturated grasp keeps its error while the motion stays impossible and
+pulls the object back (with at most ``grasp_max_force``) once it is possible again, so strain returns to
+zero when the grippers return; nothing is ever re-anchored. Within the limits the grasp is rigid.
+
+Stepping. ``step(v)`` with ``v = [vx1, vy1, w1, vx2, vy2, w2]`` (m/s, rad/s) runs ``substeps`` Pymunk steps
+of ``substep_dt``. The grippers move only by velocity (never by assigning a position); a velocity component
+that would take a gripper out of the workspace ``[m, W - m] x [m, H - m]`` during the control period
+(predicted ``x + v dt_control``) is zeroed for that period. A kinematic body's velocity is never changed by
+the solver, so it is set once per control period (the same as setting it before every substep).
+
+Health check. After each control step all bodies are read in one batched call; a non-finite value, a speed
+above ``max_speed`` or an angular speed above ``max_angular_speed`` sets ``failure = "physics"``, restores
+the last good bodies (and zeroes the solver caches) so every accessor stays finite, and turns later
+``step`` calls into no-ops.
+
+Snapshots. Pymunk keeps hidden solver state between steps: the accumulated impulse ``jAcc`` of each hard
+constraint (pivots, slide joints), used to warm-start the next step. A copy that lacks it diverges (by
+centimetres after a few seconds of bang-bang motion). :meth:`Scene.get_state` therefore stores, next to
+every body's position, angle, velocity and angular velocity, these impulses, read from the constraint
+structs through Pymunk's cffi handle at offsets that are verified against Pymunk's public getters on first
+use (:func:`solver_cache_layout`). With them, ``set_state`` / ``copy`` replay a rollout **bit for bit**.
+Every space is stepped once while empty, so the previous-step length used by warm starting is always
+``substep_dt``. There are no contacts (no shapes), hence no contact caches.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numpy as np
+import pymunk
+import pymunk.batch as pbatch
+
+from shapeservo_gym.config import CameraConfig, GripperConfig, SceneConfig
+from shapeservo_gym.presets import ObjectPreset, check_stability
+from shapeservo_gym.sim.objects import ObjectHandle, build_object
+
+_FIELDS = (
+    pbatch.BodyFields.ANGLE
+    | pbatch.BodyFields.POSITION
+    | pbatch.BodyFields.VELOCITY
+    | pbatch.BodyFields.ANGULAR_VELOCITY
+)
+# One record per body in the batched buffer: [angle, x, y, vx, vy, w].
+_A, _X, _Y, _VX, _VY, _W = range(6)
+
+#: Keys of :meth:`Scene.get_state`.
+STATE_KEYS = (
+    "positions",
+    "angles",
+    "velocities",
+    "angular_velocities",
+    "impulses",
+    "steps",
+    "time",
+    "failure",
+    "applied_velocity",
+)
+
+
+@functools.cache
+def solver_cache_layout() -> dict[type, tuple[int, int]] | None:
+    """Where each hard constraint keeps its warm-start impulse: ``{type: (cpFloat index, size)}``.
+
+    Chipmunk's structs are opaque to cffi, so the offsets follow ``chipmunk_structs.h`` (a 13-word
+    ``cpConstraint`` header; ``cpPivotJoint.jAcc`` at word 25, ``cpSlideJoint.jnAcc`` at word 26). They are
+    verified here against the public getters (``max_force``, ``error_bias``, ``max_bias``, the anchors, the
+    limits and ``impulse`` after a step, and a write read back through ``impulse``). Returns None if any
+    check fails (then snapshots omit the impulses and replay is only approximately exact).
+    """
+    ffi = pymunk.ffi
+    if ffi.sizeof("cpFloat") != 8 or ffi.sizeof("void *") != 8:
+        return None
+    space = pymunk.Space()
+    a, b = pymunk.Body(1.0, 1.0), pymunk.Body(2.0, 3.0)
+    a.position, b.position = (0.0, 0.0), (1.0, 0.25)
+    a.velocity, b.velocity, b.angular_velocity = (1.0, -2.0), (-0.5, 1.5), 0.75
+    pivot = pymunk.PivotJoint(a, b, (0.125, -0.25), (0.375, 0.5))
+    pivot.max_force, pivot.error_bias, pivot.max_bias = 12.5, 0.0625, 3.25
+    slide = pymunk.SlideJoint(a, b, (0.0, 0.0), (0.0, 0.0), 0.1, 0.2)
+    gear = pymunk.GearJoint(a, b, 0.375, 1.5)
+    space.add(a, b, pivot, slide, gear)
+    p = ffi.cast("cpFloat *", pivot._constraint)
+    s = ffi.cast("cpFloat *", slide._constraint)
+    g = ffi.cast("cpFloat *", gear._constraint)
+    header_ok = (p[6], p[7], p[8]) == (12.5, 0.0625, 3.25)
+    fields_ok = (p[13], p[14], p[15], p[16]) == (0.125, -0.25, 0.375, 0.5) and (s[17], s[18]) == (0.1, 0.2)
+    fields_ok = fields_ok and (g[13], g[14]) == (0.375, 1.5)
+    if not (header_ok and fields_ok):
+        return None
+    space.step(0.01)
+    ok = pivot.impulse > 0 and slide.impulse > 0 and gear.impulse > 0
+    ok = ok and math.hypot(p[25], p[26]) == pivot.impulse and abs(s[26]) == slide.impulse
+    ok = ok and abs(g[18]) == gear.impulse
+    p[25], p[26], s[26], g[18] = 3.0, 4.0, -0.5, -0.25
+    ok = ok and pivot.impulse == 5.0 and slide.impulse == 0.5 and gear.impulse == 0.25
+    return {pymunk.PivotJoint: (25, 2), pymunk.SlideJoint: (26, 1), pymunk.GearJoint: (18, 1)} if ok else None
+
+
+def _as_pose(pose: Any, camera: CameraConfig) -> tuple[float, float, float]:
+    if pose is None:
+        return (camera.width_m / 2.0, camera.height_m / 2.0, 0.0)
+    arr = np.asarray(pose, dtype=np.float64)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"pose must be a finite (x, y, theta) triple, got {pose!r}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+class Scene:
+    """One object held by two kinematic grippers in a fresh Pymunk space (SI units).
+
+    Args:
+        preset: the object (:mod:`shapeservo_gym.presets`); rejected by
+            :func:`~shapeservo_gym.presets.check_stability` when its springs are too stiff for the substep.
+        scene_config, gripper_config, camera_config: see :mod:`shapeservo_gym.config`.
+        pose: ``(x, y, theta)`` (m, m, rad) of the object's tip-to-tip chord midpoint and direction;
+            default the centre of the camera view, horizontal.
+
+    Bodies are ordered: the object's bodies along its length, then gripper 1, gripper 2. Gripper ``i``
+    starts on grasp point ``i`` with the angle of the body it holds.
+
+    """
+
+    def __init__(
+        self,
+        preset: ObjectPreset,
+        scene_config: SceneConfig | None = None,
+        gripper_config: GripperConfig | None = None,
+        camera_config: CameraConfig | None = None,
+        pose: Any = None,
+    ) -> None:
+        self.preset = preset
+        self.scene_config = scene_config if scene_config is not None else SceneConfig()
+        self.gripper_config = gripper_config if gripper_config is not None else GripperConfig()
+        self.camera_config = camera_config if camera_config is not None else CameraConfig()
+        for name, value, kind in (
+            ("preset", self.preset, ObjectPreset),
+            ("scene_config", self.scene_config, SceneConfig),
+            ("gripper_config", self.gripper_config, GripperConfig),
+            ("camera_config", self.camera_config, CameraConfig),
+        ):
+            if not isinstance(value, kind):
+                raise TypeError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
+        self.pose = _as_pose(pose, self.camera_config)
+        check_stability(preset, self.scene_config.substep_dt)
+
+        cfg = self.scene_config
+        self._dt = float(cfg.substep_dt)
+        self._substeps = int(cfg.substeps)
+        self.space = space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.damping = float(cfg.velocity_retention)
+        space.iterations = int(cfg.iterations)
+        space.step(self._dt)  # empty: makes the warm-start step ratio dt/prev_dt equal 1 from the start
+
+        self.object: ObjectHandle = build_object(space, preset, self.pose)
+        self.grippers = self._add_grippers()
+        self._bodies = [*self.object.bodies, *self.grippers]
+        self._n_object = self.object.body_count
+
+        # Solver caches to snapshot: every hard constraint, in space order.
+        self._layout = solver_cache_layout()
+        self._cache_slots: list[tuple[Any, int, int]] = []
+        if self._layout is not None:
+            for c in space.constraints:
+                slot = self._layout.get(type(c))
+                if slot is not None:
+                    self._cache_slots.append((pymunk.ffi.cast("cpFloat *", c._constraint), *slot))
+        self._n_impulses = sum(size for _, _, size in self._cache_slots)
+
+        margin = cfg.workspace_margin
+        self._low = np.array([margin, margin])
+        self._high = np.array([self.camera_config.width_m - margin, self.camera_config.height_m - margin])
+        self._max_speed_sq = float(cfg.max_speed) ** 2
+        self._max_w = float(cfg.max_angular_speed)
+
+        self._buffer = pbatch.Buffer()
+        self._set_buffer = pbatch.Buffer()
+        ids = pbatch.Buffer()
+        pbatch.get_space_bodies(space, pbatch.BodyFields.BODY_ID, ids)
+        if list(memoryview(ids.int_buf()).cast("P")) != [b.id for b in self._bodies]:
+            raise RuntimeError("Pymunk's body iteration order differs from the insertion order")
+        self._records = self._read_bodies()
+
+        self.failure: str | None = None
+        self._steps = 0
+        self._applied = np.zeros(6)
+
+    # ------------------------------------------------------------------ construction
+    def _add_grippers(self) -> tuple[pymunk.Body, pymunk.Body]:
+        n_obj = self.object.body_count
+        force = float(self.gripper_config.grasp_max_force)
+        grippers = []
+        grasps: list[pymunk.Constraint] = []
+        self._grasp_geometry: list[tuple[int, int, tuple[float, float], tuple[float, float]]] = []
+        for i, end in enumerate(self.object.ends):
+            body = self.object.bodies[end.body_index]
+            gripper = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            gripper.angle = body.angle
+            gripper.position = body.local_to_world(end.point)
+            grippers.append(gripper)
+            pivot = pymunk.PivotJoint(gripper, body, (0.0, 0.0), end.point)
+            pivot.max_force = force
+            # GearJoint keeps b.angle * ratio - a.angle == phase; the gripper starts at the body's angle.
+            gear = pymunk.GearJoint(gripper, body, body.angle - gripper.angle, 1.0)
+            gear.max_force = force * self.object.preset.grasp_span  # a torque (N m)
+            grasps += [pivot, gear]
+            a0, a1 = end.anchors
+            half_span = (0.5 * (a1[0] - a0[0]), 0.5 * (a1[1] - a0[1]))
+            self._grasp_geometry.append((n_obj + i, end.body_index, end.point, half_span))
+        self.space.add(*grippers)
+        self.space.add(*grasps)
+        self.grasp_joints = tuple(grasps)
+        return grippers[0], grippers[1]
+
+    # ------------------------------------------------------------------ batched body I/O
+    def _read_bodies(self) -> np.ndarray:
+        buf = self._buffer
+        buf.clear()
+        pbatch.get_space_bodies(self.space, _FIELDS, buf)
+        return np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6).copy()
+
+    def _write_bodies(self, records: np.ndarray) -> None:
+        data = np.ascontiguousarray(records, dtype=np.float64).ravel().copy()
+        self._set_buffer.set_float_buf(data)
+        pbatch.set_space_bodies(self.space, _FIELDS, self._set_buffer)
+
+    def _read_impulses(self) -> np.ndarray:
+        out = np.empty(self._n_impulses)
+        k = 0
+        for ptr, index, size in self._cache_slots:
+            for j in range(size):
+                out[k] = ptr[index + j]
+                k += 1
+        return out
+
+    def _write_impulses(self, values: np.ndarray | None) -> None:
+        k = 0
+        for ptr, index, size in self._cache_slots:
+            for j in range(size):
+                ptr[index + j] = 0.0 if values is None else float(values[k])
+                k += 1
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def control_dt(self) -> float:
+        """Control period ``substep_dt * substeps`` (s)."""
+        return self.scene_config.control_dt
+
+    @property
+    def time(self) -> float:
+        """Simulated time since construction, ``steps * control_dt`` (s)."""
+        return self._steps * self.control_dt
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps taken (no-op steps after a failure excluded)."""
+        return self._steps
+
+    @property
+    def applied_velocity(self) -> np.ndarray:
+        """The velocity (6,) actually applied in the last step, after the workspace clamp (SI)."""
+        return self._applied.copy()
+
+    @property
+    def exact_replay(self) -> bool:
+        """True when snapshots include the solver's warm-start impulses (bit-exact replay)."""
+        return self._layout is not None
+
+    def step(self, velocity: Any) -> None:
+        """Advance one control period with gripper velocities ``[vx1, vy1, w1, vx2, vy2, w2]`` (m/s, rad/s).
+
+        Raises ``ValueError`` for a non-(6,) or non-finite velocity (before anything is applied). A no-op
+        (``applied_velocity`` zero) once :attr:`failure` is set.
+        """
+        v = np.array(velocity, dtype=np.float64)
+        if v.shape != (6,) or not np.isfinite(v).all():
+            raise ValueError(f"velocity must be a finite array of shape (6,), got {velocity!r}")
+        if self.failure is not None:
+            self._applied = np.zeros(6)
+            return
+        # workspace clamp: zero a component that would leave [low, high] during this control period
+        pos = self._records[self._n_object :, _X : _Y + 1]
+        lin = v.reshape(2, 3)[:, :2]
+        pred = pos + lin * self.control_dt
+        lin[((pred < self._low) & (lin < 0.0)) | ((pred > self._high) & (lin > 0.0))] = 0.0
+        self._applied = v
+
+        g1, g2 = self.grippers
+        g1.velocity = (v[0], v[1])
+        g1.angular_velocity = v[2]
+        g2.velocity = (v[3], v[4])
+        g2.angular_velocity = v[5]
+        space, dt = self.space, self._dt
+        for _ in range(self._substeps):
+            space.step(dt)
+
+        records = self._read_bodies()
+        speed_sq = records[:, _VX] ** 2 + records[:, _VY] ** 2
+        healthy = (
+            np.isfinite(records).all()
+            and speed_sq.max() <= self._max_speed_sq
+            and np.abs(records[:, _W]).max() <= self._max_w
+        )
+        if healthy:
+            self._records = records
+            self._steps += 1
+        else:
+            self.failure = "physics"
+            self._applied = np.zeros(6)
+            self._write_bodies(self._records)
+            self._write_impulses(None)
+
+    # ------------------------------------------------------------------ observation
+    def gripper_poses(self) -> np.ndarray:
+        """``[[x1, y1, theta1], [x2, y2, theta2]]`` (m, rad), (2, 3)."""
+        return self._records[self._n_object :][:, [_X, _Y, _A]].copy()
+
+    def keypoints(self) -> np.ndarray:
+        """Ordered world positions of the object's bodies along its length, (n, 2) m."""
+        return self._records[: self._n_object, _X : _Y + 1].copy()
+
+    def body_angles(self) -> np.ndarray:
+        """Angles of the object's bodies along its length, (n,) rad."""
+        return self._records[: self._n_object, _A].copy()
+
+    def outline(self) -> np.ndarray:
+        """The object's exact top-view polygon, (M, 2) world m, counter-clockwise, not closed."""
+        rec = self._records[: self._n_object]
+        return self.object.outline(rec[:, _X : _Y + 1], rec[:, _A])
+
+    def grasp_strain(self) -> np.ndarray:
+        """Per grasp, the larger distance between a gripper anchor and its object anchor (m), (2,).
+
+        The anchors are the two points ``grasp_span`` apart around the grasp point; with the position
+        error ``e0 = g - (b + R_b p)`` and the rotation error ``e1 = (R_g - R_b) d`` (``d`` half the span)
+        the anchor errors are ``e0 +- e1``, so the strain is ``sqrt(|e0|^2 + |e1|^2 + 2 |e0 . e1|)``.
+        """
+        rec = self._records
+        out = np.empty(2)
+        for k, (ig, ib, (px, py), (dx, dy)) in enumerate(self._grasp_geometry):
+            ag, xg, yg = rec[ig, _A], rec[ig, _X], rec[ig, _Y]
+            ab, xb, yb = rec[ib, _A], rec[ib, _X], rec[ib, _Y]
+            cg, sg, cb, sb = math.cos(ag), math.sin(ag), math.cos(ab), math.sin(ab)
+            e0x = xg - (xb + cb * px - sb * py)
+            e0y = yg - (yb + sb * px + cb * py)
+            e1x = (cg - cb) * dx - (sg - sb) * dy
+            e1y = (sg - sb) * dx + (cg - cb) * dy
+            out[k] = math.sqrt(e0x * e0x + e0y * e0y + e1x * e1x + e1y * e1y + 2.0 * abs(e0x * e1x + e0y * e1y))
+        return out
+
+    def grasp_slipping(self) -> np.ndarray:
+        """Per grasp, True when its strain exceeds ``gripper_config.slip_distance``, (2,) bool."""
+        return self.grasp_strain() > self.gripper_config.slip_distance
+
+    # ------------------------------------------------------------------ snapshots
+    def get_state(self) -> dict[str, np.ndarray]:
+        """Everything needed to continue bit for bit, as NumPy arrays (see the module docstring).
+
+        ``positions`` (N, 2) m, ``angles`` (N,) rad, ``velocities`` (N, 2) m/s, ``angular_velocities``
+        (N,) rad/s for all N bodies (object bodies, then the two grippers); ``impulses`` (K,) the hard
+        constraints' warm-start impulses (N s); ``steps``, ``time`` (s), ``failure`` ("" or "physics"),
+        ``applied_velocity`` (6,).
+        """
+        rec = self._records
+        return {
+            "positions": rec[:, _X : _Y + 1].copy(),
+            "angles": rec[:, _A].copy(),
+            "velocities": rec[:, _VX : _VY + 1].copy(),
+            "angular_velocities": rec[:, _W].copy(),
+            "impulses": self._read_impulses(),
+            "steps": np.array(self._steps, dtype=np.int64),
+            "time": np.array(self.time, dtype=np.float64),
+            "failure": np.array(self.failure or "", dtype=str),
+            "applied_velocity": self._applied.copy(),
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore a :meth:`get_state` snapshot of a scene built from the same preset and configs."""
+        missing = sorted(set(STATE_KEYS) - set(state))
+        if missing:
+            raise ValueError(f"state is missing key(s) {missing}")
+        n = len(self._bodies)
+        arrays = {key: np.asarray(state[key]) for key in STATE_KEYS}
+        expected = {
+            "positions": (n, 2),
+            "angles": (n,),
+            "velocities": (n, 2),
+            "angular_velocities": (n,),
+            "impulses": (self._n_impulses,),
+            "applied_velocity": (6,),
+        }
+        for key, shape in expected.items():
+            if arrays[key].shape != shape:
+                raise ValueError(f"state[{key!r}] must have shape {shape}, got {arrays[key].shape}")
+        failure = str(arrays["failure"])
+        if failure not in ("", "physics"):
+            raise ValueError(f"state['failure'] must be '' or 'physics', got {failure!r}")
+        records = np.empty((n, 6))
+        records[:, _A] = arrays["angles"]
+        records[:, _X : _Y + 1] = arrays["positions"]
+        records[:, _VX : _VY + 1] = arrays["velocities"]
+        records[:, _W] = arrays["angular_velocities"]
+        if not np.isfinite(records).all() or not np.isfinite(arrays["impulses"]).all():
+            raise ValueError("state must be finite")
+        self._write_bodies(records)
+        self._write_impulses(arrays["impulses"].astype(np.float64))
+        self._records = self._read_bodies()
+        self._steps = int(arrays["steps"])
+        self.failure = failure or None
+        self._applied = arrays["applied_velocity"].astype(np.float64).copy()
+
+    def copy(self) -> Scene:
+        """An independent scene in the same state (rebuilt from the preset, then :meth:`set_state`)."""
+        twin = Scene(self.preset, self.scene_config, self.gripper_config, self.camera_config, self.pose)
+        twin.set_state(self.get_state())
+        return twin
