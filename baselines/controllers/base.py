@@ -1,0 +1,422 @@
+"""Shared machinery of the model-based shape-servoing policies.
+
+A :class:`ShapeServoController` is an SB3-style policy: ``predict(observation, state, episode_start,
+deterministic) -> (action, state)``. It reads only ``observation["achieved_goal"]`` (the features
+``s``) and ``observation["desired_goal"]`` (``s_d``), remembers the velocities it commanded, and is
+built from the control period and the velocity limits alone (:meth:`ShapeServoController.from_env`).
+
+Signals at step ``k`` (SI units; ``r_k = sum_{i<k} u_i dt`` is the commanded displacement)::
+
+    e1 = s_k - s_d,            sdot = D(s)_k,   sddot = D(D(s))_k,
+    ds = s_k - s_{k-1},        u_f  = D(r)_k,   udot  = D(D(r))_k,   dr = u_{k-1} dt
+
+with ``D`` the low-pass filtered difference of :mod:`.filters` (time constant ``derivative_tau``).
+The same filter runs on ``s`` and on ``r`` (a matched, "filtered regressor"), so on a linear plant
+``s_k = s_0 + J r_k`` the identities ``sdot = J u_f`` and ``sddot = J udot`` hold exactly, with no
+filter lag between the two sides of ``e2 = sdot - J u_f``. ``u_f`` is ``u_{k-1}`` low-passed.
+
+Episode anatomy: the first ``24 * exploration_steps`` steps (48 by default, 1.6 s at 30 Hz) are the
+Jacobian initialisation of Algorithm 1 line 2. For each axis ``j`` in turn the policy commands
+``+a``, ``-a``, ``-a``, ``+a`` times ``exploration_amplitude * limit_j`` along that axis, each for
+``exploration_steps`` steps, so the grippers go out, back through the start, the other way and back
+to the start. ``J(0)`` is the least-squares fit of the observed features on the commanded
+displacement with an intercept (``s_k - mean(s)`` on ``r_k - mean(r)``): regressing levels rather
+than per-step differences uses the white frame noise optimally (a difference doubles its variance).
+These are real env actions and count in the episode. Then the law of the subclass runs.
+
+Every law ends in ``u = J^+ b``; ``J^+`` is a damped pseudo-inverse taken in limit-normalised
+coordinates, ``J^+ b = L (J L)^+_damped b`` with ``L = diag(velocity_limits)``: the minimum-norm
+solution is measured in action units (metres and radians made commensurate by their limits), and the
+damping (:func:`damped_pinv_solve`) keeps it bounded when ``J`` is rank-deficient (the RigidBox).
+Finally ``u`` is scaled down uniformly (direction kept) into the limits and mapped through
+``velocity_to_action``; the velocity the env will apply is remembered as ``u_{k-1}`` for the next step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from baselines.controllers.estimators import fit_jacobian_least_squares
+from baselines.controllers.filters import lowpass_alpha
+from shapeservo_gym.actions import ACTION_DIM, velocity_to_action
+
+#: Dimension of the contour-moment feature vector ``s``.
+N_FEATURES = 10
+#: Dimension of the velocity command ``u = [vx1, vy1, w1, vx2, vy2, w2]``.
+N_INPUTS = ACTION_DIM
+#: The paper's control period (s): a 30 FPS camera.
+DEFAULT_CONTROL_DT = 1.0 / 30.0
+#: The paper's velocity limits (m/s, m/s, rad/s, m/s, m/s, rad/s).
+DEFAULT_VELOCITY_LIMITS = (0.06, 0.06, 0.2, 0.06, 0.06, 0.2)
+
+_TINY = 1e-12
+
+
+def damped_pinv_solve(J: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
+    """Damped least-squares ``x = (J^T J + mu^2 I)^{-1} J^T b`` (``x ~ J^+ b``).
+
+    ``mu^2 = damping^2 * trace(J^T J) / n + 1e-12``: directions whose singular value is below about
+    ``damping`` times the RMS singular value of ``J`` are attenuated, so a rank-deficient ``J`` (the
+    RigidBox: s1..s7 do not depend on u) gives a bounded ``x``. Returns zeros if the solve fails.
+    """
+    JtJ = J.T @ J
+    mu2 = damping * damping * np.trace(JtJ) / J.shape[1] + _TINY
+    JtJ.flat[:: J.shape[1] + 1] += mu2
+    try:
+        x = np.linalg.solve(JtJ, J.T @ b)
+    except np.linalg.LinAlgError:
+        return np.zeros(J.shape[1])
+    return x if np.isfinite(x).all() else np.zeros(J.shape[1])
+
+
+def _check_float(value: object, name: str, *, low: float = 0.0, strict: bool = True) -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not np.isfinite(v) or v < low or (strict and v == low):
+        raise ValueError(f"{name} must be finite and {'>' if strict else '>='} {low}, got {value!r}")
+    return v
+
+
+def as_gain_matrix(value: object, n: int, name: str) -> np.ndarray:
+    """A gain given as a scalar, a (n,) diagonal or a (n, n) symmetric positive-definite matrix."""
+    K = np.asarray(value, dtype=np.float64)
+    if K.ndim == 0:
+        K = np.full(n, float(K))
+    if K.shape == (n,):
+        if not (np.all(np.isfinite(K)) and np.all(K > 0)):
+            raise ValueError(f"{name} must be positive and finite, got {K.tolist()}")
+        return np.diag(K)
+    if K.shape != (n, n):
+        raise ValueError(f"{name} must be a scalar, ({n},) or ({n}, {n}), got shape {K.shape}")
+    if not (np.all(np.isfinite(K)) and np.allclose(K, K.T) and np.all(np.linalg.eigvalsh(K) > 0)):
+        raise ValueError(f"{name} must be a finite symmetric positive-definite matrix")
+    return K
+
+
+class ShapeServoController:
+    """Base class: observation parsing, exploration, derivative filters, saturation, ``predict``.
+
+    Public: :meth:`predict` (SB3 protocol), :meth:`observe` (open loop: impose the velocity, keep
+    estimating), :meth:`reset`, :meth:`from_env`, and the read-only :attr:`jacobian` (``J_hat``,
+    10 x 6), :attr:`last_velocity` (``u_{k-1}``, SI) and :attr:`is_exploring`. Signals of the last
+    step (``e1``, ``e2 = sdot - J u_f``, ``sdot``, ``sddot``, ``u_f``, ``udot``, ``ds``, ``dr``) are
+    attributes.
+
+    Subclasses implement ``_initialise(J0, dR)`` (start the estimator from the exploration fit),
+    ``_update_estimate()`` (learn from the signals of this step) and ``_control() -> u`` (SI).
+
+    Parameters
+    ----------
+    control_dt : float
+        Control period ``dt`` (s); default 1/30.
+    velocity_limits : (6,) array
+        Per-axis limits (m/s, rad/s); default ``[0.06, 0.06, 0.2, 0.06, 0.06, 0.2]``. ``u`` is scaled
+        down uniformly (direction kept) to respect them, then mapped through ``velocity_to_action``.
+    exploration_amplitude : float
+        Exploratory speed as a fraction of each axis limit, in (0, 1]; default 0.5.
+    exploration_steps : int
+        Steps per exploratory stroke (each axis takes 4 strokes); default 2; 0 disables exploration
+        (then ``initial_jacobian`` is required).
+    initial_jacobian : (10, 6) array or None
+        If given, ``J(0)`` is this matrix and no exploration is done.
+    damping : float
+        Relative damping of the pseudo-inverse of ``J L`` (see :func:`damped_pinv_solve`); default
+        0.05 (singular values below 5 % of the RMS one are attenuated).
+    derivative_tau : float
+        Time constant (s) of the derivative low-pass; default 0.2 (``alpha = 1/7`` at 30 Hz): the
+        filtered ``sdot`` then has a noise std of about 0.006 /s and ``sddot`` 0.026 /s^2 per component
+        for 0.0013 frame noise (raw differences: 0.055 and 2.9).
+    jump_threshold : float or None
+        If set, a step change ``||s_k - s_{k-1}||`` above it is taken as a new episode (reset).
+        Off by default: a new episode is detected by ``episode_start`` or a change of ``s_d``.
+
+    """
+
+    def __init__(
+        self,
+        *,
+        control_dt: float = DEFAULT_CONTROL_DT,
+        velocity_limits: np.ndarray | tuple[float, ...] = DEFAULT_VELOCITY_LIMITS,
+        exploration_amplitude: float = 0.5,
+        exploration_steps: int = 2,
+        initial_jacobian: np.ndarray | None = None,
+        damping: float = 0.05,
+        derivative_tau: float = 0.2,
+        jump_threshold: float | None = None,
+    ) -> None:
+        self.control_dt = _check_float(control_dt, "control_dt")
+        limits = np.asarray(velocity_limits, dtype=np.float64)
+        if limits.shape != (N_INPUTS,) or not (np.all(np.isfinite(limits)) and np.all(limits > 0)):
+            raise ValueError(f"velocity_limits must be ({N_INPUTS},) positive and finite, got {limits!r}")
+        self.velocity_limits = limits
+        self.exploration_amplitude = _check_float(exploration_amplitude, "exploration_amplitude")
+        if self.exploration_amplitude > 1.0:
+            raise ValueError(f"exploration_amplitude must be in (0, 1], got {exploration_amplitude!r}")
+        if isinstance(exploration_steps, bool) or not isinstance(exploration_steps, (int, np.integer)):
+            raise ValueError(f"exploration_steps must be a non-negative int, got {exploration_steps!r}")
+        if exploration_steps < 0:
+            raise ValueError(f"exploration_steps must be a non-negative int, got {exploration_steps!r}")
+        self.exploration_steps = int(exploration_steps)
+        if initial_jacobian is not None:
+            J0 = np.array(initial_jacobian, dtype=np.float64)
+            if J0.shape != (N_FEATURES, N_INPUTS) or not np.all(np.isfinite(J0)):
+                raise ValueError(
+                    f"initial_jacobian must be a finite ({N_FEATURES}, {N_INPUTS}) array, "
+                    f"got shape {J0.shape}"
+                )
+            self.initial_jacobian: np.ndarray | None = J0
+        else:
+            if self.exploration_steps == 0:
+                raise ValueError("exploration_steps=0 needs an initial_jacobian")
+            self.initial_jacobian = None
+        self.damping = _check_float(damping, "damping", strict=False)
+        self.derivative_tau = _check_float(derivative_tau, "derivative_tau", strict=False)
+        self._alpha = lowpass_alpha(self.control_dt, self.derivative_tau)
+        self.jump_threshold = (
+            None if jump_threshold is None else _check_float(jump_threshold, "jump_threshold")
+        )
+        self._schedule = self._exploration_schedule()
+        self.reset()
+
+    # ------------------------------------------------------------------ construction helpers
+    @classmethod
+    def from_env(cls, env: Any, **kwargs: Any) -> ShapeServoController:
+        """Build from ``env.unwrapped.control_dt`` and ``env.unwrapped.velocity_limits`` only."""
+        base = env.unwrapped
+        return cls(
+            control_dt=float(base.control_dt),
+            velocity_limits=np.asarray(base.velocity_limits, dtype=np.float64),
+            **kwargs,
+        )
+
+    def _exploration_schedule(self) -> np.ndarray:
+        """The (24 n, 6) exploratory velocities (SI), or an empty array without exploration."""
+        n = self.exploration_steps
+        if self.initial_jacobian is not None or n == 0:
+            return np.zeros((0, N_INPUTS))
+        stroke = np.concatenate((np.ones(n), -np.ones(2 * n), np.ones(n)))
+        rows = []
+        for j in range(N_INPUTS):
+            u = np.zeros((stroke.size, N_INPUTS))
+            u[:, j] = stroke * self.exploration_amplitude * self.velocity_limits[j]
+            rows.append(u)
+        return np.concatenate(rows)
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget the episode: exploration restarts, filters and estimates are cleared."""
+        self.step_count = 0
+        self._goal: np.ndarray | None = None
+        self._s_prev: np.ndarray | None = None
+        self._r = np.zeros(N_INPUTS)  # commanded displacement since the episode start
+        self._u1 = np.zeros(N_INPUTS)  # u_{k-1}
+        self._u2 = np.zeros(N_INPUTS)  # u_{k-2}
+        # derivative filter states for x = [s, r] (16): last sample, first and second derivative
+        self._x_last: np.ndarray | None = None
+        self._d1 = np.zeros(N_FEATURES + N_INPUTS)
+        self._d1_last = np.zeros(N_FEATURES + N_INPUTS)
+        self._d2 = np.zeros(N_FEATURES + N_INPUTS)
+        self._explore_s: list[np.ndarray] = []
+        self._explore_r: list[np.ndarray] = []
+        self._J = np.zeros((N_FEATURES, N_INPUTS))
+        self._controlling = False
+        # signals of the current step (see module docstring)
+        self.e1 = np.zeros(N_FEATURES)
+        self.ds = np.zeros(N_FEATURES)
+        self.dr = np.zeros(N_INPUTS)
+        self.sdot = np.zeros(N_FEATURES)
+        self.sddot = np.zeros(N_FEATURES)
+        self.u_f = np.zeros(N_INPUTS)
+        self.udot = np.zeros(N_INPUTS)
+        self.e2 = np.zeros(N_FEATURES)  # sdot - J u_f with the J of the previous step
+        self._reset_law()
+
+    def _reset_law(self) -> None:
+        """Clear the subclass's own state (called by :meth:`reset`)."""
+
+    @property
+    def jacobian(self) -> np.ndarray:
+        """The current estimate ``J_hat`` (10, 6), a copy (zeros before initialisation)."""
+        return self._J.copy()
+
+    @property
+    def last_velocity(self) -> np.ndarray:
+        """The velocity (SI, (6,)) commanded by the last ``predict``, as the env applies it."""
+        return self._u1.copy()
+
+    @property
+    def is_exploring(self) -> bool:
+        """True while the exploratory motions of the Jacobian initialisation run."""
+        return not self._controlling
+
+    # ------------------------------------------------------------------ predict
+    def _read(self, observation: Any) -> tuple[np.ndarray, np.ndarray, bool]:
+        if not isinstance(observation, Mapping):
+            raise TypeError("observation must be a dict with 'achieved_goal' and 'desired_goal'")
+        out = []
+        batched = False
+        for key in ("achieved_goal", "desired_goal"):
+            if key not in observation:
+                raise ValueError(f"observation is missing {key!r}")
+            v = np.asarray(observation[key], dtype=np.float64)
+            if v.shape == (1, N_FEATURES):
+                v, batched = v[0], True
+            if v.shape != (N_FEATURES,):
+                raise ValueError(
+                    f"observation[{key!r}] must have {N_FEATURES} components, got shape {v.shape}"
+                )
+            if not np.isfinite(v).all():
+                raise ValueError(f"observation[{key!r}] must be finite")
+            out.append(v)
+        return out[0], out[1], batched
+
+    def predict(
+        self,
+        observation: Mapping[str, np.ndarray],
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Return ``(action, state)``: the next normalised action in ``[-1, 1]^6`` (float32).
+
+        ``observation`` is the env's dict (unbatched, or a batch of one: the action then has shape
+        (1, 6)); ``episode_start`` True (or ``[True]``) resets first, as does a new ``desired_goal``.
+        ``state`` is passed through; ``deterministic`` is ignored (the laws are deterministic).
+        """
+        s, s_d, batched = self._read(observation)
+        action = self._step(s, s_d, episode_start, None)
+        return (action[None, :] if batched else action), state
+
+    def observe(
+        self, observation: Mapping[str, np.ndarray], velocity: np.ndarray, episode_start: Any = None
+    ) -> np.ndarray:
+        """Like :meth:`predict`, but the velocity ``u_k`` (SI, (6,)) is imposed from outside.
+
+        Filters and the Jacobian estimate are updated from the observation exactly as in
+        :meth:`predict` (during the first ``24 * exploration_steps`` steps the samples feed the
+        least-squares ``J(0)``, whatever the imposed motion); the control law is not evaluated. This
+        is the open-loop mode of the Jacobian-estimation study (paper Sect. VI-B, a prescribed
+        trajectory ``r(t)``). Returns the action the env should receive for ``velocity``.
+        """
+        s, s_d, _ = self._read(observation)
+        u = np.asarray(velocity, dtype=np.float64)
+        if u.shape != (N_INPUTS,) or not np.all(np.isfinite(u)):
+            raise ValueError(f"velocity must be a finite ({N_INPUTS},) array, got shape {u.shape}")
+        return self._step(s, s_d, episode_start, u)
+
+    def _step(
+        self, s: np.ndarray, s_d: np.ndarray, episode_start: Any, u_ext: np.ndarray | None
+    ) -> np.ndarray:
+        # Finite but absurd inputs may overflow inside a law; the result is then rejected (zero
+        # velocity, previous J) instead of raising.
+        with np.errstate(all="ignore"):
+            return self._step_unguarded(s, s_d, episode_start, u_ext)
+
+    def _step_unguarded(
+        self, s: np.ndarray, s_d: np.ndarray, episode_start: Any, u_ext: np.ndarray | None
+    ) -> np.ndarray:
+        if self._is_new_episode(s, s_d, episode_start):
+            self.reset()
+        self._goal = s_d
+        self._observe(s, s_d)
+        if self.step_count < len(self._schedule):
+            self._explore_s.append(s)
+            self._explore_r.append(self._r.copy())
+            u = self._schedule[self.step_count] if u_ext is None else u_ext
+        else:
+            if not self._controlling:
+                self._start_control(s)
+            else:
+                self._update_estimate()
+            u = self._control() if u_ext is None else u_ext
+        action = self._output(u)
+        self.step_count += 1
+        return action
+
+    def _is_new_episode(self, s: np.ndarray, s_d: np.ndarray, episode_start: Any) -> bool:
+        if episode_start is not None and bool(np.any(episode_start)):
+            return True
+        if self._goal is not None and not np.array_equal(s_d, self._goal):
+            return True
+        return bool(
+            self.jump_threshold is not None
+            and self._s_prev is not None
+            and np.linalg.norm(s - self._s_prev) > self.jump_threshold
+        )
+
+    def _observe(self, s: np.ndarray, s_d: np.ndarray) -> None:
+        """Update ``e1``, ``ds``, ``dr`` and the matched derivative filters on ``[s, r]``."""
+        self.e1 = s - s_d
+        self.dr = self._u1 * self.control_dt
+        x = np.concatenate((s, self._r))
+        if self._x_last is None:
+            self.ds = np.zeros(N_FEATURES)
+        else:
+            a, dt = self._alpha, self.control_dt
+            self.ds = s - self._s_prev
+            self._d1_last = self._d1
+            self._d1 = self._d1 + a * ((x - self._x_last) / dt - self._d1)
+            self._d2 = self._d2 + a * ((self._d1 - self._d1_last) / dt - self._d2)
+        self._x_last = x
+        self._s_prev = s
+        p = N_FEATURES
+        self.sdot, self.u_f = self._d1[:p], self._d1[p:]
+        self.sddot, self.udot = self._d2[:p], self._d2[p:]
+
+    def _start_control(self, s: np.ndarray) -> None:
+        if self.initial_jacobian is not None:
+            J0 = self.initial_jacobian.copy()
+            dR = np.zeros((0, N_INPUTS))
+        else:
+            self._explore_s.append(s)
+            self._explore_r.append(self._r.copy())
+            S = np.asarray(self._explore_s)
+            R = np.asarray(self._explore_r)
+            J0 = fit_jacobian_least_squares(S - S.mean(axis=0), R - R.mean(axis=0))
+            dR = np.diff(R, axis=0)  # the applied per-step displacements u_k dt
+        self._J = J0
+        self._controlling = True
+        self._explore_s, self._explore_r = [], []
+        self._initialise(J0, dR)
+
+    def _output(self, u: np.ndarray) -> np.ndarray:
+        """Saturate (uniform scaling), convert to an action and remember what the env will apply."""
+        u = np.asarray(u, dtype=np.float64)
+        if u.shape != (N_INPUTS,) or not np.isfinite(u).all():
+            u = np.zeros(N_INPUTS)
+        ratio = float(np.max(np.abs(u) / self.velocity_limits))
+        if ratio > 1.0:
+            u = u / ratio
+        action = velocity_to_action(u, self.velocity_limits)
+        applied = action.astype(np.float64) * self.velocity_limits
+        self._u2 = self._u1
+        self._u1 = applied
+        self._r = self._r + applied * self.control_dt
+        return action
+
+    # ------------------------------------------------------------------ subclass hooks
+    def _initialise(self, J0: np.ndarray, dR: np.ndarray) -> None:
+        """Start the estimator from ``J0``; ``dR`` holds the exploratory per-step displacements."""
+
+    def _update_estimate(self) -> None:
+        """Update ``self._J`` from this step's signals (called on every control step but the first)."""
+
+    def _control(self) -> np.ndarray:
+        """The velocity command ``u_k`` (SI, unsaturated) from this step's signals."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ helpers for the laws
+    def _pinv(self, b: np.ndarray) -> np.ndarray:
+        """``J^+ b`` weighted by the limits: ``L (J L)^+ b`` with ``L = diag(velocity_limits)``."""
+        lim = self.velocity_limits
+        return lim * damped_pinv_solve(self._J * lim, b, self.damping)
+
+    def _set_jacobian(self, J: np.ndarray) -> None:
+        """Accept a new estimate only if it is finite (keeps ``J`` NaN-free)."""
+        if np.isfinite(J).all():
+            self._J = J

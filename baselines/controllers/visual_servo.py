@@ -1,0 +1,158 @@
+"""Classical visual servoing over an online Jacobian estimate (RLS or Kalman)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from baselines.controllers.base import N_FEATURES, N_INPUTS, ShapeServoController, _check_float
+from baselines.controllers.estimators import KalmanEstimator, RLSEstimator
+
+__all__ = ["LKF", "RLS"]
+
+_INFO_FLOOR = 1e-12
+
+
+class _VisualServo(ShapeServoController):
+    """``u_k = -k J_k^+ e1_k``, saturated; ``J_k`` from ``(ds, u_{k-1} dt)`` every step."""
+
+    def __init__(self, *, gain: float = 2.0, **kwargs: Any) -> None:
+        self.gain = _check_float(gain, "gain")
+        super().__init__(**kwargs)
+
+    def _make_estimator(self) -> RLSEstimator | KalmanEstimator:
+        raise NotImplementedError
+
+    def _reset_law(self) -> None:
+        self.estimator = self._make_estimator()
+
+    def _initialise(self, J0: np.ndarray, dR: np.ndarray) -> None:
+        # Continue as if the exploratory pairs had been processed: P0 = (sum dr dr^T)^{-1}, capped.
+        est = self.estimator
+        if dR.shape[0]:
+            info = dR.T @ dR + _INFO_FLOOR * np.eye(N_INPUTS)
+            P0 = self._covariance_scale() * np.linalg.inv(info)
+            tr = float(np.trace(P0))
+            cap = min(est.trace_max, N_INPUTS * est.p0)
+            if tr > cap:
+                P0 *= cap / tr
+            est.reset(J0, P0)
+        else:
+            est.reset(J0)
+
+    def _covariance_scale(self) -> float:
+        return 1.0
+
+    def _update_estimate(self) -> None:
+        self.e2 = self.sdot - self._J @ self.u_f  # prediction error of J_{k-1}, for monitoring only
+        if self.estimator.update(self.ds, self.dr):
+            self._set_jacobian(self.estimator.jacobian)
+
+    def _control(self) -> np.ndarray:
+        return -self.gain * self._pinv(self.e1)
+
+
+class RLS(_VisualServo):
+    """Visual servoing with a recursive-least-squares Jacobian (Hosoda & Asada 1994).
+
+    Law (every control step ``k``, after the exploration)::
+
+        J_k = RLS(J_{k-1}; ds = s_k - s_{k-1}, dr = u_{k-1} dt)
+        u_k = sat(-k J_k^+ (s_k - s_d))
+
+    ``J^+`` is the damped pseudo-inverse; the estimator starts from the exploration fit ``J(0)``
+    with ``P0 = (sum dr dr^T)^{-1}`` over the exploratory steps (as if it had processed them),
+    bounded by ``n p0``.
+
+    Parameters
+    ----------
+    gain : float
+        ``k`` (1/s); default 2.
+    forgetting : float
+        RLS ``lambda``; default 0.99.
+    p0 : float
+        RLS covariance scale (1/m^2); default 1e4; also the bound ``trace(P0) <= 6 p0``.
+    trace_max : float or None
+        Bound on ``trace(P)``; default ``6e5``.
+    min_step : float
+        Skip updates for ``||u_{k-1} dt|| <`` this (m, rad); default 1e-6.
+    **kwargs
+        Those of :class:`~baselines.controllers.base.ShapeServoController`.
+
+    """
+
+    def __init__(
+        self,
+        *,
+        gain: float = 2.0,
+        forgetting: float = 0.99,
+        p0: float = 1e4,
+        trace_max: float | None = None,
+        min_step: float = 1e-6,
+        **kwargs: Any,
+    ) -> None:
+        self._est_kwargs = {"forgetting": forgetting, "p0": p0, "trace_max": trace_max, "min_step": min_step}
+        RLSEstimator(N_FEATURES, N_INPUTS, **self._est_kwargs)  # validate now
+        super().__init__(gain=gain, **kwargs)
+
+    def _make_estimator(self) -> RLSEstimator:
+        return RLSEstimator(N_FEATURES, N_INPUTS, **self._est_kwargs)
+
+
+class LKF(_VisualServo):
+    """Visual servoing with a linear-Kalman-filter Jacobian (Qian & Su 2002).
+
+    Law (every control step ``k``, after the exploration)::
+
+        J_k = KF(J_{k-1}; ds = (I kron dr^T) vec(J) + v, dr = u_{k-1} dt; Q = q I, R = r I)
+        u_k = sat(-k J_k^+ (s_k - s_d))
+
+    The filter starts from the exploration fit ``J(0)`` with block covariance
+    ``Pb0 = r (sum dr dr^T)^{-1}`` over the exploratory steps, bounded by ``n p0``.
+
+    Parameters
+    ----------
+    gain : float
+        ``k`` (1/s); default 2.
+    process_noise : float
+        ``q`` per step (feature^2/m^2); default 1e-3.
+    measurement_noise : float
+        ``r`` (feature^2); default 4e-6.
+    p0 : float
+        Default block covariance scale; default 1e2.
+    trace_max : float or None
+        Bound on the block trace; default ``6e3``.
+    min_step : float
+        Skip corrections for ``||u_{k-1} dt|| <`` this; default 1e-6.
+    **kwargs
+        Those of :class:`~baselines.controllers.base.ShapeServoController`.
+
+    """
+
+    def __init__(
+        self,
+        *,
+        gain: float = 2.0,
+        process_noise: float = 1e-3,
+        measurement_noise: float = 4e-6,
+        p0: float = 1e2,
+        trace_max: float | None = None,
+        min_step: float = 1e-6,
+        **kwargs: Any,
+    ) -> None:
+        self._est_kwargs = {
+            "process_noise": process_noise,
+            "measurement_noise": measurement_noise,
+            "p0": p0,
+            "trace_max": trace_max,
+            "min_step": min_step,
+        }
+        KalmanEstimator(N_FEATURES, N_INPUTS, **self._est_kwargs)  # validate now
+        super().__init__(gain=gain, **kwargs)
+
+    def _make_estimator(self) -> KalmanEstimator:
+        return KalmanEstimator(N_FEATURES, N_INPUTS, **self._est_kwargs)
+
+    def _covariance_scale(self) -> float:
+        return self.estimator.measurement_noise

@@ -1,0 +1,292 @@
+"""The four reference controllers on synthetic linear plants ``s_{k+1} = s_k + J u_k dt``."""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+from baselines.controllers import (
+    CONTROLLERS,
+    FTSMC,
+    LKF,
+    LSMC,
+    RLS,
+    ShapeServoController,
+    damped_pinv_solve,
+)
+
+DT = 1 / 30
+LIMITS = np.array([0.06, 0.06, 0.2, 0.06, 0.06, 0.2])
+NAMES = list(CONTROLLERS)
+
+
+def well_conditioned_jacobian(seed: int = 0) -> np.ndarray:
+    """A rank-6 (10, 6) J; full action moves the features by 0.1 to 0.3 per second."""
+    rng = np.random.default_rng(seed)
+    U = np.linalg.qr(rng.normal(size=(10, 6)))[0]
+    V = np.linalg.qr(rng.normal(size=(6, 6)))[0]
+    Jn = U @ np.diag([0.3, 0.25, 0.2, 0.15, 0.12, 0.1]) @ V.T  # feature/s per unit action
+    return Jn / LIMITS  # features per m (per rad for columns 2 and 5)
+
+
+def rigid_box_jacobian() -> np.ndarray:
+    """RigidBox-like: the shape rows s1..s7 do not depend on u; s8, s9, s10 do."""
+    J = np.zeros((10, 6))
+    J[7] = [1.25, 0, 0, 1.25, 0, 0]  # centroid x: 2 * 800 / 640 / 2 per gripper (per m)
+    J[8] = [0, 1.67, 0, 0, 1.67, 0]  # centroid y
+    J[9] = [0, -0.8, 0.05, 0, 0.8, 0.05]  # principal angle / pi
+    return J
+
+
+def obs(s: np.ndarray, s_d: np.ndarray) -> dict[str, np.ndarray]:
+    return {
+        "observation": np.concatenate((s, np.zeros(6))).astype(np.float32),
+        "achieved_goal": s.astype(np.float32),
+        "desired_goal": s_d.astype(np.float32),
+    }
+
+
+def rollout(policy, J, s0, s_d, steps, noise=0.0, seed=0):
+    """Closed loop on the linear plant; returns true errors, actions and the policy's ||e2||."""
+    rng = np.random.default_rng(seed)
+    s = s0.copy()
+    errors, actions, e2 = [], [], []
+    for _ in range(steps):
+        a, _ = policy.predict(obs(s + noise * rng.normal(size=10), s_d))
+        actions.append(a)
+        s = s + J @ (a.astype(np.float64) * LIMITS) * DT
+        errors.append(np.linalg.norm(s - s_d))
+        e2.append(np.linalg.norm(getattr(policy, "e2", np.zeros(1))))
+    return np.array(errors), np.array(actions), np.array(e2)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reaches_goal_on_well_conditioned_plant(name):
+    J = well_conditioned_jacobian(0)
+    s0 = np.random.default_rng(1).uniform(-0.3, 0.3, 10)
+    du = np.array([0.04, -0.03, 0.2, -0.02, 0.05, -0.15])  # reachable: s_d = s0 + J du
+    s_d = s0 + J @ du
+    policy = CONTROLLERS[name]()
+    errors, actions, _ = rollout(policy, J, s0, s_d, steps=300, noise=5e-4)
+    assert errors[0] > 0.2
+    reached = np.flatnonzero(errors < 0.02)
+    assert reached.size and reached[0] < 250, f"{name}: min error {errors.min():.4f}"
+    assert np.all(errors[-30:] < 0.02)
+    assert np.all(np.abs(actions) <= 1.0) and actions.dtype == np.float32
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reaches_goal_on_rank_deficient_rigid_box(name):
+    J = rigid_box_jacobian()
+    s0 = np.random.default_rng(2).uniform(-0.3, 0.3, 10)
+    du = np.array([0.05, -0.04, 0.1, 0.05, -0.02, 0.1])
+    s_d = s0 + J @ du  # goal differs only in s8, s9, s10
+    assert np.allclose((s_d - s0)[:7], 0.0)
+    policy = CONTROLLERS[name]()
+    errors, _, _ = rollout(policy, J, s0, s_d, steps=300, noise=5e-4, seed=3)
+    reached = np.flatnonzero(errors < 0.02)
+    assert reached.size and reached[0] < 250, f"{name}: min error {errors.min():.4f}"
+    assert np.all(errors[-30:] < 0.02)
+
+
+@pytest.mark.parametrize("cls", [LSMC, FTSMC])
+def test_sliding_mode_estimate_reduces_e2(cls):
+    """Open loop (paper Sect. VI-B): a smooth prescribed motion from a J(0) 30 % wrong."""
+    rng = np.random.default_rng(4)
+    J = well_conditioned_jacobian(4)
+    policy = cls(initial_jacobian=J * (1 + 0.3 * rng.normal(size=J.shape)))
+    w, phase = rng.uniform(0.5, 2.0, 6), rng.uniform(0, 2 * np.pi, 6)
+    s, s_d = np.zeros(10), np.zeros(10)
+    e2, rel = [], []
+    for k in range(900):
+        u = 0.6 * LIMITS * np.sin(w * k * DT + phase)
+        a = policy.observe(obs(s + 2e-4 * rng.normal(size=10), s_d), u)
+        s = s + J @ (a.astype(np.float64) * LIMITS) * DT
+        e2.append(np.linalg.norm(policy.e2))
+        rel.append(np.linalg.norm(policy.jacobian - J) / np.linalg.norm(J))
+    e2 = np.array(e2)
+    assert e2[-150:].mean() < 0.5 * e2[2:8].mean()
+    assert rel[-1] < 0.75 * rel[0]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_exploration_schedule_and_initial_fit(name):
+    J = well_conditioned_jacobian(5)
+    policy = CONTROLLERS[name]()
+    n = policy.exploration_steps
+    s, s_d = np.zeros(10), np.ones(10)
+    actions = []
+    for _ in range(24 * n):
+        assert policy.is_exploring
+        a, _ = policy.predict(obs(s, s_d))
+        actions.append(a)
+        s = s + J @ (a.astype(np.float64) * LIMITS) * DT
+    actions = np.array(actions)
+    amp = np.float32(policy.exploration_amplitude)
+    stroke = np.concatenate((np.ones(n), -np.ones(2 * n), np.ones(n)))
+    for j in range(6):
+        block = actions[4 * n * j : 4 * n * (j + 1)]
+        np.testing.assert_array_equal(block[:, j], amp * stroke)
+        assert np.all(np.delete(block, j, axis=1) == 0)
+    np.testing.assert_allclose(actions.sum(axis=0), 0.0)  # the grippers come back
+    policy.predict(obs(s, s_d))
+    assert not policy.is_exploring
+    # noise-free linear plant: the least-squares J(0) is exact (float32 observations aside)
+    assert np.linalg.norm(policy.jacobian - J) / np.linalg.norm(J) < 1e-3
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("case", ["zero_plant", "at_goal", "huge", "random", "rank_deficient"])
+def test_degenerate_inputs_give_bounded_finite_actions(name, case):
+    rng = np.random.default_rng(8)
+    policy = CONTROLLERS[name]()
+    J = {"zero_plant": np.zeros((10, 6)), "rank_deficient": rigid_box_jacobian()}.get(case)
+    s, s_d = rng.uniform(-1, 1, 10), rng.uniform(-1, 1, 10)
+    for k in range(150):
+        if case == "at_goal":
+            o = obs(s_d, s_d)
+        elif case == "huge":
+            o = obs(rng.choice([-1e30, 1e30], 10) * (k % 3), -s_d * 1e20)
+        elif case == "random":
+            o = obs(rng.uniform(-1, 1, 10), s_d)
+        else:
+            o = obs(s, s_d)
+        a, state = policy.predict(o)
+        assert state is None
+        assert a.shape == (6,) and a.dtype == np.float32
+        assert np.isfinite(a).all() and np.all(np.abs(a) <= 1.0)
+        assert np.isfinite(policy.jacobian).all()
+        if J is not None:
+            s = s + J @ (a.astype(np.float64) * LIMITS) * DT
+    if case == "at_goal":  # the exploration transient has died out: the policy stands still
+        assert np.abs(a).max() < 1e-3
+        np.testing.assert_allclose(policy.last_velocity, a.astype(np.float64) * LIMITS)
+
+
+def test_damped_pinv_solve_degenerate():
+    np.testing.assert_array_equal(damped_pinv_solve(np.zeros((10, 6)), np.ones(10), 0.05), np.zeros(6))
+    J = rigid_box_jacobian()
+    x = damped_pinv_solve(J, np.ones(10), 0.05)
+    assert np.isfinite(x).all()
+    full = well_conditioned_jacobian(1)
+    b = full @ np.arange(6.0)
+    np.testing.assert_allclose(damped_pinv_solve(full, b, 0.0), np.arange(6.0), atol=1e-6)
+
+
+@pytest.mark.parametrize("cls", list(CONTROLLERS.values()))
+def test_unknown_keyword_raises_type_error(cls):
+    with pytest.raises(TypeError):
+        cls(gian=1.0)
+    env = types.SimpleNamespace(unwrapped=types.SimpleNamespace(control_dt=0.05, velocity_limits=LIMITS * 2))
+    with pytest.raises(TypeError):
+        cls.from_env(env, bogus=1)
+    with pytest.raises(TypeError):
+        cls.from_env(env, control_dt=0.1)  # taken from the env, not twice
+
+
+@pytest.mark.parametrize("cls", list(CONTROLLERS.values()))
+def test_from_env_reads_dt_and_limits_only(cls):
+    env = types.SimpleNamespace(unwrapped=types.SimpleNamespace(control_dt=0.05, velocity_limits=LIMITS * 2))
+    policy = cls.from_env(env, exploration_steps=1)
+    assert policy.control_dt == 0.05
+    np.testing.assert_array_equal(policy.velocity_limits, LIMITS * 2)
+    assert isinstance(policy, ShapeServoController)
+
+
+@pytest.mark.parametrize("cls", list(CONTROLLERS.values()))
+def test_dimension_errors_name_the_argument(cls):
+    policy = cls()
+    good = obs(np.zeros(10), np.ones(10))
+    with pytest.raises(ValueError, match="achieved_goal"):
+        policy.predict({**good, "achieved_goal": np.zeros(9, np.float32)})
+    with pytest.raises(ValueError, match="desired_goal"):
+        policy.predict({**good, "desired_goal": np.zeros((2, 10), np.float32)})
+    with pytest.raises(ValueError, match="desired_goal"):
+        policy.predict({"achieved_goal": good["achieved_goal"]})
+    with pytest.raises(ValueError, match="achieved_goal"):
+        policy.predict({**good, "achieved_goal": np.full(10, np.nan, np.float32)})
+    with pytest.raises(TypeError, match="observation"):
+        policy.predict(np.zeros(10))
+    with pytest.raises(ValueError, match="initial_jacobian"):
+        cls(initial_jacobian=np.zeros((6, 10)))
+    with pytest.raises(ValueError, match="velocity_limits"):
+        cls(velocity_limits=np.ones(5))
+    with pytest.raises(ValueError, match="control_dt"):
+        cls(control_dt=0.0)
+    with pytest.raises(ValueError, match="exploration_steps"):
+        cls(exploration_steps=0)
+    with pytest.raises(ValueError, match="velocity"):
+        policy.observe(good, np.zeros(5))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"p1": 1.0}, "p1"),
+        ({"p1": 2.0}, "p1"),
+        ({"p2": 0.5}, "p2"),
+        ({"q1": 1.4}, "q1"),
+        ({"p2": 1.8, "q2": 1.8}, "q2"),
+        ({"a1": 0.0}, "a1"),
+        ({"eps2": -1.0}, "eps2"),
+        ({"phi1": -0.1}, "phi1"),
+        ({"chi": 0.0}, "chi"),
+    ],
+)
+def test_ftsmc_parameter_ranges(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        FTSMC(**kwargs)
+
+
+def test_lsmc_gain_shapes():
+    LSMC(k1=np.full(10, 5.0), k2=3.0 * np.eye(10))
+    with pytest.raises(ValueError, match="k1"):
+        LSMC(k1=np.ones(6))
+    with pytest.raises(ValueError, match="k2"):
+        LSMC(k2=-np.eye(10))
+    with pytest.raises(ValueError, match="gain"):
+        RLS(gain=0.0)
+    with pytest.raises(ValueError, match="process_noise"):
+        LKF(process_noise=-1.0)
+
+
+def test_episode_start_and_goal_change_reset():
+    policy = FTSMC()
+    s, g = np.zeros(10), np.ones(10)
+    first = [policy.predict(obs(s, g))[0] for _ in range(5)]
+    assert policy.step_count == 5
+    a, _ = policy.predict(obs(s, g), episode_start=np.array([True]))
+    assert policy.step_count == 1
+    np.testing.assert_array_equal(a, first[0])  # exploration restarted
+    policy.predict(obs(s, g))
+    policy.predict(obs(s, -g))  # a new goal is a new episode
+    assert policy.step_count == 1
+    jumpy = RLS(jump_threshold=0.5)
+    jumpy.predict(obs(s, g))
+    jumpy.predict(obs(s + 1.0, g))
+    assert jumpy.step_count == 1
+
+
+def test_batch_of_one_and_last_velocity():
+    policy = RLS()
+    o = {k: v[None, :] for k, v in obs(np.zeros(10), np.ones(10)).items()}
+    a, _ = policy.predict(o)
+    assert a.shape == (1, 6)
+    np.testing.assert_array_equal(policy.last_velocity, a[0].astype(np.float64) * LIMITS)
+
+
+def test_saturation_keeps_direction():
+    J = well_conditioned_jacobian(2)
+    policy = RLS(initial_jacobian=J, gain=100.0)
+    s_d = J @ np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])
+    a, _ = policy.predict(obs(np.zeros(10), s_d))
+    u_raw = 100.0 * np.linalg.lstsq(J * LIMITS, s_d, rcond=None)[0]  # unsaturated, in action units
+    assert np.abs(a).max() == pytest.approx(1.0)
+    np.testing.assert_allclose(a / np.linalg.norm(a), u_raw / np.linalg.norm(u_raw), atol=0.05)
+
+
+def test_controllers_registry():
+    assert list(CONTROLLERS) == ["RLS", "LKF", "LSMC", "FTSMC"]
+    assert all(issubclass(c, ShapeServoController) for c in CONTROLLERS.values())
