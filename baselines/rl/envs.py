@@ -1,0 +1,127 @@
+"""Environment factories for training: ids, Monitor, vectorised envs, observation normalisation, seeds.
+
+Training envs are seeded away from the evaluation tasks: the evaluation harness resets task ``i`` with seed
+``1000 + i`` (:func:`baselines.evaluation.task_seeds`), while training env ``rank`` of a run with seed
+``seed`` starting at timestep ``t`` is reset first with :func:`train_env_seed` ``(seed, t) + rank``, a
+32-bit number drawn by NumPy's ``SeedSequence`` (later resets continue each env's own generator).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
+
+import shapeservo_gym
+
+VEC_ENV_KINDS = ("auto", "dummy", "subproc")
+#: Observation keys normalised by ``normalize=True`` (all of them; see :mod:`baselines.rl.hyperparams`).
+NORM_OBS_KEYS = ("observation", "achieved_goal", "desired_goal")
+
+
+def resolve_env_id(env: str) -> str:
+    """``"ElasticCable"`` or ``"ShapeServo/ElasticCable-v0"`` -> the registered id; else ``ValueError``."""
+    if env in shapeservo_gym.ENV_IDS:
+        return env
+    if env in shapeservo_gym.OBJECT_NAMES:
+        return shapeservo_gym.ENV_IDS[shapeservo_gym.OBJECT_NAMES.index(env)]
+    raise ValueError(
+        f"unknown environment {env!r}; known: {', '.join(shapeservo_gym.OBJECT_NAMES)} "
+        f"(or the full ids {', '.join(shapeservo_gym.ENV_IDS)})"
+    )
+
+
+def object_name(env: str) -> str:
+    """The object name of an id or name: ``"ShapeServo/ElasticCable-v0"`` -> ``"ElasticCable"``."""
+    return shapeservo_gym.OBJECT_NAMES[shapeservo_gym.ENV_IDS.index(resolve_env_id(env))]
+
+
+def train_env_seed(seed: int, start_timestep: int = 0) -> int:
+    """Reset seed of training env 0 for a run ``seed`` (re)started at ``start_timestep``; rank r adds r."""
+    return int(np.random.SeedSequence([int(seed), int(start_timestep)]).generate_state(1)[0] >> 1)
+
+
+def _build_monitored_env(
+    env_id: str, rank: int, env_kwargs: dict[str, Any], monitor_dir: Path | None, append_monitor: bool
+) -> gym.Env:
+    env = gym.make(env_id, **env_kwargs)
+    filename = None if monitor_dir is None else str(Path(monitor_dir) / str(rank))
+    return Monitor(env, filename=filename, info_keywords=("is_success",), override_existing=not append_monitor)
+
+
+def make_env(
+    env_id: str,
+    rank: int = 0,
+    *,
+    env_kwargs: dict[str, Any] | None = None,
+    monitor_dir: Path | None = None,
+    append_monitor: bool = False,
+) -> Callable[[], gym.Env]:
+    """A picklable thunk building ``gym.make(env_id, **env_kwargs)`` wrapped in SB3's ``Monitor``.
+
+    The Monitor records ``is_success`` at episode end; with ``monitor_dir`` it writes
+    ``monitor_dir/<rank>.monitor.csv`` (appending to it when ``append_monitor``, for resumed runs). The thunk
+    is a ``functools.partial`` of a function of this module, so a ``SubprocVecEnv`` worker that unpickles it
+    imports this module and with it ``shapeservo_gym``, which registers the ids.
+    """
+    return functools.partial(
+        _build_monitored_env,
+        resolve_env_id(env_id),
+        rank,
+        dict(env_kwargs or {}),
+        monitor_dir,
+        append_monitor,
+    )
+
+
+def make_vec_env(
+    env_id: str,
+    n_envs: int = 1,
+    *,
+    env_kwargs: dict[str, Any] | None = None,
+    monitor_dir: Path | None = None,
+    append_monitor: bool = False,
+    vec_env: str = "auto",
+    normalize: bool | dict[str, Any] = False,
+    gamma: float = 0.99,
+) -> VecEnv:
+    """``n_envs`` Monitor-wrapped envs in a ``DummyVecEnv`` or ``SubprocVecEnv``, optionally normalised.
+
+    ``vec_env="auto"`` picks ``SubprocVecEnv`` when ``n_envs > 1``. ``normalize=True`` means
+    ``VecNormalize(norm_obs=True, norm_reward=False, norm_obs_keys=NORM_OBS_KEYS, gamma=gamma)``; a dict
+    overrides those keyword arguments. The envs are not seeded here: call ``venv.seed(...)`` before reset.
+    """
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+    if vec_env not in VEC_ENV_KINDS:
+        raise ValueError(f"vec_env must be one of {VEC_ENV_KINDS}, got {vec_env!r}")
+    thunks = [
+        make_env(env_id, rank, env_kwargs=env_kwargs, monitor_dir=monitor_dir, append_monitor=append_monitor)
+        for rank in range(n_envs)
+    ]
+    if monitor_dir is not None:
+        Path(monitor_dir).mkdir(parents=True, exist_ok=True)
+    subproc = vec_env == "subproc" or (vec_env == "auto" and n_envs > 1)
+    venv: VecEnv = SubprocVecEnv(thunks) if subproc else DummyVecEnv(thunks)
+    return normalize_vec_env(venv, normalize, gamma) if normalize else venv
+
+
+def normalize_vec_env(venv: VecEnv, normalize: bool | dict[str, Any] = True, gamma: float = 0.99) -> VecNormalize:
+    """``VecNormalize(norm_obs=True, norm_reward=False, norm_obs_keys=NORM_OBS_KEYS, gamma=gamma)`` around
+    ``venv``; a dict ``normalize`` overrides those keyword arguments.
+    """
+    kwargs: dict[str, Any] = {
+        "norm_obs": True,
+        "norm_reward": False,
+        "norm_obs_keys": list(NORM_OBS_KEYS),
+        "gamma": gamma,
+    }
+    if isinstance(normalize, dict):
+        kwargs.update(normalize)
+    return VecNormalize(venv, **kwargs)

@@ -1,0 +1,371 @@
+"""Score trained agents beside the reference controllers and write the RL report (``docs/rl.md``).
+
+Every trained run found under the runs folder (its ``final_model.zip``: the model after its whole budget,
+never one picked on the task seeds) and every reference controller is scored through
+:func:`baselines.evaluation.run_episode` on the *default* env of each object and the same task seeds
+(:func:`baselines.evaluation.task_seeds`), so the table columns are the controllers' (T_max, t_d, t_s, IAE,
+success, final ||e1||, contour distance). An agent's cell is the mean ± std over all (training seed, task
+seed) episodes. Learning curves come from the runs' ``eval.csv``: per training seed the mean over the task
+seeds, then mean ± std over training seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from tqdm import tqdm
+
+from baselines import reporting
+from baselines.evaluation import run_episode, task_seeds
+from baselines.rl.agent import DISPLAY_NAMES, load_agent
+from baselines.rl.envs import object_name
+from baselines.rl.hyperparams import ALGO_NAMES
+from baselines.rl.layout import RunLayout, find_runs
+from baselines.rl.training import machine
+
+#: The reference controllers, in the paper's order.
+REFERENCE_CONTROLLERS = ("FTSMC", "LSMC", "RLS", "LKF")
+
+
+def _controllers() -> dict[str, Any]:
+    """``baselines.controllers.CONTROLLERS``, imported only when controllers are asked for."""
+    from baselines.controllers import CONTROLLERS
+
+    return CONTROLLERS
+
+
+def _score_job(job: tuple[str, str, str, int, int | None]) -> dict[str, Any]:
+    """One episode: ``("agent", run_folder, env_id, seed, max_steps)`` or ``("controller", name, ...)``."""
+    kind, what, env_id, seed, max_steps = job
+    env = gym.make(env_id)
+    try:
+        if kind == "agent":
+            policy = load_agent(what, env_id)
+            config = json.loads(RunLayout(Path(what)).config.read_text())
+            name, extra = policy.name, {"train_seed": config["seed"], "algo": config["algo"]}
+        else:
+            policy = _controllers()[what].from_env(env)
+            name, extra = what, {}
+        t0 = time.perf_counter()
+        record = run_episode(env, policy, seed, policy_name=name, max_steps=max_steps)
+        wall = time.perf_counter() - t0
+    finally:
+        env.close()
+    row = record.summary()
+    row.update(extra, wall_s=wall, kind=kind)
+    curves = {
+        "errors": record.errors,
+        "velocities": record.velocities,
+        "contours": record.contours,
+        "goal_contour": record.goal_contour,
+        "dt": record.dt,
+        "tolerance": record.tolerance,
+        "seed": seed,
+        "success": record.success,
+        "failure": record.failure,
+        "steps": record.steps,
+    }
+    return {"row": row, "curves": curves}
+
+
+def read_eval_csv(path: Path) -> dict[int, dict[str, float]]:
+    """``eval.csv`` -> timestep -> mean over task seeds of ``success`` and ``final_error``."""
+    groups: dict[int, list[dict[str, str]]] = defaultdict(list)
+    with Path(path).open(newline="") as fh:
+        for row in csv.DictReader(fh):
+            groups[int(row["timesteps"])].append(row)
+    return {
+        t: {
+            "success": float(np.mean([float(r["success"]) for r in rows])),
+            "final_error": float(np.mean([float(r["final_error"]) for r in rows])),
+        }
+        for t, rows in sorted(groups.items())
+    }
+
+
+def learning_curve(runs: list[dict[int, dict[str, float]]], key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and std over runs of ``key`` on a common timestep grid (linear between evaluations)."""
+    runs = [r for r in runs if r]
+    if not runs:
+        return np.empty(0), np.empty(0), np.empty(0)
+    end = min(max(r) for r in runs)
+    grid = np.array(sorted({t for r in runs for t in r if t <= end}), dtype=float)
+    values = np.array([np.interp(grid, list(r), [v[key] for v in r.values()]) for r in runs])
+    return grid, values.mean(axis=0), values.std(axis=0)
+
+
+def plot_learning_curves(
+    env_id: str,
+    curves: dict[str, list[dict[int, dict[str, float]]]],
+    path: Path,
+    reference: dict[str, float] | None = None,
+    tolerance: float | None = None,
+) -> None:
+    """Success rate and mean final ``||e1||`` against env steps, one line per algorithm (mean ± std over
+    training seeds); the controllers' mean final ``||e1||`` as dashed lines in ``reference``.
+    """
+    import matplotlib.pyplot as plt  # reporting has already selected the Agg backend
+
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
+    for label, runs in curves.items():
+        for ax, key in ((ax0, "success"), (ax1, "final_error")):
+            grid, mean, std = learning_curve(runs, key)
+            if not len(grid):
+                continue
+            (line,) = ax.plot(grid, mean, label=f"{label} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
+            ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    for name, value in (reference or {}).items():
+        ax1.axhline(value, ls="--", lw=0.9, color=reporting.POLICY_COLORS.get(name), label=name)
+    if tolerance is not None:
+        ax1.axhline(tolerance, ls=":", color="k", lw=0.9, label="success tolerance")
+    ax0.set_ylim(-0.05, 1.05)
+    ax0.set_ylabel("success rate on the task seeds")
+    ax1.set_yscale("log")
+    ax1.set_ylabel("mean final ||e1||")
+    for ax in (ax0, ax1):
+        ax.set_xlabel("env steps")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{env_id}: learning curves (mean ± std over training seeds)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _load_runs(runs_root: Path, objects: list[str] | None, algos: list[str] | None) -> list[dict[str, Any]]:
+    found = []
+    for layout in find_runs(runs_root):
+        config = json.loads(layout.config.read_text())
+        if objects and object_name(config["env_id"]) not in objects:
+            continue
+        if algos and config["algo"] not in algos:
+            continue
+        if not layout.final_model.exists():
+            print(f"skipping {layout.root}: no final_model.zip (unfinished; continue it with --resume)")
+            continue
+        info = json.loads(layout.train_info.read_text()) if layout.train_info.exists() else {}
+        found.append({"layout": layout, "config": config, "train": info})
+    return found
+
+
+def run_report(
+    runs_root: Path,
+    out: Path,
+    report: Path | None = None,
+    *,
+    n_seeds: int = 10,
+    controllers: list[str] | None = None,
+    objects: list[str] | None = None,
+    algos: list[str] | None = None,
+    max_steps: int | None = None,
+    workers: int = 1,
+    progress: bool = True,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Score the runs under ``runs_root`` and the ``controllers``; write ``out/`` and the Markdown ``report``.
+
+    ``controllers=None`` means all four reference controllers; ``[]`` none. ``max_steps`` caps every episode
+    (for quick checks only: the report says so). ``command`` is quoted in the report.
+    Returns ``{"rows", "stats", "wall_s", "runs"}``.
+    """
+    for algo in algos or []:
+        if algo not in ALGO_NAMES:
+            raise ValueError(f"unknown algorithm {algo!r}; known: {', '.join(ALGO_NAMES)}")
+    runs = _load_runs(Path(runs_root), objects, algos)
+    if not runs:
+        raise FileNotFoundError(f"no finished runs under {runs_root}: train some with scripts/train.py first")
+    controllers = list(REFERENCE_CONTROLLERS) if controllers is None else list(controllers)
+    if controllers:
+        unknown = sorted(set(controllers) - set(_controllers()))
+        if unknown:
+            raise ValueError(f"unknown controller(s) {unknown}; known: {sorted(_controllers())}")
+    seeds = task_seeds(n_seeds)
+    env_ids = sorted({r["config"]["env_id"] for r in runs}, key=lambda e: object_name(e))
+    jobs = [
+        ("controller", name, env_id, seed, max_steps) for env_id in env_ids for name in controllers for seed in seeds
+    ]
+    jobs += [("agent", str(r["layout"].root), r["config"]["env_id"], seed, max_steps) for r in runs for seed in seeds]
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    results = _run_jobs(jobs, workers, progress)
+    wall = time.perf_counter() - t0
+
+    rows = [r["row"] for r in results]
+    reporting.write_csv(rows, out / "metrics.csv")
+    stats = reporting.aggregate(rows)
+    agent_names = [DISPLAY_NAMES[a] for a in ALGO_NAMES if any(r["config"]["algo"] == a for r in runs)]
+    tables = {
+        env_id: _object_outputs(env_id, runs, results, stats, controllers + agent_names, seeds[0], out)
+        for env_id in env_ids
+    }
+    meta = {
+        "command": command or f"python scripts/rl_report.py --runs {runs_root} --out {out} --report {report}",
+        "scoring_wall_s": wall,
+        "workers": workers,
+        "controllers": controllers,
+        "n_seeds": n_seeds,
+        "seeds": seeds,
+        "max_steps": max_steps,
+        "machine": machine(),
+        "runs": [_run_summary(r) for r in runs],
+    }
+    (out / "run.json").write_text(json.dumps(meta, indent=2))
+    if report is not None:
+        write_report(Path(report), out, env_ids, tables, meta)
+    return {"rows": rows, "stats": stats, "wall_s": wall, "runs": meta["runs"]}
+
+
+def _run_jobs(jobs: list[tuple], workers: int, progress: bool) -> list[dict[str, Any]]:
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            iterator = pool.map(_score_job, jobs)
+            return list(tqdm(iterator, total=len(jobs), desc="episodes", disable=not progress))
+    return [_score_job(job) for job in tqdm(jobs, desc="episodes", disable=not progress)]
+
+
+def _object_outputs(
+    env_id: str,
+    runs: list[dict[str, Any]],
+    results: list[dict[str, Any]],
+    stats: dict,
+    policies: list[str],
+    first_seed: int,
+    out: Path,
+) -> str:
+    """Write one object's table, learning curves and error curves (task ``first_seed``); return the table."""
+    name = object_name(env_id)
+    table = reporting.markdown_table(env_id, stats, policies)
+    (out / f"table_{name}.md").write_text(f"### {env_id}\n\n{table}\n")
+    curves: dict[str, list] = defaultdict(list)
+    for r in runs:
+        if r["config"]["env_id"] == env_id and r["layout"].eval_csv.exists():
+            curves[DISPLAY_NAMES[r["config"]["algo"]]].append(read_eval_csv(r["layout"].eval_csv))
+    ours = [res for res in results if res["row"]["env_id"] == env_id]
+    reference = {
+        row["policy"]: stats[(env_id, row["policy"])]["final_error"][0]
+        for row in (res["row"] for res in ours)
+        if row["kind"] == "controller"
+    }
+    tolerance = ours[0]["curves"]["tolerance"] if ours else None
+    plot_learning_curves(env_id, dict(curves), out / f"learning_{name}.png", reference, tolerance)
+    first: dict[str, dict] = {}
+    for res in ours:  # for agents, the first training seed listed
+        if res["row"]["seed"] == first_seed and res["row"]["policy"] not in first:
+            first[res["row"]["policy"]] = res["curves"]
+    reporting.plot_error_curves(env_id, first, out / f"errors_{name}.png")
+    return table
+
+
+def _run_summary(run: dict[str, Any]) -> dict[str, Any]:
+    config, info = run["config"], run["train"]
+    segments = info.get("segments", [])
+    return {
+        "path": str(run["layout"].root),
+        "algo": config["algo"],
+        "env_id": config["env_id"],
+        "seed": config["seed"],
+        "budget": config["steps"],
+        "timesteps": info.get("timesteps"),
+        "wall_s": info.get("total_wall_s"),
+        "env_steps_per_s": segments[-1]["env_steps_per_s"] if segments else None,
+        "n_envs": config["hyperparams"]["n_envs"],
+        "env_kwargs": config["env_kwargs"],
+        "machine": info.get("machine"),
+        "eval": config["eval"],
+    }
+
+
+def _duration(seconds: float | None) -> str:
+    if seconds is None:
+        return "—"
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.1f} min" if seconds < 7200 else f"{seconds / 3600:.2f} h"
+
+
+def _runs_table(runs: list[dict[str, Any]]) -> str:
+    lines = [
+        "| algorithm | object | seed | env steps | wall time | env steps/s (no eval) | n_envs | env kwargs |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in runs:
+        wall = _duration(r["wall_s"])
+        rate = "—" if r["env_steps_per_s"] is None else f"{r['env_steps_per_s']:.0f}"
+        lines.append(
+            f"| {DISPLAY_NAMES[r['algo']]} | {object_name(r['env_id'])} | {r['seed']} | {r['timesteps']} | "
+            f"{wall} | {rate} | {r['n_envs']} | {json.dumps(r['env_kwargs']) if r['env_kwargs'] else '—'} |"
+        )
+    return "\n".join(lines)
+
+
+def write_report(path: Path, out: Path, env_ids: list[str], tables: dict[str, str], meta: dict[str, Any]) -> None:
+    """``docs/rl.md``: budget, seeds, wall times and machines, the tables and the figures."""
+    rel = os.path.relpath(out, path.parent)
+    runs = meta["runs"]
+    budgets = sorted({r["budget"] for r in runs})
+    evals = sorted({(r["eval"]["freq"], len(r["eval"]["seeds"]), r["eval"]["max_steps"]) for r in runs})
+    train_seeds = sorted({r["seed"] for r in runs})
+    machines = sorted({r["machine"] for r in runs if r["machine"]})
+    total_train = sum(r["wall_s"] or 0.0 for r in runs)
+    seeds = meta["seeds"]
+    parts = [
+        "# RL baselines against the reference controllers",
+        "",
+        f"Generated by `{meta['command']}` from the runs of `scripts/train.py`. Do not edit by hand: "
+        "rerun the commands.",
+        "",
+        "## Setup",
+        "",
+        f"- Budget: {', '.join(f'{b:,}' for b in budgets)} env steps per run; training seeds "
+        f"{', '.join(map(str, train_seeds))}; total training wall time {_duration(total_train)}.",
+        f"- Scoring: the final model of every run and the controllers "
+        f"({', '.join(meta['controllers']) or 'none'}) on the default env of each object, task seeds "
+        f"{seeds[0]}-{seeds[-1]} ({len(seeds)} task{'s' if len(seeds) > 1 else ''}, the controllers' seeds), "
+        "deterministic actions; "
+        f"{_duration(meta['scoring_wall_s'])} with {meta['workers']} worker(s).",
+        f"- Training machine(s): {'; '.join(machines) or 'unknown'}. Scoring machine: {meta['machine']}.",
+        "- Hyperparameters: `baselines/rl/hyperparams.py` (observations normalised by `VecNormalize` over "
+        "all three keys; rewards not; HER relabels the raw goals stored in the buffer).",
+        "- Learning curves: during training the deterministic policy was evaluated "
+        + "; ".join(
+            f"every {f:,} env steps on the first {n} task seeds" + (f" (capped at {m} steps)" if m else "")
+            for f, n, m in evals
+        )
+        + ". They are curves only: no model was selected on the task seeds.",
+    ]
+    if meta["max_steps"] is not None:
+        parts.append(f"- **Episodes capped at {meta['max_steps']} steps** (a quick check, not the protocol's 450).")
+    parts += [
+        "",
+        "Each cell is mean ± std over episodes (for an agent: all training seeds x task seeds); t_d and t_s "
+        "over the episodes that reach them (count in brackets when not all).",
+        "",
+        "## Runs",
+        "",
+        _runs_table(runs),
+        "",
+    ]
+    for env_id in env_ids:
+        name = object_name(env_id)
+        parts += [
+            f"## {name}",
+            "",
+            tables[env_id],
+            "",
+            f"![learning curves]({rel}/learning_{name}.png)",
+            "",
+            f"![errors, task seed {seeds[0]}]({rel}/errors_{name}.png)",
+            "",
+        ]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(parts))

@@ -1,0 +1,332 @@
+"""RL baselines: train / save / load / predict for every algorithm, HER relabelling, resume, report.
+
+Every run here is a few hundred steps with [16, 16] networks on 50-step episodes: it tests the plumbing,
+not learning.
+"""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import SAC, HerReplayBuffer
+
+import shapeservo_gym
+from baselines.evaluation import run_episode, task_seeds
+from baselines.rl import (
+    ALGO_NAMES,
+    TrainConfig,
+    get_hyperparams,
+    load_agent,
+    make_vec_env,
+    resolve_env_id,
+    train,
+)
+from baselines.rl.agent import AgentPolicy
+from baselines.rl.callbacks import EVAL_COLUMNS
+from baselines.rl.envs import train_env_seed
+from baselines.rl.hyperparams import check_algo
+from baselines.rl.layout import RunLayout
+from baselines.rl.training import algo_kwargs
+
+ENV = "ShapeServo/ElasticCable-v0"
+EPISODE = 50  # max_episode_steps of the training envs in these tests
+STEPS = 300
+NET = {"net_arch": [16, 16]}
+TINY = {
+    "ppo": {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": NET},
+    "sac": {"learning_starts": 100, "batch_size": 32, "buffer_size": 2_000, "policy_kwargs": NET},
+    "td3": {"learning_starts": 100, "batch_size": 32, "buffer_size": 2_000, "policy_kwargs": NET},
+    "sac_her": {"learning_starts": 100, "batch_size": 32, "buffer_size": 2_000, "policy_kwargs": NET},
+}
+REPO = Path(__file__).resolve().parents[2]
+
+
+def tiny_config(algo, out, **kwargs):
+    defaults = dict(
+        algo=algo, env_id="ElasticCable", steps=STEPS, seed=0, out=out, vec_env="dummy",
+        hyperparams=TINY[algo], env_kwargs={"max_episode_steps": EPISODE}, eval_freq=150, n_eval_seeds=2,
+        eval_max_steps=5, checkpoint_freq=100, progress=False,
+    )
+    defaults.update(kwargs)
+    return TrainConfig(**defaults)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """One tiny run of every algorithm: algo -> TrainResult."""
+    out = tmp_path_factory.mktemp("runs")
+    return {algo: train(tiny_config(algo, out)) for algo in ALGO_NAMES}
+
+
+# ---------------------------------------------------------------------------------------------- validation
+def test_unknown_algo_or_env_raises_value_error(tmp_path):
+    with pytest.raises(ValueError, match="unknown algorithm 'a2c'"):
+        TrainConfig(algo="a2c", env_id="ElasticCable", steps=10, out=tmp_path)
+    with pytest.raises(ValueError, match="unknown environment 'Rope'"):
+        TrainConfig(algo="sac", env_id="Rope", steps=10, out=tmp_path)
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        get_hyperparams("dqn", ENV)
+    with pytest.raises(ValueError, match="unknown environment"):
+        get_hyperparams("sac", "ShapeServo/Rope-v0")
+    with pytest.raises(ValueError, match="unknown hyperparameter"):
+        algo_kwargs("sac", {**get_hyperparams("sac", ENV), "n_step": 3}, 6)
+    with pytest.raises(ValueError, match="steps"):
+        TrainConfig(algo="sac", env_id="ElasticCable", steps=0, out=tmp_path)
+
+
+def test_env_ids_resolve_both_ways():
+    for name, env_id in zip(shapeservo_gym.OBJECT_NAMES, shapeservo_gym.ENV_IDS):
+        assert resolve_env_id(name) == resolve_env_id(env_id) == env_id
+
+
+@pytest.mark.parametrize("algo", ALGO_NAMES)
+def test_hyperparams_are_valid_for_every_id(algo):
+    for env_id in shapeservo_gym.ENV_IDS:
+        hp = get_hyperparams(algo, env_id)
+        kwargs = algo_kwargs(algo, hp, 6)  # raises on a misspelled constructor argument
+        assert kwargs["policy"] == "MultiInputPolicy"
+        assert hp["n_envs"] >= 1
+    hp = get_hyperparams(algo, ENV, {"learning_rate": 1e-5})
+    hp["policy_kwargs"]["net_arch"] = "changed"
+    assert get_hyperparams(algo, ENV)["policy_kwargs"]["net_arch"] != "changed"  # a fresh copy each time
+    assert hp["learning_rate"] == 1e-5
+    assert check_algo(algo) == algo
+
+
+def test_training_env_seeds_avoid_the_task_seeds():
+    seeds = {train_env_seed(s, t) + r for s in range(20) for t in (0, 25_000, 50_000) for r in range(8)}
+    assert not seeds & set(task_seeds(100))
+    assert train_env_seed(0, 0) == train_env_seed(0, 0) != train_env_seed(1, 0)
+
+
+# ------------------------------------------------------------------------------------- train, save, load
+@pytest.mark.parametrize("algo", ALGO_NAMES)
+def test_train_save_load_predict(trained, algo):
+    result = trained[algo]
+    layout = result.layout
+    assert result.timesteps >= STEPS
+    assert layout.final_model.exists()
+    assert (layout.root / "final_vecnormalize.pkl").exists()
+    assert list(layout.tb_dir.glob(f"{algo}_1/events.out.tfevents.*"))
+    assert list(layout.monitor_dir.glob("*.monitor.csv"))
+    config = json.loads(layout.config.read_text())
+    assert config["algo"] == algo and config["hyperparams"]["policy_kwargs"] == NET
+    assert layout.checkpoint_steps()[:3] == [100, 200, 300]
+    buffers = sorted(layout.checkpoint_dir.glob("replay_buffer_*"))
+    assert len(buffers) == (algo != "ppo")  # only the newest buffer is kept, and only off-policy has one
+
+    agent = load_agent(layout.root, ENV)
+    assert isinstance(agent, AgentPolicy) and agent.normalizer is not None
+    assert not agent.normalizer.training
+    env = gym.make(ENV)
+    obs, _ = env.reset(seed=task_seeds(1)[0])
+    action, state = agent.predict(obs, deterministic=True)
+    assert action.shape == (6,) and env.action_space.contains(action.astype(np.float32))
+    assert state is None
+    again, _ = load_agent(layout.final_model).predict(obs, deterministic=True)  # a .zip path works too
+    np.testing.assert_array_equal(action, again)
+
+    record = run_episode(env, agent, task_seeds(1)[0], policy_name=agent.name, max_steps=8)
+    env.close()
+    assert record.steps <= 8 and len(record.errors) == record.steps + 1
+    row = record.summary()
+    assert row["policy"] == agent.name and np.isfinite(row["IAE"])
+
+
+def test_eval_log_has_the_task_seeds_at_start_during_and_end(trained):
+    with trained["sac"].layout.eval_csv.open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert tuple(rows[0]) == EVAL_COLUMNS
+    steps = sorted({int(r["timesteps"]) for r in rows})
+    assert steps == [0, 150, 300]
+    assert {int(r["task_seed"]) for r in rows} == set(task_seeds(2))
+    assert all(float(r["final_error"]) >= 0 for r in rows)
+
+
+def test_load_agent_checks_its_arguments(trained, tmp_path):
+    layout = trained["td3"].layout
+    with pytest.raises(ValueError, match="trained on"):
+        load_agent(layout.root, "RigidBox")
+    with pytest.raises(ValueError, match="trained with 'td3'"):
+        load_agent(layout.root, algo="sac")
+    with pytest.raises(FileNotFoundError):
+        load_agent(tmp_path / "nothing.zip", ENV, algo="sac")
+    # a checkpoint loads with its own statistics
+    model_path, norm_path, _ = layout.checkpoint(200)
+    agent = load_agent(model_path)
+    assert agent.normalizer is not None and norm_path.exists()
+
+
+# --------------------------------------------------------------------------------------------- rewards, HER
+@pytest.mark.parametrize("reward_type", ["dense", "sparse"])
+def test_compute_reward_on_a_batch_equals_the_step_rewards(reward_type):
+    env = gym.make(ENV, reward_type=reward_type)
+    obs, _ = env.reset(seed=3)
+    achieved, desired, rewards = [], [], []
+    for _ in range(40):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        achieved.append(obs["achieved_goal"])
+        desired.append(obs["desired_goal"])
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    batch = env.unwrapped.compute_reward(np.array(achieved), np.array(desired), [{}] * len(rewards))
+    assert batch.shape == (len(rewards),)
+    np.testing.assert_allclose(batch, rewards, rtol=1e-6, atol=1e-7)
+    on_goal = env.unwrapped.compute_reward(np.array(achieved), np.array(achieved), {})
+    np.testing.assert_allclose(on_goal, 0.0)  # a relabelled goal equal to the achieved one is a success
+    env.close()
+
+
+@pytest.mark.parametrize("reward_type", ["dense", "sparse"])
+def test_her_relabels_with_the_env_compute_reward(reward_type):
+    venv = make_vec_env(ENV, 1, env_kwargs={"reward_type": reward_type, "max_episode_steps": 30},
+                        vec_env="dummy", normalize=True)
+    model = SAC("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer,
+                replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+                learning_starts=10_000, buffer_size=1_000, policy_kwargs=dict(NET), seed=0)
+    venv.seed(train_env_seed(0))
+    model.learn(120)  # collect four episodes, no gradient step
+    buffer = model.replay_buffer
+    # HerReplayBuffer draws its indices from NumPy's global generator: reseed it to draw the same batch twice
+    np.random.seed(1)  # noqa: NPY002
+    raw = buffer.sample(256)  # no env: the stored (raw) observations
+    np.random.seed(1)  # noqa: NPY002
+    normed = buffer.sample(256, env=venv)  # as training sees them
+    achieved = raw.next_observations["achieved_goal"].numpy()
+    desired = raw.observations["desired_goal"].numpy()
+    expected = venv.env_method("compute_reward", achieved, desired, [{}] * 256, indices=[0])[0]
+    np.testing.assert_allclose(raw.rewards.numpy().ravel(), expected, rtol=1e-6, atol=1e-7)
+    # normalisation happens after relabelling: same rewards, goals normalised with the running statistics
+    np.testing.assert_array_equal(normed.rewards.numpy(), raw.rewards.numpy())
+    np.testing.assert_allclose(
+        normed.observations["desired_goal"].numpy(),
+        venv.normalize_obs({"desired_goal": desired, "achieved_goal": achieved,
+                            "observation": raw.observations["observation"].numpy()})["desired_goal"],
+        rtol=1e-5, atol=1e-5,
+    )
+    # SB3 puts the real transitions first, then the relabelled ones, whose desired goals are achieved goals
+    # of the buffer; "future" may pick the transition's own next state, a success (reward exactly 0)
+    n_real = 256 - int(buffer.her_ratio * 256)
+    stored = buffer.next_observations["achieved_goal"][: buffer.size(), 0]
+    for goal in desired[n_real:]:
+        assert np.any(np.all(stored == goal, axis=1))
+    assert np.any(raw.rewards.numpy()[n_real:] == 0.0)
+    assert not np.any(np.all(stored == desired[0], axis=1))  # a real goal is the env's s_d, not relabelled
+    venv.close()
+
+
+# ------------------------------------------------------------------------------------------- resume, layout
+def test_resume_continues_from_the_newest_checkpoint(tmp_path):
+    first = train(tiny_config("sac", tmp_path, steps=200, eval_freq=100))
+    assert first.timesteps == 200
+    with pytest.raises(FileExistsError, match="--resume"):
+        train(tiny_config("sac", tmp_path, steps=300))
+    with pytest.raises(ValueError, match="fixed when a run starts"):
+        train(tiny_config("sac", tmp_path, steps=300, resume=True))
+    second = train(tiny_config("sac", tmp_path, steps=300, eval_freq=100, resume=True, hyperparams=None,
+                               env_kwargs=None))
+    assert (second.start_timestep, second.timesteps) == (200, 300)
+    layout = second.layout
+    assert json.loads(layout.config.read_text())["steps"] == 300
+    info = json.loads(layout.train_info.read_text())
+    assert [s["end_timestep"] for s in info["segments"]] == [200, 300]
+    assert [p.name for p in layout.tb_dir.iterdir()] == ["sac_1"]  # one TensorBoard curve
+    with layout.eval_csv.open() as fh:
+        steps = [int(r["timesteps"]) for r in csv.DictReader(fh)]
+    assert steps == sorted(steps) and sorted(set(steps)) == [0, 100, 200, 300]
+    assert sorted(layout.checkpoint_dir.glob("replay_buffer_*")) == [layout.checkpoint(300)[2]]
+    with pytest.raises(FileNotFoundError, match="nothing to resume"):
+        train(tiny_config("td3", tmp_path, resume=True, hyperparams=None, env_kwargs=None))
+
+
+def test_her_needs_a_finished_episode_before_learning(tmp_path):
+    with pytest.raises(ValueError, match="learning_starts >= the episode length"):
+        train(tiny_config("sac_her", tmp_path, hyperparams={**TINY["sac_her"], "learning_starts": 20}))
+    assert not RunLayout.of(tmp_path, "sac_her", "ElasticCable", 0).config.exists()
+
+
+def test_a_run_that_died_before_its_first_checkpoint_can_start_again(tmp_path):
+    layout = RunLayout.of(tmp_path, "td3", "ElasticCable", 0)
+    layout.root.mkdir(parents=True)
+    layout.config.write_text("{}")
+    layout.train_info.write_text('{"segments": [{"wall_s": 99.0}]}')
+    result = train(tiny_config("td3", tmp_path, steps=120, eval_freq=0, checkpoint_freq=0))
+    assert result.timesteps == 120
+    assert len(json.loads(layout.train_info.read_text())["segments"]) == 1
+    assert layout.checkpoint_steps() == [120]  # the end of training is always a checkpoint
+
+
+def test_run_layout_paths(tmp_path):
+    layout = RunLayout.of(tmp_path, "sac", "RigidBox", 3)
+    assert layout.root == tmp_path / "sac" / "RigidBox" / "seed3"
+    assert layout.latest_checkpoint(need_replay_buffer=False) is None
+    layout.checkpoint_dir.mkdir(parents=True)
+    for step in (10, 20):
+        layout.checkpoint(step)[0].touch()
+    layout.checkpoint(10)[2].touch()
+    assert layout.latest_checkpoint(need_replay_buffer=False) == 20
+    assert layout.latest_checkpoint(need_replay_buffer=True) == 10
+
+
+# ------------------------------------------------------------------------------------------------ vec envs
+def test_subproc_vec_env_with_normalisation():
+    venv = make_vec_env(ENV, 2, vec_env="subproc", normalize=True)
+    venv.seed(train_env_seed(0))
+    obs = venv.reset()
+    assert set(obs) == {"observation", "achieved_goal", "desired_goal"}
+    assert obs["observation"].shape == (2, 16)
+    obs, rewards, dones, infos = venv.step(np.zeros((2, 6), dtype=np.float32))
+    raw = venv.get_original_obs()
+    np.testing.assert_allclose(rewards, -np.linalg.norm(raw["achieved_goal"] - raw["desired_goal"], axis=1),
+                               rtol=1e-5)
+    batch = venv.env_method("compute_reward", raw["achieved_goal"], raw["desired_goal"], {}, indices=[0])[0]
+    np.testing.assert_allclose(batch, rewards, rtol=1e-5)
+    venv.close()
+
+
+# --------------------------------------------------------------------------------------------------- report
+def test_report_scores_agents_beside_a_controller(trained, tmp_path):
+    from baselines.rl.report import run_report
+
+    runs_root = trained["sac"].layout.root.parents[2]
+    report = tmp_path / "rl.md"
+    result = run_report(runs_root, tmp_path / "rl", report, n_seeds=1, controllers=["RLS"], max_steps=6,
+                        progress=False)
+    policies = {row["policy"] for row in result["rows"]}
+    assert policies == {"RLS", "PPO", "SAC", "TD3", "SAC+HER"}
+    assert {row["seed"] for row in result["rows"]} == set(task_seeds(1))
+    text = report.read_text()
+    for needle in ("| SAC+HER |", "| RLS |", "Budget:", "Training machine", "capped at 6 steps",
+                   "learning_ElasticCable.png"):
+        assert needle in text
+    assert (tmp_path / "rl" / "learning_ElasticCable.png").stat().st_size > 0
+    assert (tmp_path / "rl" / "errors_ElasticCable.png").stat().st_size > 0
+    assert (tmp_path / "rl" / "metrics.csv").exists()
+    with pytest.raises(FileNotFoundError, match="no finished runs"):
+        run_report(tmp_path / "empty", tmp_path / "x", None, controllers=[])
+
+
+def test_scripts_train_then_report(tmp_path):
+    runs = tmp_path / "runs"
+    train_cmd = [sys.executable, str(REPO / "scripts" / "train.py"), "--algo", "sac", "--env", "ElasticCable",
+                 "--steps", "150", "--out", str(runs), "--eval-freq", "100", "--eval-seeds", "1",
+                 "--eval-max-steps", "5", "--no-progress", "--set", 'policy_kwargs={"net_arch": [16, 16]}',
+                 "learning_starts=50", "batch_size=16"]
+    done = subprocess.run(train_cmd, capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "final model:" in done.stdout and "tensorboard --logdir" in done.stdout
+    bad = subprocess.run(train_cmd[:4] + ["--env", "Rope"], capture_output=True, text=True, cwd=REPO,
+                         timeout=120)
+    assert bad.returncode != 0 and "unknown environment 'Rope'" in bad.stderr
+    report_cmd = [sys.executable, str(REPO / "scripts" / "rl_report.py"), "--runs", str(runs),
+                  "--out", str(tmp_path / "rl"), "--report", str(tmp_path / "rl.md"), "--seeds", "1",
+                  "--max-steps", "5", "--controllers", "--no-progress"]
+    done = subprocess.run(report_cmd, capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "| SAC |" in (tmp_path / "rl.md").read_text()
