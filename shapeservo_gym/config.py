@@ -13,14 +13,16 @@ from dataclasses import dataclass, fields, replace
 from typing import Any
 
 
-def _check_positive(obj: Any, *names: str) -> None:
+def check_positive(obj: Any, *names: str) -> None:
+    """Raise ``ValueError`` naming the first attribute of ``obj`` in ``names`` that is not finite and > 0."""
     for name in names:
         value = getattr(obj, name)
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ValueError(f"{type(obj).__name__}.{name} must be a finite number > 0, got {value!r}")
 
 
-def _check_nonnegative(obj: Any, *names: str) -> None:
+def check_nonnegative(obj: Any, *names: str) -> None:
+    """Raise ``ValueError`` naming the first attribute of ``obj`` in ``names`` that is not finite and >= 0."""
     for name in names:
         value = getattr(obj, name)
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
@@ -56,7 +58,7 @@ class CameraConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
                 raise ValueError(f"CameraConfig.{name} must be a positive int, got {value!r}")
-        _check_positive(self, "width_m", "height_m")
+        check_positive(self, "width_m", "height_m")
         if not math.isclose(self.width_px / self.width_m, self.height_px / self.height_m, rel_tol=1e-9):
             raise ValueError(
                 "CameraConfig must have square pixels: width_px/width_m "
@@ -87,7 +89,7 @@ class CameraNoiseConfig:
     drop_probability: float = 0.0  #: probability of a dropped frame, in [0, 1)
 
     def __post_init__(self) -> None:
-        _check_nonnegative(self, "pixel_jitter", "drop_probability")
+        check_nonnegative(self, "pixel_jitter", "drop_probability")
         if self.drop_probability >= 1.0:
             raise ValueError(f"CameraNoiseConfig.drop_probability must be < 1, got {self.drop_probability}")
 
@@ -115,8 +117,8 @@ class SceneConfig:
     max_angular_speed: float = 100.0  #: any body spinning faster (rad/s) is a physics failure
 
     def __post_init__(self) -> None:
-        _check_positive(self, "substep_dt", "velocity_retention", "max_speed", "max_angular_speed")
-        _check_nonnegative(self, "workspace_margin")
+        check_positive(self, "substep_dt", "velocity_retention", "max_speed", "max_angular_speed")
+        check_nonnegative(self, "workspace_margin")
         for name in ("substeps", "iterations"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -146,4 +148,4 @@ class GripperConfig:
     marker_radius: float = 0.012  #: drawn radius of a gripper marker (m); rendering only
 
     def __post_init__(self) -> None:
-        _check_positive(self, "v_max", "w_max", "grasp_max_force", "slip_distance", "marker_radius")
+        check_positive(self, "v_max", "w_max", "grasp_max_force", "slip_distance", "marker_radius")

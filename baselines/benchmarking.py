@@ -1,0 +1,185 @@
+"""Speed of the suite (SPEC section 11): env steps/s, reset cost, vector scaling, predict cost.
+
+Every figure is the median over ``repeats`` timed runs after a warm-up, with the spread given as the
+min-max range of the repeats. Actions come from a seeded generator; episodes that end are reset (the
+reset time is then excluded from the step rate).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import shapeservo_gym
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values), "n": len(values)}
+
+
+def machine_description() -> str:
+    """CPU model (from /proc/cpuinfo where available), core count and Python version."""
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def step_rate(env_id: str, steps: int = 1000, repeats: int = 5, **env_kwargs: Any) -> dict[str, float]:
+    """Single-process env steps per second (resets excluded)."""
+    env = gym.make(env_id, **env_kwargs)
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    actions = (rng.uniform(-1, 1, size=(steps, 6)) * 0.5).astype(np.float32)
+    rates = []
+    for rep in range(repeats + 1):
+        elapsed = 0.0
+        for a in actions:
+            t0 = time.perf_counter()
+            _, _, terminated, truncated, _ = env.step(a)
+            elapsed += time.perf_counter() - t0
+            if terminated or truncated:
+                env.reset(seed=rep)
+        if rep:  # the first pass is the warm-up
+            rates.append(steps / elapsed)
+    env.close()
+    return _stats(rates)
+
+
+def reset_time(env_id: str, resets: int = 10, repeats: int = 5) -> dict[str, float]:
+    """Mean time of ``reset(seed=...)`` (fresh scene + start + goal sampling), in ms."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    times = []
+    for rep in range(repeats):
+        t0 = time.perf_counter()
+        for k in range(resets):
+            env.reset(seed=1000 * rep + k)
+        times.append((time.perf_counter() - t0) / resets * 1e3)
+    env.close()
+    return _stats(times)
+
+
+def vector_rate(
+    env_id: str, mode: str, num_envs: int = 2, steps: int = 500, repeats: int = 3
+) -> dict[str, float]:
+    """Total env steps per second of ``gym.make_vec`` (``"sync"`` or ``"async"``), autoreset on."""
+    vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
+    vec.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = (rng.uniform(-1, 1, size=(steps, num_envs, 6)) * 0.5).astype(np.float32)
+    rates = []
+    for rep in range(repeats + 1):
+        t0 = time.perf_counter()
+        for a in actions:
+            vec.step(a)
+        if rep:
+            rates.append(steps * num_envs / (time.perf_counter() - t0))
+    vec.close()
+    return _stats(rates)
+
+
+def predict_time(
+    factory: Callable[[gym.Env], Any],
+    env_id: str = "ShapeServo/ElasticCable-v0",
+    steps: int = 300,
+    repeats: int = 5,
+) -> dict[str, float]:
+    """Median ``predict`` time (ms) of a policy on recorded observations of a real episode."""
+    env = gym.make(env_id)
+    policy = factory(env)
+    obs, _ = env.reset(seed=0)
+    observations = []
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        observations.append(obs)
+        obs, *_ = env.step((rng.uniform(-1, 1, 6) * 0.3).astype(np.float32))
+    env.close()
+    per_call = []
+    for rep in range(repeats + 1):
+        if hasattr(policy, "reset"):
+            policy.reset()
+        t0 = time.perf_counter()
+        for o in observations:
+            policy.predict(o, deterministic=True)
+        if rep:
+            per_call.append((time.perf_counter() - t0) / steps * 1e3)
+    return _stats(per_call)
+
+
+def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dict[str, Any]:
+    """All the suite's speed figures as a JSON-able dict."""
+    from baselines.controllers import CONTROLLERS
+
+    env_ids = env_ids or list(shapeservo_gym.ENV_IDS)
+    steps, repeats = (300, 3) if quick else (1000, 5)
+    out: dict[str, Any] = {"machine": machine_description(), "envs": {}, "predict_ms": {}}
+    for env_id in env_ids:
+        out["envs"][env_id] = {
+            "image_steps_per_s": step_rate(env_id, steps, repeats),
+            "geometric_steps_per_s": step_rate(env_id, steps, repeats, contour_source="geometric"),
+            "reset_ms": reset_time(env_id, resets=5 if quick else 10, repeats=repeats),
+        }
+    vec_id = env_ids[0]
+    single = out["envs"][vec_id]["image_steps_per_s"]["median"]
+    out["vector"] = {"env_id": vec_id, "single": single}
+    for mode in ("sync", "async"):
+        rate = vector_rate(vec_id, mode, steps=steps // 2, repeats=repeats)
+        out["vector"][mode] = rate
+        out["vector"][f"{mode}_speedup"] = rate["median"] / single
+    for name, cls in CONTROLLERS.items():
+        out["predict_ms"][name] = predict_time(cls.from_env, repeats=repeats)
+    return out
+
+
+def markdown(results: dict[str, Any]) -> str:
+    """The benchmark tables in Markdown."""
+    lines = [
+        f"Machine: {results['machine']}. Medians over repeated runs (range of the repeats in brackets).",
+        "",
+    ]
+    lines += ["| env id | steps/s, image pipeline | steps/s, geometric | reset (ms) |", "|---|---|---|---|"]
+    for env_id, r in results["envs"].items():
+        im, ge, rs = r["image_steps_per_s"], r["geometric_steps_per_s"], r["reset_ms"]
+        lines.append(
+            f"| {env_id} | {im['median']:.0f} ({im['min']:.0f}-{im['max']:.0f}) | "
+            f"{ge['median']:.0f} ({ge['min']:.0f}-{ge['max']:.0f}) | "
+            f"{rs['median']:.1f} ({rs['min']:.1f}-{rs['max']:.1f}) |"
+        )
+    v = results["vector"]
+    lines += [
+        "",
+        f"Vector env, {v['env_id']}, 2 workers (total steps/s; single process {v['single']:.0f}):",
+        "",
+        "| mode | steps/s | speed-up vs single |",
+        "|---|---|---|",
+    ]
+    for mode in ("sync", "async"):
+        lines.append(
+            f"| {mode} | {v[mode]['median']:.0f} ({v[mode]['min']:.0f}-{v[mode]['max']:.0f}) | "
+            f"{v[f'{mode}_speedup']:.2f}x |"
+        )
+    lines += ["", "| controller | predict (ms) |", "|---|---|"]
+    for name, p in results["predict_ms"].items():
+        lines.append(f"| {name} | {p['median']:.3f} ({p['min']:.3f}-{p['max']:.3f}) |")
+    if "evaluation_s" in results:
+        e = results["evaluation_s"]
+        lines += [
+            "",
+            f"Default evaluation (6 objects x 4 controllers x 10 seeds, all cores): "
+            f"{e['median']:.0f} s (range {e['min']:.0f}-{e['max']:.0f}, n={e['n']}).",
+        ]
+    return "\n".join(lines)

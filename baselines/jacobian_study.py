@@ -1,0 +1,114 @@
+"""Jacobian estimation study (paper Sect. VI-B, Fig. 3/9).
+
+Every estimator sees the same slow, smooth, prescribed gripper trajectory ``r(t)``: after its own
+exploratory initialisation (Algorithm 1 line 2, identical for all four), the velocity is imposed
+(``controller.observe``) and only the estimate runs. Scored per step: ``T1 = ||s - s_hat||`` with
+``s_hat`` integrated from ``J_hat u`` (eq40-41, restarted at the end of the initialisation),
+``||e2|| = ||(s_{k+1} - s_k)/dt - J_hat u_k||`` (unfiltered), and every ``oracle_every`` steps the
+relative error ``||J_hat - J_true||_F / ||J_true||_F`` against the environment's oracle.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from baselines.controllers import CONTROLLERS  # noqa: E402
+from baselines.reporting import POLICY_COLORS  # noqa: E402
+from shapeservo_gym import metrics  # noqa: E402
+
+
+def prescribed_velocity(t: float, limits: np.ndarray) -> np.ndarray:
+    """A slow smooth two-gripper motion (SI): sinusoids at 0.10-0.25 Hz, 30-40 % of the limits."""
+    w = 2.0 * np.pi * np.array([0.10, 0.15, 0.12, 0.22, 0.18, 0.25])
+    amp = np.array([0.35, 0.3, 0.4, 0.35, 0.3, 0.4])
+    phase = np.array([0.0, 1.0, 2.0, 0.5, 1.5, 2.5])
+    return amp * limits * np.sin(w * t + phase)
+
+
+def run_study(
+    env_id: str = "ShapeServo/ElasticCable-v0",
+    seed: int = 0,
+    duration: float = 12.0,
+    oracle_every: int = 10,
+    controllers: list[str] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Run every estimator on the same prescribed trajectory; return per-method curves."""
+    out = {}
+    for name in controllers or list(CONTROLLERS):
+        env = gym.make(env_id, max_episode_steps=1_000_000)
+        unwrapped = env.unwrapped
+        policy = CONTROLLERS[name].from_env(env)
+        obs, _ = env.reset(seed=seed)
+        dt, limits = unwrapped.control_dt, unwrapped.velocity_limits
+        while True:  # the initialisation: the controller's own exploratory motions
+            action, _ = policy.predict(obs)
+            obs, *_ = env.step(action)
+            if not policy.is_exploring:
+                break
+        feats, vels, jacs, rel_err, times = [obs["achieved_goal"].astype(np.float64)], [], [], [], []
+        steps = int(round(duration / dt))
+        for k in range(steps):
+            u = prescribed_velocity(k * dt, limits)
+            action = policy.observe(obs, u)
+            jacs.append(policy.jacobian)  # J_hat_k, used to predict s_{k+1}
+            obs, _, terminated, _, info = env.step(action)
+            vels.append(info["velocity"])
+            feats.append(obs["achieved_goal"].astype(np.float64))
+            if k % oracle_every == 0:
+                rel_err.append(metrics.relative_jacobian_error(jacs[-1], unwrapped.deformation_jacobian()))
+                times.append(k * dt)
+            if info["failure"] is not None:
+                raise RuntimeError(f"{name}: the prescribed motion failed ({info['failure']})")
+        env.close()
+        S, U, J = np.array(feats), np.array(vels), np.array(jacs)
+        out[name] = {
+            "t": np.arange(len(S)) * dt,
+            "T1": metrics.t1_curve(S, U, J, dt),
+            "e2": metrics.e2_norm(S, U, J, dt),
+            "oracle_t": np.array(times),
+            "rel_error": np.array(rel_err),
+        }
+    return out
+
+
+def summary_table(curves: dict[str, dict[str, Any]]) -> str:
+    """Markdown: mean and final T1, mean ||e2||, median relative Jacobian error."""
+    lines = [
+        "| estimator | mean T1 | final T1 | mean ||e2|| (1/s) | median ||J_hat - J||/||J|| |",
+        "|---|---|---|---|---|",
+    ]
+    for name, c in curves.items():
+        lines.append(
+            f"| {name} | {c['T1'].mean():.4f} | {c['T1'][-1]:.4f} | {c['e2'].mean():.3f} | "
+            f"{np.median(c['rel_error']):.3f} |"
+        )
+    return "\n".join(lines)
+
+
+def plot_curves(curves: dict[str, dict[str, Any]], env_id: str, path: Path) -> None:
+    """Fig. 3/9: T1, ||e2|| and the relative error to the oracle over time."""
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    for name, c in curves.items():
+        color = POLICY_COLORS.get(name)
+        axes[0].plot(c["t"], c["T1"], label=name, color=color)
+        e2 = np.convolve(c["e2"], np.ones(15) / 15, mode="same")
+        axes[1].plot(c["t"][:-1], e2, label=name, color=color)
+        axes[2].plot(c["oracle_t"], c["rel_error"], "o-", ms=3, label=name, color=color)
+    axes[0].set_title("T1 = ||s - s_hat|| (eq40)")
+    axes[1].set_title("||e2|| (0.5 s moving average)")
+    axes[2].set_title("||J_hat - J_true||_F / ||J_true||_F")
+    for ax in axes:
+        ax.set_xlabel("time after initialisation (s)")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Jacobian estimation on a prescribed trajectory, {env_id}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

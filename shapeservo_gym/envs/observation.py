@@ -1,0 +1,104 @@
+"""Scene -> contour (px) -> 10-D features: the camera model of the environment.
+
+``contour_source="image"`` (default) rasterises the object's outline into a binary mask at the camera
+resolution and extracts its contour with ``cv2.findContours`` (SPEC section 4); ``"geometric"``
+resamples the exact outline polygon (the noise-free reference). Optional camera noise shifts the whole
+object image by a Gaussian sub-pixel offset before rasterisation, adds independent Gaussian noise to each
+contour point, and drops frames (the previous contour is returned again).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shapeservo_gym.config import CameraConfig, CameraNoiseConfig
+from shapeservo_gym.features import DegenerateContourError, contour_features
+from shapeservo_gym.vision import Camera, geometric_contour, image_contour
+
+CONTOUR_SOURCES = ("image", "geometric")
+
+
+class ContourObserver:
+    """Turns an outline polygon (world, m) into a resampled contour (px) and its features."""
+
+    def __init__(
+        self,
+        camera_config: CameraConfig,
+        contour_source: str = "image",
+        n_points: int = 300,
+        noise: CameraNoiseConfig | None = None,
+    ) -> None:
+        if contour_source not in CONTOUR_SOURCES:
+            raise ValueError(f"contour_source must be one of {CONTOUR_SOURCES}, got {contour_source!r}")
+        if not isinstance(n_points, int) or isinstance(n_points, bool) or n_points < 3:
+            raise ValueError(f"n_contour_points must be an int >= 3, got {n_points!r}")
+        self.camera = Camera(camera_config)
+        self.image_size = camera_config.image_size
+        self.contour_source = contour_source
+        self.n_points = n_points
+        self.noise = noise if noise is not None else CameraNoiseConfig()
+        self._previous: tuple[np.ndarray, np.ndarray] | None = None
+
+    def reset(self) -> None:
+        """Forget the previous frame (used for dropped frames)."""
+        self._previous = None
+
+    def in_view(self, outline_px: np.ndarray) -> bool:
+        """True when the whole outline lies inside the image."""
+        w, h = self.image_size
+        lo, hi = outline_px.min(axis=0), outline_px.max(axis=0)
+        return bool(lo[0] >= 0.0 and lo[1] >= 0.0 and hi[0] <= w - 1 and hi[1] <= h - 1)
+
+    def observe(
+        self, outline_world: np.ndarray, rng: np.random.Generator | None = None
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(contour (n, 2) px, features (10,))``, or None when the object is not fully in view.
+
+        ``rng`` drives the camera noise; without it (or with noise off) the observation is exact.
+        """
+        outline_px = self.camera.world_to_pixel(outline_world)
+        noisy = rng is not None and self.noise.enabled
+        dropped = noisy and self._previous is not None and rng.random() < self.noise.drop_probability
+        if dropped:
+            return self._previous
+        if noisy and self.noise.pixel_jitter > 0.0:
+            outline_px = outline_px + rng.normal(0.0, self.noise.pixel_jitter, size=2)
+        if not self.in_view(outline_px):
+            return None
+        if self.contour_source == "image":
+            contour = image_contour([outline_px], self.image_size, n=self.n_points)
+            if contour is None:
+                return None
+        else:
+            contour = geometric_contour(outline_px, n=self.n_points)
+        if noisy and self.noise.pixel_jitter > 0.0:
+            contour = contour + rng.normal(0.0, self.noise.pixel_jitter, size=contour.shape)
+        try:
+            features = contour_features(contour, image_size=self.image_size)
+        except DegenerateContourError:
+            return None
+        self._previous = (contour, features)
+        return contour, features
+
+
+def subpixel_grid(k: int = 3) -> np.ndarray:
+    """A deterministic ``k x k`` grid of sub-pixel shifts in ``[0, 1)^2`` px, (k*k, 2)."""
+    g = np.arange(k) / k
+    return np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+
+
+def feature_noise_floor(observer: ContourObserver, outline_world: np.ndarray, shifts_px: np.ndarray) -> float:
+    """Noise floor of a resting object's features: ``|| std_k s(shift_k) ||`` (norm of per-component std).
+
+    The object is shifted by the given sub-pixel offsets (px, in the image plane), the offsets a resting
+    object's true position takes relative to the pixel grid; only the image path varies with them.
+    Returns ``inf`` when the object is out of view for some shift.
+    """
+    shifts_m = np.asarray(shifts_px, dtype=np.float64) * np.array([1.0, -1.0]) / observer.camera.px_per_m
+    feats = []
+    for shift in shifts_m:
+        observed = observer.observe(outline_world + shift)
+        if observed is None:
+            return float("inf")
+        feats.append(observed[1])
+    return float(np.linalg.norm(np.std(np.array(feats), axis=0)))

@@ -1,0 +1,468 @@
+"""The shape-servoing Gymnasium environment (one class, six registered objects)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from shapeservo_gym import OBJECT_NAMES
+from shapeservo_gym.actions import (
+    ACTION_DIM,
+    action_to_velocity,
+    validate_action,
+    velocity_limits,
+    velocity_to_action,
+)
+from shapeservo_gym.config import CameraConfig, CameraNoiseConfig, GripperConfig, SceneConfig, check_positive
+from shapeservo_gym.envs.observation import ContourObserver, feature_noise_floor, subpixel_grid
+from shapeservo_gym.metrics import contour_distance
+from shapeservo_gym.presets import make_preset
+from shapeservo_gym.sim import Scene
+from shapeservo_gym.tasks import (
+    GOAL_DIFFICULTIES,
+    REWARD_TYPES,
+    Goal,
+    GoalConfig,
+    compute_reward,
+    drive_to,
+    sample_goal,
+    shape_error,
+)
+
+N_FEATURES = 10
+#: Lower / upper bounds of the 10-D feature vector: s1..s9 in [-1, 1], s10 in [-0.5, 0.5].
+FEATURE_LOW = np.array([-1.0] * 9 + [-0.5], dtype=np.float32)
+FEATURE_HIGH = np.array([1.0] * 9 + [0.5], dtype=np.float32)
+
+
+class ShapeServoEnv(gym.Env):
+    r"""Dual-gripper shape servoing of a composite rigid-deformable object from contour moments.
+
+    ## Description
+    Two kinematic grippers hold the two ends of an object lying on a table (Pymunk 2-D physics, top
+    view). A fixed camera (640 x 480 px over 0.8 m x 0.6 m) sees the object; its contour, resampled to
+    300 points, is compressed into the 10 contour-moment features ``s`` of Qi et al. (Algorithm 1). The
+    task is to move the grippers until ``s`` matches the goal ``s_d``, the features of a reachable
+    target shape.
+
+    ## Action Space
+    ``Box(-1, 1, (6,), float32)``: ``[vx1, vy1, w1, vx2, vy2, w2]`` scaled by the limits
+    ``|v| <= 0.06 m/s`` per axis and ``|w| <= 0.2 rad/s`` (paper Sect. VI). Out-of-range finite actions
+    are clipped; NaN/inf or a wrong shape raises ``ValueError`` before anything reaches the physics.
+    ``action_to_velocity`` / ``velocity_to_action`` convert both ways.
+
+    ## Observation Space
+    A ``Dict`` accepted by stable-baselines3's ``HerReplayBuffer`` (all float32):
+
+    | key / index | meaning | min | max |
+    |---|---|---|---|
+    | ``observation[0:7]`` | s1..s7, normalised log Hu invariants | -1 | 1 |
+    | ``observation[7:9]`` | s8, s9, normalised contour centroid (u, v) | -1 | 1 |
+    | ``observation[9]`` | s10, principal angle / pi | -0.5 | 0.5 |
+    | ``observation[10:12]`` | gripper 1 position, ``2 x / width_m - 1``, ``2 y / height_m - 1`` | -1 | 1 |
+    | ``observation[12]`` | gripper 1 angle / pi (wrapped) | -1 | 1 |
+    | ``observation[13:16]`` | the same for gripper 2 | -1 | 1 |
+    | ``achieved_goal`` | s (10) | as above | as above |
+    | ``desired_goal`` | s_d (10) | as above | as above |
+
+    ## Rewards
+    ``"dense"`` (default): ``-||s - s_d||``. ``"sparse"``: 0 on success, -1 otherwise.
+    ``compute_reward(achieved_goal, desired_goal, info)`` is vectorised over a batch.
+
+    ## Starting State
+    The object is laid flat near the centre of the view (uniform offset up to ``start_offset`` m and
+    ``start_rotation`` rad), then deformed by one goal-sampler drive so that the start is a generic,
+    non-symmetric shape. The goal is drawn from that start (see :mod:`shapeservo_gym.tasks`).
+    ``reset(options={"goal_gripper_poses": poses})`` drives to the given (2, 3) poses for the goal
+    instead; ``options={"start_gripper_poses": poses}`` fixes the start deformation the same way.
+
+    ## Episode End
+    ``terminated`` on success (``||s - s_d|| <= success_tolerance``) or on an unrecoverable failure:
+    ``info["failure"]`` is ``"out_of_view"`` (the object left the image or its contour vanished) or
+    ``"physics"`` (non-finite or runaway physics state). Truncation after 450 steps (15 s) by
+    ``TimeLimit`` at registration.
+
+    ## Arguments
+    ``object_name`` (one of :data:`shapeservo_gym.OBJECT_NAMES`), ``render_mode`` (``"rgb_array"``,
+    ``"human"``), ``contour_source`` (``"image"``, ``"geometric"``), ``reward_type``,
+    ``success_tolerance`` (default 0.03), ``n_contour_points`` (300), ``goal_difficulty``
+    (``"default"``, ``"hard"``) or ``goal_config`` (a :class:`GoalConfig`), ``camera_noise``
+    (:class:`CameraNoiseConfig`), ``scene_config``, ``gripper_config``, ``camera_config``,
+    ``object_overrides`` (dict of preset fields), ``start_offset`` (m), ``start_rotation`` (rad),
+    ``start_deformation`` (bool). Unknown keyword arguments raise ``TypeError``.
+
+    ## Version History
+    * v0: initial release.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import shapeservo_gym
+        >>> env = gym.make("ShapeServo/ElasticCable-v0")
+        >>> obs, info = env.reset(seed=0)
+        >>> sorted(obs)
+        ['achieved_goal', 'desired_goal', 'observation']
+        >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        >>> bool(np.isclose(reward, -info["shape_error"]))
+        True
+        >>> env.close()
+
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
+
+    def __init__(
+        self,
+        object_name: str = "ElasticCable",
+        *,
+        render_mode: str | None = None,
+        contour_source: str = "image",
+        reward_type: str = "dense",
+        success_tolerance: float = 0.03,
+        n_contour_points: int = 300,
+        goal_difficulty: str = "default",
+        goal_config: GoalConfig | None = None,
+        camera_noise: CameraNoiseConfig | None = None,
+        scene_config: SceneConfig | None = None,
+        gripper_config: GripperConfig | None = None,
+        camera_config: CameraConfig | None = None,
+        object_overrides: dict[str, Any] | None = None,
+        start_offset: float = 0.04,
+        start_rotation: float = math.radians(15.0),
+        start_deformation: bool = True,
+    ) -> None:
+        if object_name not in OBJECT_NAMES:
+            raise ValueError(f"object_name must be one of {OBJECT_NAMES}, got {object_name!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        if reward_type not in REWARD_TYPES:
+            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        if goal_difficulty not in GOAL_DIFFICULTIES:
+            raise ValueError(
+                f"goal_difficulty must be one of {tuple(GOAL_DIFFICULTIES)}, got {goal_difficulty!r}"
+            )
+        self.success_tolerance = float(success_tolerance)
+        self.start_offset = float(start_offset)
+        self.start_rotation = float(start_rotation)
+        check_positive(self, "success_tolerance")
+        if not (math.isfinite(self.start_offset) and self.start_offset >= 0.0):
+            raise ValueError(f"start_offset must be a finite number >= 0, got {start_offset!r}")
+        if not (math.isfinite(self.start_rotation) and self.start_rotation >= 0.0):
+            raise ValueError(f"start_rotation must be a finite number >= 0, got {start_rotation!r}")
+        for name, value, kind in (
+            ("goal_config", goal_config, GoalConfig),
+            ("camera_noise", camera_noise, CameraNoiseConfig),
+            ("scene_config", scene_config, SceneConfig),
+            ("gripper_config", gripper_config, GripperConfig),
+            ("camera_config", camera_config, CameraConfig),
+        ):
+            if value is not None and not isinstance(value, kind):
+                raise ValueError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
+
+        self.object_name = object_name
+        self.render_mode = render_mode
+        self.reward_type = reward_type
+        self.start_deformation = bool(start_deformation)
+        self.preset = make_preset(object_name, **(object_overrides or {}))
+        self.goal_config = goal_config if goal_config is not None else GOAL_DIFFICULTIES[goal_difficulty]
+        self.scene_config = scene_config if scene_config is not None else SceneConfig()
+        self.gripper_config = gripper_config if gripper_config is not None else GripperConfig()
+        self.camera_config = camera_config if camera_config is not None else CameraConfig()
+        self.observer = ContourObserver(self.camera_config, contour_source, n_contour_points, camera_noise)
+        self._floor_observer = ContourObserver(self.camera_config, "image", n_contour_points)
+        self.velocity_limits = velocity_limits(self.gripper_config)
+        self._rigid = bool(getattr(self.preset, "rigid", False))
+
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
+        pose_low, pose_high = -np.ones(6, dtype=np.float32), np.ones(6, dtype=np.float32)
+        self.observation_space = spaces.Dict(
+            {
+                "observation": spaces.Box(
+                    np.concatenate([FEATURE_LOW, pose_low]),
+                    np.concatenate([FEATURE_HIGH, pose_high]),
+                    dtype=np.float32,
+                ),
+                "achieved_goal": spaces.Box(FEATURE_LOW, FEATURE_HIGH, dtype=np.float32),
+                "desired_goal": spaces.Box(FEATURE_LOW, FEATURE_HIGH, dtype=np.float32),
+            }
+        )
+        self.scene: Scene | None = None
+        self.goal: Goal | None = None
+        self._contour: np.ndarray | None = None
+        self._features: np.ndarray | None = None
+        self._velocity = np.zeros(ACTION_DIM)
+        self._failure: str | None = None
+        self._renderer = None
+
+    # ------------------------------------------------------------------ public helpers
+    @property
+    def control_dt(self) -> float:
+        """Control period (s): ``substep_dt * substeps``."""
+        return self.scene_config.control_dt
+
+    @property
+    def contour_source(self) -> str:
+        """``"image"`` or ``"geometric"``."""
+        return self.observer.contour_source
+
+    def action_to_velocity(self, action: Any) -> np.ndarray:
+        """Normalised action -> gripper velocity (6,) in m/s and rad/s (clipped)."""
+        return action_to_velocity(action, self.velocity_limits)
+
+    def velocity_to_action(self, velocity: Any) -> np.ndarray:
+        """Gripper velocity (6,) in m/s and rad/s -> normalised float32 action (saturated)."""
+        return velocity_to_action(velocity, self.velocity_limits)
+
+    def object_keypoints(self) -> np.ndarray:
+        """Ordered world positions (m) of the object's bodies along its length, (n, 2)."""
+        return self._require_scene().keypoints()
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray | float:
+        """Reward for (batches of) achieved / desired goals; ``info`` is unused."""
+        return compute_reward(achieved_goal, desired_goal, self.reward_type, self.success_tolerance)
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Fresh scene, randomised start and a reachable goal, all from ``self.np_random``."""
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"start_gripper_poses", "goal_gripper_poses"})
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {unknown}; known: start_gripper_poses, goal_gripper_poses"
+            )
+        rng = self.np_random
+        self.observer.reset()
+        self._failure = None
+        self._velocity = np.zeros(ACTION_DIM)
+
+        centre = np.array([self.camera_config.width_m, self.camera_config.height_m]) / 2.0
+        offset = rng.uniform(-1.0, 1.0, size=2) * self.start_offset
+        angle = float(rng.uniform(-1.0, 1.0) * self.start_rotation)
+        scene = Scene(
+            self.preset,
+            self.scene_config,
+            self.gripper_config,
+            self.camera_config,
+            pose=(float(centre[0] + offset[0]), float(centre[1] + offset[1]), angle),
+        )
+        if "start_gripper_poses" in options:
+            targets = self._check_poses(options["start_gripper_poses"], "start_gripper_poses")
+            if not drive_to(scene, targets, self.velocity_limits, self.goal_config):
+                raise ValueError("start_gripper_poses is not reachable (clamped, slipped or failed)")
+        elif self.start_deformation:
+            _, scene = sample_goal(
+                scene, rng, self.goal_config, self.velocity_limits, self._observe_exact, self._rigid,
+                noise_floor=self._noise_floor,
+            )
+        self.scene = scene
+
+        observed = self._observe_exact(scene)
+        if observed is None:
+            raise RuntimeError("the start configuration is not in view; reduce start_offset")
+        if "goal_gripper_poses" in options:
+            targets = self._check_poses(options["goal_gripper_poses"], "goal_gripper_poses")
+            candidate = scene.copy()
+            goal_obs = (
+                self._observe_exact(candidate)
+                if drive_to(candidate, targets, self.velocity_limits, self.goal_config)
+                else None
+            )
+            if goal_obs is None:
+                raise ValueError(
+                    "goal_gripper_poses is not reachable (clamped, slipped, failed or out of view)"
+                )
+            self.goal = Goal(candidate.gripper_poses(), goal_obs[0], goal_obs[1])
+        else:
+            self.goal, _ = sample_goal(
+                scene,
+                rng,
+                self.goal_config,
+                self.velocity_limits,
+                self._observe_exact,
+                self._rigid,
+                start_features=observed[1],
+                noise_floor=self._noise_floor,
+            )
+        self._contour, self._features = self._observe(scene)
+        if self.render_mode == "human":
+            self.render()
+        obs = self._obs()
+        return obs, self._info(obs)
+
+    def step(self, action: Any):
+        """Validate and scale the action; substeps; observe; reward; terminated; info."""
+        scene = self._require_scene()
+        velocity = validate_action(action) * self.velocity_limits
+        if self._failure is None:
+            scene.step(velocity)
+            self._velocity = scene.applied_velocity.copy()
+            if scene.failure is not None:
+                self._failure = scene.failure
+            else:
+                observed = self._observe(scene)
+                if observed is None:
+                    self._failure = "out_of_view"
+                else:
+                    self._contour, self._features = observed
+        else:
+            self._velocity = np.zeros(ACTION_DIM)
+        obs = self._obs()
+        info = self._info(obs)
+        reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
+        terminated = bool(info["is_success"] or self._failure is not None)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, False, info
+
+    def render(self):
+        """``rgb_array``: an (H, W, 3) uint8 frame (paper Fig. 10 style); ``human``: a pygame window."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        from shapeservo_gym.vision.render import draw_frame
+
+        scene = self._require_scene()
+        frame = draw_frame(
+            self.observer.camera,
+            scene.outline(),
+            scene.gripper_poses(),
+            self._contour,
+            self.goal.contour,
+            marker_radius=self.gripper_config.marker_radius,
+        )
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._renderer is None:
+            from shapeservo_gym.envs.human_render import HumanRenderer
+
+            self._renderer = HumanRenderer(self.camera_config.image_size, self.metadata["render_fps"])
+        self._renderer.show(frame)
+        return None
+
+    def close(self) -> None:
+        """Release the pygame window if any; safe to call twice."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ oracle and state
+    def deformation_jacobian(
+        self, delta: float = 0.5, steps: int = 1, source: str = "geometric"
+    ) -> np.ndarray:
+        """The true 10 x 6 deformation Jacobian ``ds/du`` (per m/s, rad/s) by central differences.
+
+        For each velocity axis j, two copies of the scene are stepped ``steps`` control periods with
+        ``+-delta * limit_j`` on that axis; ``J[:, j] = (s+ - s-) / (2 delta limit_j steps dt)``. The
+        features come from the exact outline (``source="geometric"``, default) or the camera image.
+        An oracle for judging estimators: the reference controllers never call it. The env is untouched.
+        """
+        scene = self._require_scene()
+        if not (math.isfinite(delta) and 0.0 < delta <= 1.0):
+            raise ValueError(f"delta must be in (0, 1] (fraction of the velocity limit), got {delta!r}")
+        if not isinstance(steps, int) or steps < 1:
+            raise ValueError(f"steps must be an int >= 1, got {steps!r}")
+        observer = ContourObserver(self.camera_config, source, self.observer.n_points)
+        jac = np.zeros((N_FEATURES, ACTION_DIM))
+        for j in range(ACTION_DIM):
+            feats = []
+            for sign in (1.0, -1.0):
+                copy = scene.copy()
+                velocity = np.zeros(ACTION_DIM)
+                velocity[j] = sign * delta * self.velocity_limits[j]
+                for _ in range(steps):
+                    copy.step(velocity)
+                observed = observer.observe(copy.outline())
+                if observed is None or copy.failure is not None:
+                    raise RuntimeError(f"deformation_jacobian: probe on axis {j} left the view or failed")
+                feats.append(observed[1])
+            jac[:, j] = (feats[0] - feats[1]) / (
+                2.0 * delta * self.velocity_limits[j] * steps * self.control_dt
+            )
+        return jac
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything needed to continue the episode exactly: scene state, goal and last observation."""
+        scene = self._require_scene()
+        return {
+            "scene": scene.get_state(),
+            "goal": (self.goal.gripper_poses.copy(), self.goal.contour.copy(), self.goal.features.copy()),
+            "contour": self._contour.copy(),
+            "features": self._features.copy(),
+            "velocity": self._velocity.copy(),
+            "failure": self._failure,
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore a state returned by :meth:`get_state`."""
+        scene = self._require_scene()
+        scene.set_state(state["scene"])
+        self.goal = Goal(*(np.array(x) for x in state["goal"]))
+        self._contour = np.array(state["contour"])
+        self._features = np.array(state["features"])
+        self._velocity = np.array(state["velocity"])
+        self._failure = state["failure"]
+
+    # ------------------------------------------------------------------ internals
+    def _require_scene(self) -> Scene:
+        if self.scene is None:
+            raise RuntimeError("call reset() before using the environment")
+        return self.scene
+
+    def _check_poses(self, poses: Any, name: str) -> np.ndarray:
+        arr = np.asarray(poses, dtype=np.float64)
+        if arr.shape != (2, 3) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be a finite (2, 3) array of [x, y, theta], got shape {arr.shape}")
+        return arr
+
+    def _observe_exact(self, scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
+        """Noise-free observation through the env's contour source (used for starts and goals)."""
+        return self.observer.observe(scene.outline())
+
+    def _noise_floor(self, scene: Scene) -> float:
+        """Feature noise floor of a settled scene on the image path (3 x 3 sub-pixel shifts)."""
+        return feature_noise_floor(self._floor_observer, scene.outline(), subpixel_grid(3))
+
+    def _observe(self, scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
+        return self.observer.observe(scene.outline(), self.np_random)
+
+    def _normalised_poses(self) -> np.ndarray:
+        poses = self.scene.gripper_poses()
+        out = np.empty(6)
+        out[0::3] = 2.0 * poses[:, 0] / self.camera_config.width_m - 1.0
+        out[1::3] = 2.0 * poses[:, 1] / self.camera_config.height_m - 1.0
+        out[2::3] = ((poses[:, 2] + np.pi) % (2.0 * np.pi) - np.pi) / np.pi
+        return out
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        s = np.clip(self._features, FEATURE_LOW, FEATURE_HIGH).astype(np.float32)
+        poses = np.clip(self._normalised_poses(), -1.0, 1.0).astype(np.float32)
+        return {
+            "observation": np.concatenate([s, poses]),
+            "achieved_goal": s,
+            "desired_goal": np.clip(self.goal.features, FEATURE_LOW, FEATURE_HIGH).astype(np.float32),
+        }
+
+    def _info(self, obs: dict[str, np.ndarray]) -> dict[str, Any]:
+        """SPEC section 6 info; ``shape_error`` is computed from the float32 observation, like the reward."""
+        scene = self.scene
+        err = float(shape_error(obs["achieved_goal"], obs["desired_goal"]))
+        return {
+            "features": self._features.copy(),
+            "goal_features": self.goal.features.copy(),
+            "shape_error": err,
+            "contour": self._contour.copy(),
+            "goal_contour": self.goal.contour.copy(),
+            "contour_distance": float(contour_distance(self._contour, self.goal.contour)),
+            "gripper_poses": scene.gripper_poses(),
+            "velocity": self._velocity.copy(),
+            "grasp_strain": scene.grasp_strain(),
+            "grasp_slip": scene.grasp_slipping(),
+            "is_success": bool(err <= self.success_tolerance and self._failure is None),
+            "failure": self._failure,
+        }

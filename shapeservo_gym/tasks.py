@@ -1,0 +1,182 @@
+"""Goal sampling, success and the vectorised reward (SPEC section 7).
+
+A goal is reachable by construction: target gripper poses are drawn around the current configuration,
+a *copy* of the scene is driven there along a straight line in pose space at a constant, feasible
+velocity, left to settle, and the settled contour and its features become the goal. Candidates that
+strain the grasp, hit the workspace clamp, fail physically, leave the view or lie too close to the
+start are rejected and redrawn with a smaller displacement. So are goals that the camera cannot pin
+down: a (nearly) mirror-symmetric shape makes the paper's log-Hu features of pixel noise (phi_3..phi_7
+vanish), so a candidate whose feature noise floor under sub-pixel shifts exceeds ``max_noise_floor``
+is rejected too. All randomness comes from the ``rng``
+handed in (the env's ``self.np_random``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from shapeservo_gym.config import check_nonnegative, check_positive
+from shapeservo_gym.sim import Scene
+
+#: Reward variants accepted by :func:`compute_reward`.
+REWARD_TYPES = ("dense", "sparse")
+
+
+@dataclass(frozen=True)
+class GoalConfig:
+    """How goals (and randomised starts) are drawn.
+
+    Per gripper, the displacement is uniform in ``[-max_translation, max_translation]`` (m) per axis and
+    ``[-max_rotation, max_rotation]`` (rad); for a rigid object both grippers follow one common SE(2)
+    motion of the object about its centre. ``speed_fraction`` of the velocity limits is used to drive a
+    copy of the scene there, followed by ``settle_steps`` control steps at rest.
+    """
+
+    max_translation: float = 0.06  #: per-axis gripper displacement bound (m)
+    max_rotation: float = math.radians(20.0)  #: gripper rotation bound (rad)
+    speed_fraction: float = 0.8  #: fraction of the velocity limits used while driving (-)
+    settle_steps: int = 15  #: control steps at rest after the drive
+    min_feature_distance: float = 0.08  #: a goal must be at least this far from the start in feature space
+    max_noise_floor: float = 0.01  #: a goal's feature noise floor (sub-pixel shifts) must stay below this
+    max_tries: int = 12  #: candidates before giving up (each retry shrinks the displacement by 0.85)
+
+    def __post_init__(self) -> None:
+        check_positive(self, "max_translation", "max_rotation", "speed_fraction")
+        check_nonnegative(self, "min_feature_distance")
+        check_positive(self, "max_noise_floor")
+        if self.speed_fraction > 1.0:
+            raise ValueError(f"GoalConfig.speed_fraction must be <= 1, got {self.speed_fraction}")
+        for name in ("settle_steps", "max_tries"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"GoalConfig.{name} must be an int >= 1, got {value!r}")
+
+
+#: Named task difficulties for ``ShapeServoEnv(goal_difficulty=...)``.
+GOAL_DIFFICULTIES: dict[str, GoalConfig] = {
+    "default": GoalConfig(),
+    "hard": GoalConfig(max_translation=0.10, max_rotation=math.radians(35.0), min_feature_distance=0.15),
+}
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A settled target: gripper poses (2, 3) SI, the contour (N, 2) px and its features (10,)."""
+
+    gripper_poses: np.ndarray
+    contour: np.ndarray
+    features: np.ndarray
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def sample_displacement(
+    rng: np.random.Generator, poses: np.ndarray, config: GoalConfig, rigid: bool, scale: float = 1.0
+) -> np.ndarray:
+    """Draw target gripper poses (2, 3) around ``poses``.
+
+    Deformable objects: independent per-gripper offsets. Rigid objects: one SE(2) motion of the segment
+    between the grippers (rotation ``dtheta`` about its midpoint, then a translation), which is the only
+    motion a rigid grasp of both ends allows.
+    """
+    t, r = config.max_translation * scale, config.max_rotation * scale
+    if not rigid:
+        offsets = rng.uniform(-1.0, 1.0, size=(2, 3)) * np.array([t, t, r])
+        return poses + offsets
+    dx, dy, dth = rng.uniform(-1.0, 1.0, size=3) * np.array([t, t, r])
+    centre = poses[:, :2].mean(axis=0)
+    c, s = math.cos(dth), math.sin(dth)
+    rot = np.array([[c, -s], [s, c]])
+    xy = (poses[:, :2] - centre) @ rot.T + centre + np.array([dx, dy])
+    return np.column_stack([xy, poses[:, 2] + dth])
+
+
+def drive_to(scene: Scene, targets: np.ndarray, limits: np.ndarray, config: GoalConfig) -> bool:
+    """Drive ``scene`` in place to gripper ``targets`` (2, 3) at a constant velocity, then settle.
+
+    Returns False when the motion was cut by the workspace clamp, the grasp slipped or physics failed.
+    """
+    start = scene.gripper_poses()
+    delta = (targets - start).reshape(6)
+    dt = scene.control_dt
+    steps = max(1, math.ceil(float(np.max(np.abs(delta) / (config.speed_fraction * limits))) / dt))
+    velocity = delta / (steps * dt)
+    for _ in range(steps):
+        scene.step(velocity)
+        if scene.failure is not None or np.any(scene.grasp_slipping()):
+            return False
+        if not np.allclose(scene.applied_velocity, velocity, rtol=0.0, atol=1e-12):
+            return False
+    zero = np.zeros(6)
+    for _ in range(config.settle_steps):
+        scene.step(zero)
+    return scene.failure is None and not np.any(scene.grasp_slipping())
+
+
+def sample_goal(
+    scene: Scene,
+    rng: np.random.Generator,
+    config: GoalConfig,
+    limits: np.ndarray,
+    observe: Callable[[Scene], tuple[np.ndarray, np.ndarray] | None],
+    rigid: bool,
+    start_features: np.ndarray | None = None,
+    noise_floor: Callable[[Scene], float] | None = None,
+) -> tuple[Goal, Scene]:
+    """Draw a reachable goal from ``scene`` (which is left untouched).
+
+    ``observe(scene)`` returns ``(contour, features)`` or None when the object is not fully in view;
+    ``noise_floor(scene)``, if given, the feature noise floor of the settled candidate.
+    Returns the goal and the settled scene copy that produced it. Raises ``RuntimeError`` when no
+    candidate out of ``config.max_tries`` is acceptable (never seen with the default presets).
+    """
+    poses = scene.gripper_poses()
+    scale = 1.0
+    for _ in range(config.max_tries):
+        used, scale = scale, scale * 0.85
+        targets = sample_displacement(rng, poses, config, rigid, used)
+        candidate = scene.copy()
+        if not drive_to(candidate, targets, limits, config):
+            continue
+        observed = observe(candidate)
+        if observed is None:
+            continue
+        contour, features = observed
+        too_close = config.min_feature_distance * used
+        if start_features is not None and np.linalg.norm(features - start_features) < too_close:
+            continue
+        if noise_floor is not None and noise_floor(candidate) > config.max_noise_floor:
+            continue
+        goal = Goal(gripper_poses=candidate.gripper_poses(), contour=contour, features=features)
+        return goal, candidate
+    raise RuntimeError(f"no acceptable goal after {config.max_tries} candidates ({type(scene).__name__})")
+
+
+def shape_error(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    """``||e1|| = ||s - s_d||`` along the last axis (vectorised, computed in float64)."""
+    diff = np.asarray(achieved, dtype=np.float64) - np.asarray(desired, dtype=np.float64)
+    return np.linalg.norm(diff, axis=-1)
+
+
+def is_success(achieved: np.ndarray, desired: np.ndarray, tolerance: float) -> np.ndarray:
+    """``||s - s_d|| <= tolerance`` along the last axis."""
+    return shape_error(achieved, desired) <= tolerance
+
+
+def compute_reward(
+    achieved: np.ndarray, desired: np.ndarray, reward_type: str, tolerance: float
+) -> np.ndarray | float:
+    """Dense: ``-||s - s_d||``; sparse: ``0`` on success else ``-1`` (HER convention). Vectorised."""
+    if reward_type == "dense":
+        reward = -shape_error(achieved, desired)
+    elif reward_type == "sparse":
+        reward = -(~is_success(achieved, desired, tolerance)).astype(np.float64)
+    else:
+        raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+    return reward.astype(np.float32) if np.ndim(reward) else float(reward)

@@ -1,0 +1,193 @@
+"""Env contract: spaces, check_env (Gymnasium and SB3), info keys, kwargs validation, vector envs."""
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import shapeservo_gym
+from shapeservo_gym.envs import ShapeServoEnv
+
+INFO_KEYS = {
+    "features",
+    "goal_features",
+    "shape_error",
+    "contour",
+    "goal_contour",
+    "contour_distance",
+    "gripper_poses",
+    "velocity",
+    "grasp_strain",
+    "grasp_slip",
+    "is_success",
+    "failure",
+}
+
+
+def test_ids_registered():
+    assert len(shapeservo_gym.ENV_IDS) == 6
+    for env_id in shapeservo_gym.ENV_IDS:
+        spec = gym.spec(env_id)
+        assert spec.max_episode_steps == shapeservo_gym.MAX_EPISODE_STEPS
+
+
+def test_gymnasium_check_env(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=False)
+    env.close()
+
+
+def test_sb3_check_env(env_id):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make(env_id)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(env, warn=True)
+    env.close()
+
+
+def test_info_keys_and_types(env_id):
+    env = gym.make(env_id)
+    obs, info = env.reset(seed=3)
+    assert set(info) == INFO_KEYS
+    assert env.observation_space.contains(obs)
+    for _ in range(3):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert set(info) == INFO_KEYS
+        assert env.observation_space.contains(obs)
+        assert info["contour"].shape == (300, 2) and info["goal_contour"].shape == (300, 2)
+        assert info["gripper_poses"].shape == (2, 3)
+        assert info["velocity"].shape == (6,)
+        assert np.isfinite(info["contour_distance"]) and info["contour_distance"] >= 0
+        assert reward == pytest.approx(-info["shape_error"], abs=1e-6)
+        assert info["failure"] is None
+        assert np.all(np.isfinite(obs["observation"]))
+    env.close()
+
+
+def test_reset_starts_away_from_goal(env_id):
+    env = gym.make(env_id)
+    for seed in range(3):
+        _, info = env.reset(seed=seed)
+        assert not info["is_success"]
+        assert info["shape_error"] > env.unwrapped.success_tolerance
+    env.close()
+
+
+def test_compute_reward_batch_matches_steps():
+    env = gym.make("ShapeServo/ElasticCable-v0")
+    for reward_type in ("dense", "sparse"):
+        env = gym.make("ShapeServo/ElasticCable-v0", reward_type=reward_type)
+        obs, _ = env.reset(seed=1)
+        achieved, desired, rewards = [], [], []
+        rng = np.random.default_rng(0)
+        for _ in range(20):
+            obs, r, *_ = env.step(rng.uniform(-1, 1, 6))
+            achieved.append(obs["achieved_goal"])
+            desired.append(obs["desired_goal"])
+            rewards.append(r)
+        batch = env.unwrapped.compute_reward(np.array(achieved), np.array(desired), [{}] * 20)
+        assert batch.shape == (20,)
+        np.testing.assert_array_equal(batch, np.array(rewards, dtype=np.float32))
+        if reward_type == "sparse":
+            assert set(np.unique(batch)) <= {0.0, -1.0}
+            assert env.unwrapped.compute_reward(desired[0], desired[0], {}) == 0.0
+        env.close()
+
+
+def test_unknown_kwarg_raises_type_error():
+    with pytest.raises(TypeError, match="contour_sorce"):
+        ShapeServoEnv("ElasticCable", contour_sorce="image")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"object_name": "Noodle"}, "object_name"),
+        ({"contour_source": "lidar"}, "contour_source"),
+        ({"reward_type": "shaped"}, "reward_type"),
+        ({"success_tolerance": -1.0}, "success_tolerance"),
+        ({"success_tolerance": float("nan")}, "success_tolerance"),
+        ({"n_contour_points": 2}, "n_contour_points"),
+        ({"goal_difficulty": "insane"}, "goal_difficulty"),
+        ({"render_mode": "ansi"}, "render_mode"),
+        ({"start_offset": -0.1}, "start_offset"),
+        ({"scene_config": {"substeps": 3}}, "scene_config"),
+    ],
+)
+def test_bad_values_raise_value_error(kwargs, name):
+    kwargs = {"object_name": "ElasticCable", **kwargs}
+    with pytest.raises(ValueError, match=name):
+        ShapeServoEnv(**kwargs)
+
+
+def test_bad_object_override_raises():
+    with pytest.raises(TypeError):
+        ShapeServoEnv("ElasticCable", object_overrides={"lenght": 0.3})
+
+
+def test_action_velocity_helpers():
+    env = gym.make("ShapeServo/ElasticCable-v0").unwrapped
+    assert env.control_dt == pytest.approx(1 / 30)
+    v = env.action_to_velocity(np.ones(6))
+    np.testing.assert_allclose(v, [0.06, 0.06, 0.2, 0.06, 0.06, 0.2])
+    np.testing.assert_allclose(env.velocity_to_action(v), np.ones(6))
+    np.testing.assert_allclose(env.action_to_velocity(np.full(6, 3.0)), v)
+    with pytest.raises(ValueError, match="action"):
+        env.action_to_velocity(np.ones(5))
+
+
+def test_reset_options_fix_goal():
+    env = gym.make("ShapeServo/ElasticCable-v0").unwrapped
+    env.reset(seed=0)
+    poses = env.scene.gripper_poses()
+    target = poses + np.array([[0.02, 0.01, 0.1], [-0.03, 0.0, -0.1]])
+    _, info = env.reset(seed=0, options={"goal_gripper_poses": target})
+    np.testing.assert_allclose(env.goal.gripper_poses, target, atol=1e-3)
+    with pytest.raises(ValueError, match="goal_gripper_poses"):
+        env.reset(seed=0, options={"goal_gripper_poses": np.zeros(3)})
+    with pytest.raises(ValueError, match="unknown reset option"):
+        env.reset(seed=0, options={"goal": 1})
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_vector_env_matches_single(mode):
+    env_id = "ShapeServo/ElasticCable-v0"
+    vec = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode)
+    singles = [gym.make(env_id) for _ in range(2)]
+    obs_v, _ = vec.reset(seed=[5, 6])
+    obs_s = [e.reset(seed=s)[0] for e, s in zip(singles, [5, 6])]
+    for i in range(2):
+        np.testing.assert_array_equal(obs_v["observation"][i], obs_s[i]["observation"])
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        actions = rng.uniform(-1, 1, size=(2, 6)).astype(np.float32)
+        obs_v, rew_v, term_v, trunc_v, _ = vec.step(actions)
+        for i, e in enumerate(singles):
+            o, r, *_ = e.step(actions[i])
+            np.testing.assert_array_equal(obs_v["observation"][i], o["observation"])
+            assert rew_v[i] == np.float32(r) or rew_v[i] == r
+    vec.close()
+    for e in singles:
+        e.close()
+
+
+def test_vector_sync_equals_async():
+    env_id = "ShapeServo/RigidBox-v0"
+    out = []
+    for mode in ("sync", "async"):
+        vec = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode)
+        obs, _ = vec.reset(seed=11)
+        rng = np.random.default_rng(1)
+        traj = [obs["observation"].copy()]
+        for _ in range(10):
+            obs, *_ = vec.step(rng.uniform(-1, 1, size=(2, 6)).astype(np.float32))
+            traj.append(obs["observation"].copy())
+        vec.close()
+        out.append(np.array(traj))
+    np.testing.assert_array_equal(out[0], out[1])
