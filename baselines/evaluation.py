@@ -5,6 +5,9 @@ deterministic=True) -> (action, state)``: the reference controllers of :mod:`bas
 and trained SB3 models alike. A policy that also has ``reset()`` is reset before each episode; one that
 exposes ``jacobian`` (its current 10 x 6 estimate) has it recorded and, every ``oracle_every`` steps,
 compared with the env's oracle :meth:`~shapeservo_gym.envs.ShapeServoEnv.deformation_jacobian`.
+An episode counts as a success when ``||e1|| <= success_tolerance`` at some step without a failure; with
+``terminate_on_success=False`` (the paper-style protocol of :mod:`baselines.suite`) the policy keeps
+servoing to the end of the horizon, so the decay and settling times and the IAE are measured too.
 The harness sees the env only through its public API; the policy sees only observations.
 """
 
@@ -60,7 +63,7 @@ class EpisodeRecord:
     contour_distance: np.ndarray  #: px, (T+1,)
     contours: list[np.ndarray]  #: every ``contour_every``-th contour (px), first and last always
     goal_contour: np.ndarray
-    success: bool
+    success: bool  #: ``||e1|| <= tolerance`` was reached at some step
     failure: str | None
     steps: int
     jacobians: np.ndarray | None = None  #: the policy's estimate after each step, (T, 10, 6)
@@ -141,7 +144,7 @@ def run_episode(
         contour_distance=np.array(dists),
         contours=contours,
         goal_contour=info["goal_contour"],
-        success=bool(info["is_success"]),
+        success=bool(np.any(np.array(errors) <= unwrapped.success_tolerance)) and info["failure"] is None,
         failure=info["failure"],
         steps=k,
         jacobians=np.array(jacobians) if jacobians else None,

@@ -25,11 +25,14 @@ from baselines.controllers import CONTROLLERS
 from baselines.evaluation import run_episode, task_seeds
 
 PAPER_RANKING = ("FTSMC", "LSMC", "RLS", "LKF")
+#: The evaluation protocol: the registered env (15 s horizon), servoing on after the first success so that
+#: t_d, t_s and the IAE are measured over the whole horizon as in the paper's Fig. 13/17.
+EVAL_ENV_KWARGS = {"terminate_on_success": False}
 
 
 def _episode_job(job: tuple[str, str, int, int]) -> dict[str, Any]:
     env_id, name, seed, oracle_every = job
-    env = gym.make(env_id)
+    env = gym.make(env_id, **EVAL_ENV_KWARGS)
     policy = CONTROLLERS[name].from_env(env)
     t0 = time.perf_counter()
     record = run_episode(env, policy, seed, policy_name=name, oracle_every=oracle_every)

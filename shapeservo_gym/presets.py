@@ -116,7 +116,21 @@ class ChainPreset(ObjectPreset):
     ``I_i = m_i (l_i^2 + width^2) / 12`` (kg m^2). Joint ``j`` (between links ``j`` and ``j+1``) has a rotary
     spring with stiffness :meth:`joint_stiffness` ``[j]``, damping :meth:`joint_damping` ``[j]`` and rest
     angle :meth:`rest_angles` ``[j]``. The chain is built in its rest shape, so it starts in equilibrium.
+
+    ``chamfer`` (m) cuts the outline's corner at the second tip on the right-hand side by a 45 degree
+    chamfer of that leg length (a clipped corner, a label or a tapered flap). It breaks the mirror
+    symmetry of a rectangular outline, whose odd Hu invariants phi_3..phi_7 would otherwise vanish and
+    turn the paper's log-Hu features s1..s7 into logs of pixel noise. It changes the seen outline only;
+    mass and moments are those of the full rectangles.
     """
+
+    chamfer: float = 0.0  #: leg length of the corner chamfer at the second tip (m), 0 for none
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _nonnegative(self, "chamfer")
+        if self.chamfer > 0.9 * self.width:
+            raise ValueError(f"{type(self).__name__}.chamfer must be <= 0.9 * width, got {self.chamfer}")
 
     def link_lengths(self) -> tuple[float, ...]:
         """Length of each link along the chain (m); they add up to ``length``."""
@@ -329,6 +343,7 @@ class ArticulatedWallet(ChainPreset):
     mass: float = 0.09
     grasp_inset: float = 0.03  #: grasp 3 cm in from each tip (m)
     grasp_span: float = 0.04
+    chamfer: float = 0.03  #: the flap's clipped corner (m), see :class:`ChainPreset`
     n_panels: int = 3  #: number of rigid panels (2 or 3)
     hinge_stiffness: float = 2e-3  #: rotary stiffness of a hinge (N m/rad)
     hinge_damping: float = 2e-3  #: rotary damping of a hinge (N m s/rad)
@@ -369,7 +384,12 @@ class ArticulatedWallet(ChainPreset):
 
 @dataclass(frozen=True)
 class RigidBox(ChainPreset):
-    """One rigid box, 0.3 m x 0.1 m, 200 g, grasped 3 cm in from each end (a one-link chain)."""
+    """One rigid box, 0.3 m x 0.1 m, 200 g, grasped 3 cm in from each end (a one-link chain).
+
+    One corner is clipped (``chamfer``, 4 cm): an exact rectangle is mirror-symmetric, so its odd Hu
+    invariants vanish and the paper's s1..s7 would be logs of pixel noise (measured: a feature jitter of
+    0.04 under sub-pixel shifts, ten times the success tolerance's margin).
+    """
 
     name: ClassVar[str] = "RigidBox"
     rigid: ClassVar[bool] = True
@@ -379,6 +399,7 @@ class RigidBox(ChainPreset):
     mass: float = 0.2
     grasp_inset: float = 0.03
     grasp_span: float = 0.04
+    chamfer: float = 0.04  #: one clipped corner (m), so that phi_3..phi_7 do not vanish; see ChainPreset
 
     def link_lengths(self) -> tuple[float, ...]:
         """The box is one link of length ``length`` (m)."""

@@ -97,17 +97,54 @@ def sample_displacement(
     return np.column_stack([xy, poses[:, 2] + dth])
 
 
-def drive_to(scene: Scene, targets: np.ndarray, limits: np.ndarray, config: GoalConfig) -> bool:
-    """Drive ``scene`` in place to gripper ``targets`` (2, 3) at a constant velocity, then settle.
+#: Weight of an angle against a distance when projecting poses onto the closure constraints (m/rad).
+ANGLE_SCALE = 0.1
 
-    Returns False when the motion was cut by the workspace clamp, the grasp slipped or physics failed.
+
+def project_to_closure(scene: Scene, poses: np.ndarray, iterations: int = 10) -> np.ndarray:
+    """The gripper poses nearest to ``poses`` (2, 3) that satisfy the object's loop closure.
+
+    Objects with few internal degrees of freedom (the box, the wallet) constrain the two grasps
+    (:meth:`Scene.closure_residual`); Gauss-Newton steps of minimum weighted norm (angles weighted by
+    :data:`ANGLE_SCALE` m/rad) bring the residual to zero. Unconstrained objects are returned unchanged.
+    """
+    x = np.asarray(poses, dtype=np.float64).reshape(6).copy()
+    if scene.closure_residual(x.reshape(2, 3)).size == 0:
+        return x.reshape(2, 3)
+    w_inv = np.array([1.0, 1.0, ANGLE_SCALE**-2] * 2)
+    eps = 1e-7
+    for _ in range(iterations):
+        r = scene.closure_residual(x.reshape(2, 3))
+        if np.max(np.abs(r)) < 1e-12:
+            break
+        jac = np.empty((r.size, 6))
+        for j in range(6):
+            step = np.zeros(6)
+            step[j] = eps
+            jac[:, j] = (scene.closure_residual((x + step).reshape(2, 3)) - scene.closure_residual(
+                (x - step).reshape(2, 3))) / (2.0 * eps)
+        jw = jac * w_inv
+        x -= jw.T @ np.linalg.solve(jw @ jac.T + 1e-12 * np.eye(r.size), r)
+    return x.reshape(2, 3)
+
+
+def drive_to(scene: Scene, targets: np.ndarray, limits: np.ndarray, config: GoalConfig) -> bool:
+    """Drive ``scene`` in place to gripper ``targets`` (2, 3) along a straight line in pose space, then settle.
+
+    For objects with loop-closure constraints every waypoint (the target included) is projected onto
+    them (:func:`project_to_closure`), so the grasps are not strained on the way. Returns False when the
+    motion was cut by the workspace clamp, needed more than the velocity limits, made a grasp slip or
+    failed physically.
     """
     start = scene.gripper_poses()
-    delta = (targets - start).reshape(6)
+    delta = targets - start
     dt = scene.control_dt
-    steps = max(1, math.ceil(float(np.max(np.abs(delta) / (config.speed_fraction * limits))) / dt))
-    velocity = delta / (steps * dt)
-    for _ in range(steps):
+    steps = max(1, math.ceil(float(np.max(np.abs(delta.reshape(6)) / (config.speed_fraction * limits))) / dt))
+    waypoints = [project_to_closure(scene, start + delta * (k / steps)) for k in range(steps + 1)]
+    velocities = np.diff(np.array(waypoints).reshape(steps + 1, 6), axis=0) / dt
+    if np.any(np.abs(velocities) > limits):
+        return False
+    for velocity in velocities:
         scene.step(velocity)
         if scene.failure is not None or np.any(scene.grasp_slipping()):
             return False
@@ -133,11 +170,14 @@ def sample_goal(
 
     ``observe(scene)`` returns ``(contour, features)`` or None when the object is not fully in view;
     ``noise_floor(scene)``, if given, the feature noise floor of the settled candidate.
-    Returns the goal and the settled scene copy that produced it. Raises ``RuntimeError`` when no
-    candidate out of ``config.max_tries`` is acceptable (never seen with the default presets).
+    Returns the goal and the settled scene copy that produced it. When no candidate out of
+    ``config.max_tries`` passes every test, the physically valid candidate (in view, not clamped, not
+    slipping) with the best margins is returned (the distance and noise tests are soft); only when no
+    candidate is physically valid does it raise ``RuntimeError``.
     """
     poses = scene.gripper_poses()
     scale = 1.0
+    fallback: tuple[float, Goal, Scene] | None = None
     for _ in range(config.max_tries):
         used, scale = scale, scale * 0.85
         targets = sample_displacement(rng, poses, config, rigid, used)
@@ -148,14 +188,19 @@ def sample_goal(
         if observed is None:
             continue
         contour, features = observed
-        too_close = config.min_feature_distance * used
-        if start_features is not None and np.linalg.norm(features - start_features) < too_close:
-            continue
-        if noise_floor is not None and noise_floor(candidate) > config.max_noise_floor:
-            continue
         goal = Goal(gripper_poses=candidate.gripper_poses(), contour=contour, features=features)
-        return goal, candidate
-    raise RuntimeError(f"no acceptable goal after {config.max_tries} candidates ({type(scene).__name__})")
+        distance = np.inf if start_features is None else float(np.linalg.norm(features - start_features))
+        floor = 0.0 if noise_floor is None else noise_floor(candidate)
+        too_close = config.min_feature_distance * used
+        if distance >= too_close and floor <= config.max_noise_floor:
+            return goal, candidate
+        # margin: how far the worse of the two soft tests is from passing (1 = passes)
+        margin = min(distance / max(too_close, 1e-12), config.max_noise_floor / max(floor, 1e-12))
+        if fallback is None or margin > fallback[0]:
+            fallback = (margin, goal, candidate)
+    if fallback is None:
+        raise RuntimeError(f"no physically valid goal after {config.max_tries} candidates")
+    return fallback[1], fallback[2]
 
 
 def shape_error(achieved: np.ndarray, desired: np.ndarray) -> np.ndarray:

@@ -81,7 +81,9 @@ class ShapeServoEnv(gym.Env):
     instead; ``options={"start_gripper_poses": poses}`` fixes the start deformation the same way.
 
     ## Episode End
-    ``terminated`` on success (``||s - s_d|| <= success_tolerance``) or on an unrecoverable failure:
+    ``terminated`` on success (``||s - s_d|| <= success_tolerance``; switched off by
+    ``terminate_on_success=False``, which the paper-style evaluation uses to measure settling over a fixed
+    horizon) or on an unrecoverable failure:
     ``info["failure"]`` is ``"out_of_view"`` (the object left the image or its contour vanished) or
     ``"physics"`` (non-finite or runaway physics state). Truncation after 450 steps (15 s) by
     ``TimeLimit`` at registration.
@@ -93,7 +95,8 @@ class ShapeServoEnv(gym.Env):
     (``"default"``, ``"hard"``) or ``goal_config`` (a :class:`GoalConfig`), ``camera_noise``
     (:class:`CameraNoiseConfig`), ``scene_config``, ``gripper_config``, ``camera_config``,
     ``object_overrides`` (dict of preset fields), ``start_offset`` (m), ``start_rotation`` (rad),
-    ``start_deformation`` (bool). Unknown keyword arguments raise ``TypeError``.
+    ``start_deformation`` (bool), ``terminate_on_success`` (bool, default True). Unknown keyword
+    arguments raise ``TypeError``.
 
     ## Version History
     * v0: initial release.
@@ -133,6 +136,7 @@ class ShapeServoEnv(gym.Env):
         start_offset: float = 0.04,
         start_rotation: float = math.radians(15.0),
         start_deformation: bool = True,
+        terminate_on_success: bool = True,
     ) -> None:
         if object_name not in OBJECT_NAMES:
             raise ValueError(f"object_name must be one of {OBJECT_NAMES}, got {object_name!r}")
@@ -168,6 +172,7 @@ class ShapeServoEnv(gym.Env):
         self.render_mode = render_mode
         self.reward_type = reward_type
         self.start_deformation = bool(start_deformation)
+        self.terminate_on_success = bool(terminate_on_success)
         self.preset = make_preset(object_name, **(object_overrides or {}))
         self.goal_config = goal_config if goal_config is not None else GOAL_DIFFICULTIES[goal_difficulty]
         self.scene_config = scene_config if scene_config is not None else SceneConfig()
@@ -315,7 +320,7 @@ class ShapeServoEnv(gym.Env):
         obs = self._obs()
         info = self._info(obs)
         reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
-        terminated = bool(info["is_success"] or self._failure is not None)
+        terminated = bool((info["is_success"] and self.terminate_on_success) or self._failure is not None)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, False, info

@@ -113,6 +113,14 @@ class ObjectHandle:
             _, angles = self.body_arrays()
         return np.diff(np.asarray(angles, dtype=np.float64))
 
+    def closure_residual(self, gripper_poses: np.ndarray) -> np.ndarray:
+        """Loop-closure constraints that rigid grasps of both ends impose on the gripper poses (m).
+
+        Zero when the poses ``[[x1, y1, th1], [x2, y2, th2]]`` can be held without straining the grasps.
+        Objects with at least three internal degrees of freedom impose none (an empty array).
+        """
+        return np.zeros(0)
+
     def _outline(self, positions: np.ndarray, angles: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
@@ -134,10 +142,36 @@ class ChainHandle(ObjectHandle):
     ) -> None:
         self._half = 0.5 * np.asarray(preset.link_lengths(), dtype=np.float64)[:, None]  # (n, 1)
         self._half_width = preset.width / 2.0
+        self._chamfer = float(preset.chamfer)
         super().__init__(preset, bodies, constraints, ends)
 
     def _centerline(self, positions: np.ndarray, angles: np.ndarray) -> np.ndarray:
         return self._geometry(positions, angles)[0]
+
+    def closure_residual(self, gripper_poses: np.ndarray) -> np.ndarray:
+        """Closure of a chain of ``n <= 3`` rigid links held at both end links (grippers at body angles).
+
+        With ``J1`` the far joint of the first link and ``J2`` the near joint of the last, both fixed in
+        their gripper's frame: ``n = 1`` (box) the relative pose is fixed (3 residuals), ``n = 2`` the
+        joints coincide, ``J1 - J2`` (2), ``n = 3`` the middle link's length holds, ``|J1 - J2| - l_1`` (1).
+        """
+        n = self._half.shape[0]
+        if n > 3:
+            return np.zeros(0)
+        poses = np.asarray(gripper_poses, dtype=np.float64)
+        (x1, y1, a1), (x2, y2, a2) = poses
+        u1, u2 = np.array([math.cos(a1), math.sin(a1)]), np.array([math.cos(a2), math.sin(a2)])
+        p_first, p_last = self.ends[0].point[0], self.ends[1].point[0]
+        half = self._half[:, 0]
+        if n == 1:
+            expected = np.array([x1, y1]) + (p_last - p_first) * u1
+            dtheta = (a2 - a1 + math.pi) % (2.0 * math.pi) - math.pi
+            return np.array([x2 - expected[0], y2 - expected[1], dtheta * half[0]])
+        j1 = np.array([x1, y1]) + (half[0] - p_first) * u1
+        j2 = np.array([x2, y2]) + (-half[-1] - p_last) * u2
+        if n == 2:
+            return j1 - j2
+        return np.array([np.linalg.norm(j1 - j2) - 2.0 * half[1]])
 
     def _geometry(self, positions: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Centre line (n+1, 2) and link axes (n, 2) of the chain."""
@@ -164,9 +198,14 @@ class ChainHandle(ObjectHandle):
         denom = np.maximum(1.0 + np.einsum("ij,ij->i", axis[:-1], axis[1:]), 0.5)
         offset[1:-1] = (normal[:-1] + normal[1:]) / denom[:, None]
         offset *= self._half_width
-        out = np.empty((2 * n + 2, 2))
+        c = self._chamfer
+        out = np.empty((2 * n + 2 + (c > 0.0), 2))
         np.subtract(centre, offset, out=out[: n + 1])
-        np.add(centre[::-1], offset[::-1], out=out[n + 1 :])
+        np.add(centre[::-1], offset[::-1], out=out[out.shape[0] - n - 1 :])
+        if c > 0.0:  # clip the right-hand corner at the second tip: corner -> (corner - c axis, corner + c normal)
+            corner = out[n].copy()
+            out[n] = corner - c * axis[-1]
+            out[n + 1] = corner + c * normal[-1]
         return out
 
 

@@ -362,6 +362,10 @@ class Scene:
             out[k] = math.sqrt(e0x * e0x + e0y * e0y + e1x * e1x + e1y * e1y + 2.0 * abs(e0x * e1x + e0y * e1y))
         return out
 
+    def closure_residual(self, gripper_poses: np.ndarray | None = None) -> np.ndarray:
+        """Loop-closure residual (m) of gripper poses (default: the current ones); see ``ObjectHandle``."""
+        return self.object.closure_residual(self.gripper_poses() if gripper_poses is None else gripper_poses)
+
     def grasp_slipping(self) -> np.ndarray:
         """Per grasp, True when its strain exceeds ``gripper_config.slip_distance``, (2,) bool."""
         return self.grasp_strain() > self.gripper_config.slip_distance

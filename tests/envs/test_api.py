@@ -47,7 +47,7 @@ def test_sb3_check_env(env_id):
     env = gym.make(env_id)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        sb3_check_env(env, warn=True)
+        sb3_check_env(env.unwrapped, warn=True)
     env.close()
 
 

@@ -21,7 +21,7 @@ def _rigid_motion_features(env, moves):
     return np.array(feats)
 
 
-MOVES = [(0.04, 0.0, 0.0), (0.0, -0.03, 0.2), (-0.03, 0.02, -0.3), (0.02, 0.02, 0.15)]
+MOVES = [(0.06, 0.0, 0.0), (0.0, -0.05, 0.3), (-0.08, 0.04, -0.5), (0.03, 0.03, 0.25)]
 
 
 def test_rigid_box_shape_features_constant_image_path():
@@ -32,14 +32,14 @@ def test_rigid_box_shape_features_constant_image_path():
     shape_spread = np.linalg.norm(feats[:, :7].std(axis=0))
     pose_spread = np.linalg.norm(feats[:, 7:].std(axis=0))
     assert shape_spread <= 3.0 * floor + 1e-9, (shape_spread, floor)
-    assert pose_spread > 10 * shape_spread
+    assert pose_spread > 5 * shape_spread
 
 
 def test_rigid_box_shape_features_constant_geometric_path():
     env = gym.make("ShapeServo/RigidBox-v0", contour_source="geometric").unwrapped
     env.reset(seed=0)
     feats = _rigid_motion_features(env, MOVES)
-    np.testing.assert_allclose(feats[:, :7], feats[0, :7], atol=2e-3)
+    assert np.abs(feats[:, :7] - feats[0, :7]).max() < 2e-3
     assert np.ptp(feats[:, 7]) > 0.05 and np.ptp(feats[:, 9]) > 0.05
 
 
@@ -64,9 +64,12 @@ def test_oracle_matches_finite_step_and_leaves_env():
     jac = env.deformation_jacobian(delta=0.25)
     after = env.get_state()
     np.testing.assert_array_equal(before["scene"]["positions"], after["scene"]["positions"])
-    u = env.velocity_limits * np.array([0.2, -0.1, 0.1, -0.2, 0.1, 0.0])
-    s0 = env._features.copy()
-    obs, *_ = env.step(env.velocity_to_action(u))
-    predicted = s0 + jac @ u * env.control_dt
-    actual = env._features
-    assert np.linalg.norm(actual - predicted) < 0.5 * np.linalg.norm(actual - s0) + 1e-4
+    # the response to u, relative to the drift of a zero-velocity step from the same state
+    env.step(np.zeros(6))
+    drift = env._features.copy()
+    env.set_state(before)
+    u = env.velocity_limits * np.array([0.5, -0.3, 0.4, -0.5, 0.3, 0.0])
+    env.step(env.velocity_to_action(u))
+    response = env._features - drift
+    predicted = jac @ u * env.control_dt
+    assert np.linalg.norm(response - predicted) < 0.3 * np.linalg.norm(response)

@@ -106,8 +106,9 @@ def test_nh_beam_bends_in_its_soft_sections():
 
 
 def test_wallet_panels_stay_rigid_while_the_hinges_turn():
-    start = Scene(make_preset("ArticulatedWallet"))
-    scene = Scene(make_preset("ArticulatedWallet"))
+    # the physics of the panels; the flap's clipped corner (an outline feature) is left out here
+    start = Scene(make_preset("ArticulatedWallet", chamfer=0.0))
+    scene = Scene(make_preset("ArticulatedWallet", chamfer=0.0))
     half_l, half_w = scene.preset.panel_length / 2, scene.preset.width / 2
     local_corners = np.array([[-half_l, -half_w], [half_l, -half_w], [half_l, half_w], [-half_l, half_w]])
 

@@ -60,7 +60,8 @@ def test_construction_geometry(name):
     assert not np.allclose(poly[0], poly[-1])
     assert signed_area(poly) > 0  # counter-clockwise
     assert is_simple(poly)
-    assert signed_area(poly) == pytest.approx(preset.length * preset.width, rel=0.02)
+    chamfer = getattr(preset, "chamfer", 0.0)
+    assert signed_area(poly) == pytest.approx(preset.length * preset.width - chamfer**2 / 2, rel=0.02)
     # default pose: the chord centred in the camera view, horizontal
     centre = scene.object.centerline(scene.keypoints(), scene.body_angles())
     np.testing.assert_allclose((centre[0] + centre[-1]) / 2, [0.4, 0.3], atol=1e-12)
@@ -85,8 +86,12 @@ def test_pose_moves_and_turns_the_object():
 
 
 def test_outline_is_the_exact_box_and_keypoints_follow_the_bodies():
-    scene = Scene(make_preset("RigidBox"))
+    scene = Scene(make_preset("RigidBox", chamfer=0.0))
     np.testing.assert_allclose(scene.outline(), [[0.25, 0.25], [0.55, 0.25], [0.55, 0.35], [0.25, 0.35]], atol=1e-12)
+    clipped = Scene(make_preset("RigidBox", chamfer=0.04))  # the default: one corner cut at 45 degrees
+    np.testing.assert_allclose(
+        clipped.outline(), [[0.25, 0.25], [0.51, 0.25], [0.55, 0.29], [0.55, 0.35], [0.25, 0.35]], atol=1e-12
+    )
     cable = Scene(make_preset("ElasticCable"))
     np.testing.assert_array_equal(cable.keypoints(), [tuple(b.position) for b in cable.object.bodies])
     np.testing.assert_allclose(cable.object.outline(), cable.outline(), atol=0)
@@ -295,3 +300,27 @@ def test_control_dt_and_substeps_follow_the_config():
     assert scene.gripper_poses()[0, 0] == pytest.approx(x0 + 0.06 * config.control_dt)
     with pytest.raises(TypeError, match="scene_config"):
         Scene(make_preset("PlasticFolder"), scene_config={"substeps": 3})  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("name", "n_residuals"),
+    [("RigidBox", 3), ("ArticulatedWallet", 1), ("ElasticCable", 0), ("LinearSponge", 0), ("NHBeam", 0)],
+)
+def test_closure_residual_vanishes_at_rest_and_predicts_strain(name, n_residuals):
+    scene = Scene(make_preset(name))
+    r = scene.closure_residual()
+    assert r.shape == (n_residuals,)
+    np.testing.assert_allclose(r, 0.0, atol=1e-12)
+    if n_residuals:
+        # an approach violates the closure, and driving it strains the grasp by about as much
+        poses = scene.gripper_poses() + np.array([[0.01, 0, 0], [-0.01, 0, 0]])
+        assert np.max(np.abs(scene.closure_residual(poses))) > 0.015
+        for _ in range(10):
+            scene.step(np.array([0.03, 0, 0, -0.03, 0, 0]))
+        assert scene.grasp_strain().max() > 0.005
+
+
+def test_two_panel_wallet_closure():
+    scene = Scene(make_preset("ArticulatedWallet", n_panels=2))
+    assert scene.closure_residual().shape == (2,)
+    np.testing.assert_allclose(scene.closure_residual(), 0.0, atol=1e-12)
