@@ -33,7 +33,8 @@ def main() -> None:
         for seed in range(args.seeds):
             env.reset(seed=seed)
             outline = env.scene.outline()
-            floors.append(feature_noise_floor(env.observer, outline, np.random.default_rng(seed).uniform(0, 1, (32, 2))))
+            shifts = np.random.default_rng(seed).uniform(0.0, 1.0, (32, 2))
+            floors.append(feature_noise_floor(env.observer, outline, shifts))
             geometric = ContourObserver(env.camera_config, "geometric").observe(outline)[1]
             gaps.append(np.linalg.norm(env.observer.observe(outline)[1] - geometric))
         print(f"| {name} | {np.median(floors):.4f} | {np.median(gaps):.4f} |")

@@ -217,11 +217,14 @@ def is_success(achieved: np.ndarray, desired: np.ndarray, tolerance: float) -> n
 def compute_reward(
     achieved: np.ndarray, desired: np.ndarray, reward_type: str, tolerance: float
 ) -> np.ndarray | float:
-    """Dense: ``-||s - s_d||``; sparse: ``0`` on success else ``-1`` (HER convention). Vectorised."""
+    """Dense: ``-||s - s_d||``; sparse: ``0`` on success else ``-1`` (HER convention). Vectorised.
+
+    Batches give float32 arrays; a single pair gives a Python float of the same float32 value.
+    """
     if reward_type == "dense":
         reward = -shape_error(achieved, desired)
     elif reward_type == "sparse":
         reward = -(~is_success(achieved, desired, tolerance)).astype(np.float64)
     else:
         raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
-    return reward.astype(np.float32) if np.ndim(reward) else float(reward)
+    return reward.astype(np.float32) if np.ndim(reward) else float(np.float32(reward))

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from shapeservo_gym.config import GripperConfig
 from shapeservo_gym.actions import velocity_limits
+from shapeservo_gym.config import GripperConfig
 from shapeservo_gym.presets import make_preset
 from shapeservo_gym.sim import Scene
 from shapeservo_gym.tasks import (

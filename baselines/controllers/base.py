@@ -55,20 +55,26 @@ DEFAULT_VELOCITY_LIMITS = (0.06, 0.06, 0.2, 0.06, 0.06, 0.2)
 _TINY = 1e-12
 
 
-def damped_pinv_solve(J: np.ndarray, b: np.ndarray, damping: float) -> np.ndarray:
-    """Damped least-squares ``x = (J^T J + mu^2 I)^{-1} J^T b`` (``x ~ J^+ b``).
+def damped_pinv_solve(J: np.ndarray, b: np.ndarray, damping: float, rcond: float = 0.0) -> np.ndarray:
+    """Truncated, damped least squares ``x ~ J^+ b`` through the SVD ``J = U S V^T``.
 
-    ``mu^2 = damping^2 * trace(J^T J) / n + 1e-12``: directions whose singular value is below about
-    ``damping`` times the RMS singular value of ``J`` are attenuated, so a rank-deficient ``J`` (the
-    RigidBox: s1..s7 do not depend on u) gives a bounded ``x``. Returns zeros if the solve fails.
+    ``x = sum_i f_i (u_i . b) / s_i v_i`` over the singular triplets with ``s_i >= rcond * s_max``
+    (the others are discarded: a direction whose estimated gain is a small fraction of the largest is
+    most likely noise, e.g. the RigidBox's shape rows), with the Tikhonov filter factors
+    ``f_i = s_i^2 / (s_i^2 + mu^2)``, ``mu^2 = damping^2 * trace(J^T J) / n + 1e-12``: with
+    ``rcond = 0`` this is exactly ``(J^T J + mu^2 I)^{-1} J^T b``. Directions whose singular value is
+    below about ``damping`` times the RMS singular value are attenuated, so a rank-deficient ``J``
+    gives a bounded ``x``. Returns zeros if the decomposition fails or the result is not finite.
     """
-    JtJ = J.T @ J
-    mu2 = damping * damping * np.trace(JtJ) / J.shape[1] + _TINY
-    JtJ.flat[:: J.shape[1] + 1] += mu2
     try:
-        x = np.linalg.solve(JtJ, J.T @ b)
+        U, sv, Vt = np.linalg.svd(J, full_matrices=False)
     except np.linalg.LinAlgError:
         return np.zeros(J.shape[1])
+    mu2 = damping * damping * float(sv @ sv) / J.shape[1] + _TINY
+    f = sv / (sv * sv + mu2)
+    if rcond > 0.0 and sv.size:
+        f[sv < rcond * sv[0]] = 0.0
+    x = Vt.T @ (f * (U.T @ b))
     return x if np.isfinite(x).all() else np.zeros(J.shape[1])
 
 

@@ -181,6 +181,9 @@ class ShapeServoEnv(gym.Env):
         self.observer = ContourObserver(self.camera_config, contour_source, n_contour_points, camera_noise)
         self._floor_observer = ContourObserver(self.camera_config, "image", n_contour_points)
         self.velocity_limits = velocity_limits(self.gripper_config)
+        cam = self.camera_config
+        self._pose_scale = np.array([2.0 / cam.width_m, 2.0 / cam.height_m, 1.0 / np.pi])
+        self._pose_offset = np.array([-1.0, -1.0, 0.0])
         self._rigid = bool(getattr(self.preset, "rigid", False))
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
@@ -294,6 +297,7 @@ class ShapeServoEnv(gym.Env):
                 start_features=observed[1],
                 noise_floor=self._noise_floor,
             )
+        self._goal_obs = np.clip(self.goal.features, FEATURE_LOW, FEATURE_HIGH).astype(np.float32)
         self._contour, self._features = self._observe(scene)
         if self.render_mode == "human":
             self.render()
@@ -319,7 +323,10 @@ class ShapeServoEnv(gym.Env):
             self._velocity = np.zeros(ACTION_DIM)
         obs = self._obs()
         info = self._info(obs)
-        reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
+        if self.reward_type == "dense":  # the same float64 norm as compute_reward, computed once
+            reward = float(np.float32(-info["shape_error"]))
+        else:
+            reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
         terminated = bool((info["is_success"] and self.terminate_on_success) or self._failure is not None)
         if self.render_mode == "human":
             self.render()
@@ -408,6 +415,7 @@ class ShapeServoEnv(gym.Env):
         scene = self._require_scene()
         scene.set_state(state["scene"])
         self.goal = Goal(*(np.array(x) for x in state["goal"]))
+        self._goal_obs = np.clip(self.goal.features, FEATURE_LOW, FEATURE_HIGH).astype(np.float32)
         self._contour = np.array(state["contour"])
         self._features = np.array(state["features"])
         self._velocity = np.array(state["velocity"])
@@ -436,27 +444,28 @@ class ShapeServoEnv(gym.Env):
     def _observe(self, scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
         return self.observer.observe(scene.outline(), self.np_random)
 
-    def _normalised_poses(self) -> np.ndarray:
-        poses = self.scene.gripper_poses()
-        out = np.empty(6)
-        out[0::3] = 2.0 * poses[:, 0] / self.camera_config.width_m - 1.0
-        out[1::3] = 2.0 * poses[:, 1] / self.camera_config.height_m - 1.0
-        out[2::3] = ((poses[:, 2] + np.pi) % (2.0 * np.pi) - np.pi) / np.pi
+    def _normalised_poses(self, poses: np.ndarray) -> np.ndarray:
+        """``[2x/W - 1, 2y/H - 1, wrap(theta)/pi]`` per gripper, (6,)."""
+        out = (poses * self._pose_scale + self._pose_offset).reshape(6)
+        out[2::3] = (out[2::3] + 1.0) % 2.0 - 1.0
         return out
 
     def _obs(self) -> dict[str, np.ndarray]:
-        s = np.clip(self._features, FEATURE_LOW, FEATURE_HIGH).astype(np.float32)
-        poses = np.clip(self._normalised_poses(), -1.0, 1.0).astype(np.float32)
+        obs = np.empty(N_FEATURES + ACTION_DIM, dtype=np.float32)
+        np.clip(self._features, FEATURE_LOW, FEATURE_HIGH, out=obs[:N_FEATURES], casting="same_kind")
+        np.clip(self._normalised_poses(self.scene.gripper_poses()), -1.0, 1.0, out=obs[N_FEATURES:],
+                casting="same_kind")
         return {
-            "observation": np.concatenate([s, poses]),
-            "achieved_goal": s,
-            "desired_goal": np.clip(self.goal.features, FEATURE_LOW, FEATURE_HIGH).astype(np.float32),
+            "observation": obs,
+            "achieved_goal": obs[:N_FEATURES].copy(),
+            "desired_goal": self._goal_obs.copy(),
         }
 
     def _info(self, obs: dict[str, np.ndarray]) -> dict[str, Any]:
         """SPEC section 6 info; ``shape_error`` is computed from the float32 observation, like the reward."""
         scene = self.scene
         err = float(shape_error(obs["achieved_goal"], obs["desired_goal"]))
+        strain = scene.grasp_strain()
         return {
             "features": self._features.copy(),
             "goal_features": self.goal.features.copy(),
@@ -466,8 +475,8 @@ class ShapeServoEnv(gym.Env):
             "contour_distance": float(contour_distance(self._contour, self.goal.contour)),
             "gripper_poses": scene.gripper_poses(),
             "velocity": self._velocity.copy(),
-            "grasp_strain": scene.grasp_strain(),
-            "grasp_slip": scene.grasp_slipping(),
+            "grasp_strain": strain,
+            "grasp_slip": strain > self.gripper_config.slip_distance,
             "is_success": bool(err <= self.success_tolerance and self._failure is None),
             "failure": self._failure,
         }
