@@ -53,6 +53,8 @@ DEFAULT_CONTROL_DT = 1.0 / 30.0
 DEFAULT_VELOCITY_LIMITS = (0.06, 0.06, 0.2, 0.06, 0.06, 0.2)
 
 _TINY = 1e-12
+#: Bases of the exploratory motions (see :class:`ShapeServoController`).
+EXPLORATION_BASES = ("axes", "dual")
 
 
 def damped_pinv_solve(J: np.ndarray, b: np.ndarray, damping: float, rcond: float = 0.0) -> np.ndarray:
@@ -152,6 +154,8 @@ class ShapeServoController:
         exploration_steps: int = 2,
         initial_jacobian: np.ndarray | None = None,
         damping: float = 0.05,
+        pinv_rcond: float = 0.0,
+        exploration_basis: str = "axes",
         derivative_tau: float = 0.2,
         jump_threshold: float | None = None,
     ) -> None:
@@ -181,6 +185,12 @@ class ShapeServoController:
                 raise ValueError("exploration_steps=0 needs an initial_jacobian")
             self.initial_jacobian = None
         self.damping = _check_float(damping, "damping", strict=False)
+        self.pinv_rcond = _check_float(pinv_rcond, "pinv_rcond", strict=False)
+        if self.pinv_rcond >= 1.0:
+            raise ValueError(f"pinv_rcond must be in [0, 1), got {pinv_rcond!r}")
+        if exploration_basis not in EXPLORATION_BASES:
+            raise ValueError(f"exploration_basis must be one of {EXPLORATION_BASES}, got {exploration_basis!r}")
+        self.exploration_basis = exploration_basis
         self.derivative_tau = _check_float(derivative_tau, "derivative_tau", strict=False)
         self._alpha = lowpass_alpha(self.control_dt, self.derivative_tau)
         self.jump_threshold = (
@@ -206,11 +216,17 @@ class ShapeServoController:
         if self.initial_jacobian is not None or n == 0:
             return np.zeros((0, N_INPUTS))
         stroke = np.concatenate((np.ones(n), -np.ones(2 * n), np.ones(n)))
-        rows = []
-        for j in range(N_INPUTS):
-            u = np.zeros((stroke.size, N_INPUTS))
-            u[:, j] = stroke * self.exploration_amplitude * self.velocity_limits[j]
-            rows.append(u)
+        if self.exploration_basis == "axes":
+            directions = np.eye(N_INPUTS)
+        else:  # "dual": common (both grippers alike) and differential (opposite) motion per axis
+            half = N_INPUTS // 2
+            directions = np.zeros((N_INPUTS, N_INPUTS))
+            for j in range(half):
+                directions[2 * j, [j, j + half]] = (1.0, 1.0)
+                directions[2 * j + 1, [j, j + half]] = (1.0, -1.0)
+        rows = [
+            np.outer(stroke, d * self.exploration_amplitude * self.velocity_limits) for d in directions
+        ]
         return np.concatenate(rows)
 
     # ------------------------------------------------------------------ state
@@ -420,7 +436,7 @@ class ShapeServoController:
     def _pinv(self, b: np.ndarray) -> np.ndarray:
         """``J^+ b`` weighted by the limits: ``L (J L)^+ b`` with ``L = diag(velocity_limits)``."""
         lim = self.velocity_limits
-        return lim * damped_pinv_solve(self._J * lim, b, self.damping)
+        return lim * damped_pinv_solve(self._J * lim, b, self.damping, self.pinv_rcond)
 
     def _set_jacobian(self, J: np.ndarray) -> None:
         """Accept a new estimate only if it is finite (keeps ``J`` NaN-free)."""
