@@ -24,6 +24,9 @@ from shapeservo_gym import metrics
 #: The documented evaluation task seeds: task i of every object is ``reset(seed=TASK_SEED_BASE + i)``.
 TASK_SEED_BASE = 1000
 DEFAULT_N_SEEDS = 10
+#: The evaluation protocol's env options: the registered env (15 s horizon), servoing on after the first
+#: success so that t_d, t_s and the IAE are measured over the whole horizon (paper Fig. 13/17).
+EVAL_ENV_KWARGS: dict[str, Any] = {"terminate_on_success": False}
 
 
 def task_seeds(n: int = DEFAULT_N_SEEDS) -> list[int]:
@@ -68,6 +71,21 @@ class EpisodeRecord:
     steps: int
     jacobians: np.ndarray | None = None  #: the policy's estimate after each step, (T, 10, 6)
     jacobian_error: dict[int, float] = field(default_factory=dict)  #: step -> relative error to the oracle
+
+    def curves(self) -> dict[str, Any]:
+        """The per-step signals the figures need (picklable, without the Jacobians)."""
+        return {
+            "errors": self.errors,
+            "velocities": self.velocities,
+            "contours": self.contours,
+            "goal_contour": self.goal_contour,
+            "dt": self.dt,
+            "tolerance": self.tolerance,
+            "seed": self.seed,
+            "success": self.success,
+            "failure": self.failure,
+            "steps": self.steps,
+        }
 
     def summary(self) -> dict[str, Any]:
         """The paper's indices for this episode (see :func:`shapeservo_gym.metrics.summarize_episode`)."""

@@ -22,12 +22,10 @@ from tqdm import tqdm
 import shapeservo_gym
 from baselines import reporting
 from baselines.controllers import CONTROLLERS
-from baselines.evaluation import run_episode, task_seeds
+from baselines.evaluation import EVAL_ENV_KWARGS, run_episode, task_seeds
+from shapeservo_gym import object_name
 
 PAPER_RANKING = ("FTSMC", "LSMC", "RLS", "LKF")
-#: The evaluation protocol: the registered env (15 s horizon), servoing on after the first success so that
-#: t_d, t_s and the IAE are measured over the whole horizon as in the paper's Fig. 13/17.
-EVAL_ENV_KWARGS = {"terminate_on_success": False}
 
 
 def _episode_job(job: tuple[str, str, int, int]) -> dict[str, Any]:
@@ -40,24 +38,10 @@ def _episode_job(job: tuple[str, str, int, int]) -> dict[str, Any]:
     env.close()
     row = record.summary()
     row["wall_s"] = wall
-    curves = {
-        "errors": record.errors,
-        "velocities": record.velocities,
-        "contours": record.contours,
-        "goal_contour": record.goal_contour,
-        "dt": record.dt,
-        "tolerance": record.tolerance,
-        "seed": seed,
-        "success": record.success,
-        "failure": record.failure,
-        "steps": record.steps,
-    }
-    return {"row": row, "curves": curves}
+    return {"row": row, "curves": record.curves()}
 
 
-def feature_motion(
-    env_id: str = "ShapeServo/ElasticCable-v0", n_shapes: int = 100, seed: int = 0
-) -> np.ndarray:
+def feature_motion(env_id: str = "ShapeServo/ElasticCable-v0", n_shapes: int = 100, seed: int = 0) -> np.ndarray:
     """Features of ``n_shapes`` shapes along a slow continuous two-gripper motion (paper Sect. VI-A)."""
     env = gym.make(env_id, max_episode_steps=100_000)
     env.reset(seed=seed)
@@ -89,9 +73,7 @@ def embed(features: np.ndarray, seed: int = 0) -> tuple[np.ndarray, str]:
     from sklearn.manifold import TSNE
 
     perplexity = min(30.0, max(5.0, (len(features) - 1) / 3))
-    return TSNE(n_components=2, perplexity=perplexity, random_state=seed, init="pca").fit_transform(
-        features
-    ), "t-SNE"
+    return TSNE(n_components=2, perplexity=perplexity, random_state=seed, init="pca").fit_transform(features), "t-SNE"
 
 
 def ranking_text(stats: dict, objects: list[str], policies: list[str]) -> str:
@@ -109,13 +91,11 @@ def ranking_text(stats: dict, objects: list[str], policies: list[str]) -> str:
         top_two = order[:2] == paper[:2]
         holds += top_two
         lines.append(
-            f"| {env_id.split('/')[1]} | {' < '.join(order)} | {best} "
+            f"| {object_name(env_id)} | {' < '.join(order)} | {best} "
             f"({stats[(env_id, best)]['success'][0]:.0%}) | {'yes' if top_two else 'no'} |"
         )
     lines.append("")
-    lines.append(
-        f"The paper's top two (FTSMC best, LSMC second, by IAE) hold on {holds} of {len(objects)} objects."
-    )
+    lines.append(f"The paper's top two (FTSMC best, LSMC second, by IAE) hold on {holds} of {len(objects)} objects.")
     return "\n".join(lines)
 
 
@@ -138,9 +118,7 @@ def run_evaluation(
     for env_id in objects:
         gym.spec(env_id)
     seeds = task_seeds(n_seeds)
-    jobs = [
-        (env_id, name, seed, oracle_every) for env_id in objects for name in controllers for seed in seeds
-    ]
+    jobs = [(env_id, name, seed, oracle_every) for env_id in objects for name in controllers for seed in seeds]
     workers = workers or os.cpu_count() or 1
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -155,7 +133,7 @@ def run_evaluation(
     stats = reporting.aggregate(rows)
     tables = {}
     for env_id in objects:
-        name = env_id.split("/")[1]
+        name = object_name(env_id)
         tables[env_id] = reporting.markdown_table(env_id, stats, controllers)
         (out / f"table_{name}.md").write_text(f"### {env_id}\n\n{tables[env_id]}\n")
         episodes = {
@@ -202,7 +180,7 @@ def write_report(path: Path, out: Path, objects, controllers, stats, tables, met
         "",
     ]
     for env_id in objects:
-        name = env_id.split("/")[1]
+        name = object_name(env_id)
         parts += [
             f"## {name}",
             "",

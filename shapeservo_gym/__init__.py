@@ -39,4 +39,22 @@ for _name, _env_id in zip(OBJECT_NAMES, ENV_IDS):
             max_episode_steps=MAX_EPISODE_STEPS,
         )
 
-__all__ = ["ENV_IDS", "MAX_EPISODE_STEPS", "OBJECT_NAMES", "__version__"]
+
+
+def resolve_env_id(env: str) -> str:
+    """``"ElasticCable"`` or ``"ShapeServo/ElasticCable-v0"`` -> the registered id; else ``ValueError``."""
+    if env in ENV_IDS:
+        return env
+    if env in OBJECT_NAMES:
+        return ENV_IDS[OBJECT_NAMES.index(env)]
+    raise ValueError(
+        f"unknown environment {env!r}; known: {', '.join(OBJECT_NAMES)} (or the full ids {', '.join(ENV_IDS)})"
+    )
+
+
+def object_name(env: str) -> str:
+    """The object name of an id or name: ``"ShapeServo/ElasticCable-v0"`` -> ``"ElasticCable"``."""
+    return OBJECT_NAMES[ENV_IDS.index(resolve_env_id(env))]
+
+
+__all__ = ["ENV_IDS", "MAX_EPISODE_STEPS", "OBJECT_NAMES", "__version__", "object_name", "resolve_env_id"]

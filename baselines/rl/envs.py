@@ -18,28 +18,11 @@ import numpy as np
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
-import shapeservo_gym
+from shapeservo_gym import object_name, resolve_env_id  # noqa: F401  (re-exported for the RL tools)
 
 VEC_ENV_KINDS = ("auto", "dummy", "subproc")
 #: Observation keys normalised by ``normalize=True`` (all of them; see :mod:`baselines.rl.hyperparams`).
 NORM_OBS_KEYS = ("observation", "achieved_goal", "desired_goal")
-
-
-def resolve_env_id(env: str) -> str:
-    """``"ElasticCable"`` or ``"ShapeServo/ElasticCable-v0"`` -> the registered id; else ``ValueError``."""
-    if env in shapeservo_gym.ENV_IDS:
-        return env
-    if env in shapeservo_gym.OBJECT_NAMES:
-        return shapeservo_gym.ENV_IDS[shapeservo_gym.OBJECT_NAMES.index(env)]
-    raise ValueError(
-        f"unknown environment {env!r}; known: {', '.join(shapeservo_gym.OBJECT_NAMES)} "
-        f"(or the full ids {', '.join(shapeservo_gym.ENV_IDS)})"
-    )
-
-
-def object_name(env: str) -> str:
-    """The object name of an id or name: ``"ShapeServo/ElasticCable-v0"`` -> ``"ElasticCable"``."""
-    return shapeservo_gym.OBJECT_NAMES[shapeservo_gym.ENV_IDS.index(resolve_env_id(env))]
 
 
 def train_env_seed(seed: int, start_timestep: int = 0) -> int:

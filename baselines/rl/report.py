@@ -25,7 +25,7 @@ import numpy as np
 from tqdm import tqdm
 
 from baselines import reporting
-from baselines.evaluation import run_episode, task_seeds
+from baselines.evaluation import EVAL_ENV_KWARGS, run_episode, task_seeds
 from baselines.rl.agent import DISPLAY_NAMES, load_agent
 from baselines.rl.envs import object_name
 from baselines.rl.hyperparams import ALGO_NAMES
@@ -46,7 +46,7 @@ def _controllers() -> dict[str, Any]:
 def _score_job(job: tuple[str, str, str, int, int | None]) -> dict[str, Any]:
     """One episode: ``("agent", run_folder, env_id, seed, max_steps)`` or ``("controller", name, ...)``."""
     kind, what, env_id, seed, max_steps = job
-    env = gym.make(env_id)
+    env = gym.make(env_id, **EVAL_ENV_KWARGS)
     try:
         if kind == "agent":
             policy = load_agent(what, env_id)
@@ -62,19 +62,7 @@ def _score_job(job: tuple[str, str, str, int, int | None]) -> dict[str, Any]:
         env.close()
     row = record.summary()
     row.update(extra, wall_s=wall, kind=kind)
-    curves = {
-        "errors": record.errors,
-        "velocities": record.velocities,
-        "contours": record.contours,
-        "goal_contour": record.goal_contour,
-        "dt": record.dt,
-        "tolerance": record.tolerance,
-        "seed": seed,
-        "success": record.success,
-        "failure": record.failure,
-        "steps": record.steps,
-    }
-    return {"row": row, "curves": curves}
+    return {"row": row, "curves": record.curves()}
 
 
 def read_eval_csv(path: Path) -> dict[int, dict[str, float]]:

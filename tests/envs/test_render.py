@@ -33,3 +33,12 @@ def test_frame_shows_red_and_green():
     green = (frame[..., 1] > 140) & (frame[..., 0] < 60) & (frame[..., 2] < 60)
     assert red.sum() > 100 and green.sum() > 100
     env.close()
+
+
+def test_human_mode_opens_a_window_and_closes_twice():
+    env = gym.make("ShapeServo/RigidBox-v0", render_mode="human")
+    env.reset(seed=0)
+    env.step(np.zeros(6, dtype=np.float32))
+    assert env.render() is None
+    env.close()
+    env.close()
