@@ -106,25 +106,23 @@ def project_to_closure(scene: Scene, poses: np.ndarray, iterations: int = 10) ->
 
     Objects with few internal degrees of freedom (the box, the wallet) constrain the two grasps
     (:meth:`Scene.closure_residual`); Gauss-Newton steps of minimum weighted norm (angles weighted by
-    :data:`ANGLE_SCALE` m/rad) bring the residual to zero. Unconstrained objects are returned unchanged.
+    :data:`ANGLE_SCALE` m/rad; central-difference Jacobian) bring the residual below 1e-12 m.
+    Unconstrained objects are returned unchanged.
     """
     x = np.asarray(poses, dtype=np.float64).reshape(6).copy()
-    if scene.closure_residual(x.reshape(2, 3)).size == 0:
+    r = scene.closure_residual(x.reshape(2, 3))
+    if r.size == 0:
         return x.reshape(2, 3)
     w_inv = np.array([1.0, 1.0, ANGLE_SCALE**-2] * 2)
-    eps = 1e-7
+    probes = np.concatenate([np.eye(6), -np.eye(6)]) * 1e-7
     for _ in range(iterations):
-        r = scene.closure_residual(x.reshape(2, 3))
         if np.max(np.abs(r)) < 1e-12:
             break
-        jac = np.empty((r.size, 6))
-        for j in range(6):
-            step = np.zeros(6)
-            step[j] = eps
-            jac[:, j] = (scene.closure_residual((x + step).reshape(2, 3)) - scene.closure_residual(
-                (x - step).reshape(2, 3))) / (2.0 * eps)
+        around = scene.closure_residual((x + probes).reshape(12, 2, 3))
+        jac = (around[:6] - around[6:]).T / 2e-7  # (r, 6)
         jw = jac * w_inv
         x -= jw.T @ np.linalg.solve(jw @ jac.T + 1e-12 * np.eye(r.size), r)
+        r = scene.closure_residual(x.reshape(2, 3))
     return x.reshape(2, 3)
 
 
@@ -148,7 +146,7 @@ def drive_to(scene: Scene, targets: np.ndarray, limits: np.ndarray, config: Goal
         scene.step(velocity)
         if scene.failure is not None or np.any(scene.grasp_slipping()):
             return False
-        if not np.allclose(scene.applied_velocity, velocity, rtol=0.0, atol=1e-12):
+        if not np.array_equal(scene.applied_velocity, velocity):  # the clamp zeroed a component
             return False
     zero = np.zeros(6)
     for _ in range(config.settle_steps):

@@ -154,24 +154,26 @@ class ChainHandle(ObjectHandle):
         With ``J1`` the far joint of the first link and ``J2`` the near joint of the last, both fixed in
         their gripper's frame: ``n = 1`` (box) the relative pose is fixed (3 residuals), ``n = 2`` the
         joints coincide, ``J1 - J2`` (2), ``n = 3`` the middle link's length holds, ``|J1 - J2| - l_1`` (1).
+        Vectorised: poses ``(..., 2, 3)`` give residuals ``(..., r)``.
         """
+        poses = np.asarray(gripper_poses, dtype=np.float64)
         n = self._half.shape[0]
         if n > 3:
-            return np.zeros(0)
-        poses = np.asarray(gripper_poses, dtype=np.float64)
-        (x1, y1, a1), (x2, y2, a2) = poses
-        u1, u2 = np.array([math.cos(a1), math.sin(a1)]), np.array([math.cos(a2), math.sin(a2)])
+            return np.zeros(poses.shape[:-2] + (0,))
+        p1, p2 = poses[..., 0, :2], poses[..., 1, :2]
+        a1, a2 = poses[..., 0, 2], poses[..., 1, 2]
+        u1 = np.stack([np.cos(a1), np.sin(a1)], axis=-1)
         p_first, p_last = self.ends[0].point[0], self.ends[1].point[0]
         half = self._half[:, 0]
         if n == 1:
-            expected = np.array([x1, y1]) + (p_last - p_first) * u1
+            d = p2 - (p1 + (p_last - p_first) * u1)
             dtheta = (a2 - a1 + math.pi) % (2.0 * math.pi) - math.pi
-            return np.array([x2 - expected[0], y2 - expected[1], dtheta * half[0]])
-        j1 = np.array([x1, y1]) + (half[0] - p_first) * u1
-        j2 = np.array([x2, y2]) + (-half[-1] - p_last) * u2
+            return np.concatenate([d, (dtheta * half[0])[..., None]], axis=-1)
+        u2 = np.stack([np.cos(a2), np.sin(a2)], axis=-1)
+        gap = (p1 + (half[0] - p_first) * u1) - (p2 + (-half[-1] - p_last) * u2)
         if n == 2:
-            return j1 - j2
-        return np.array([np.linalg.norm(j1 - j2) - 2.0 * half[1]])
+            return gap
+        return (np.sqrt(np.einsum("...i,...i->...", gap, gap)) - 2.0 * half[1])[..., None]
 
     def _geometry(self, positions: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Centre line (n+1, 2) and link axes (n, 2) of the chain."""
