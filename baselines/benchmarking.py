@@ -38,8 +38,10 @@ def machine_description() -> str:
     return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
-def step_rate(env_id: str, steps: int = 1000, repeats: int = 5, **env_kwargs: Any) -> dict[str, float]:
-    """Single-process env steps per second (resets excluded)."""
+def step_rate(
+    env_id: str, steps: int = 1000, repeats: int = 5, include_resets: bool = False, **env_kwargs: Any
+) -> dict[str, float]:
+    """Single-process env steps per second (resets excluded unless ``include_resets``)."""
     env = gym.make(env_id, **env_kwargs)
     rng = np.random.default_rng(0)
     env.reset(seed=0)
@@ -50,9 +52,15 @@ def step_rate(env_id: str, steps: int = 1000, repeats: int = 5, **env_kwargs: An
         for a in actions:
             t0 = time.perf_counter()
             _, _, terminated, truncated, _ = env.step(a)
-            elapsed += time.perf_counter() - t0
             if terminated or truncated:
+                if include_resets:
+                    env.reset(seed=rep)
+                    elapsed += time.perf_counter() - t0
+                    continue
+                elapsed += time.perf_counter() - t0
                 env.reset(seed=rep)
+                continue
+            elapsed += time.perf_counter() - t0
         if rep:  # the first pass is the warm-up
             rates.append(steps / elapsed)
     env.close()
@@ -73,9 +81,7 @@ def reset_time(env_id: str, resets: int = 10, repeats: int = 5) -> dict[str, flo
     return _stats(times)
 
 
-def vector_rate(
-    env_id: str, mode: str, num_envs: int = 2, steps: int = 500, repeats: int = 3
-) -> dict[str, float]:
+def vector_rate(env_id: str, mode: str, num_envs: int = 2, steps: int = 500, repeats: int = 3) -> dict[str, float]:
     """Total env steps per second of ``gym.make_vec`` (``"sync"`` or ``"async"``), autoreset on."""
     vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
     vec.reset(seed=0)
@@ -120,6 +126,75 @@ def predict_time(
     return _stats(per_call)
 
 
+def _burn(n: int) -> float:
+    """Pure-Python CPU work; returns its own wall time (s)."""
+    t0 = time.perf_counter()
+    acc = 0
+    for i in range(n):
+        acc += i * i
+    return time.perf_counter() - t0
+
+
+def parallel_efficiency(n: int = 3_000_000, repeats: int = 3) -> dict[str, float]:
+    """How much faster two processes finish two equal CPU-bound jobs than one process finishes one twice.
+
+    ``2 t_single / t_pair``: 2.0 on two free physical cores; what a 2-worker vector env can at best gain.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    ratios = []
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        list(pool.map(_burn, [n // 10] * 2))  # start the workers
+        for _ in range(repeats):
+            t_single = _burn(n)
+            t0 = time.perf_counter()
+            list(pool.map(_burn, [n, n]))
+            ratios.append(2.0 * t_single / (time.perf_counter() - t0))
+    return _stats(ratios)
+
+
+def step_breakdown(env_id: str, calls: int = 500) -> dict[str, float]:
+    """Median cost (us) of each stage of one env step, timed separately on a resting scene.
+
+    ``physics`` (one control period), ``outline`` (exact polygon), ``contour`` (mask + findContours +
+    resampling, or the geometric resampling), ``features``, ``contour_distance`` and ``step`` (the whole
+    ``env.step`` through the registered wrappers). The difference between ``step`` and the sum of the
+    stages is the bookkeeping (validation, observation and info assembly, wrappers).
+    """
+    from shapeservo_gym.features import contour_features
+    from shapeservo_gym.metrics import contour_distance
+
+    env = gym.make(env_id, max_episode_steps=10**9)
+    env.reset(seed=0)
+    unwrapped = env.unwrapped
+    scene, observer = unwrapped.scene, unwrapped.observer
+    outline = scene.outline()
+    contour, _ = observer.observe(outline)
+    goal = unwrapped.goal.contour
+    zero6, action = np.zeros(6), np.zeros(6, dtype=np.float32)
+
+    def timed(fn: Callable[[], Any]) -> float:
+        fn()
+        best = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            best.append((time.perf_counter() - t0) / calls * 1e6)
+        return statistics.median(best)
+
+    out = {
+        "physics": timed(lambda: scene.step(zero6)),
+        "outline": timed(scene.outline),
+        "contour+features": timed(lambda: observer.observe(outline)),
+        "features": timed(lambda: contour_features(contour, image_size=observer.image_size)),
+        "contour_distance": timed(lambda: contour_distance(contour, goal)),
+        "step": timed(lambda: env.step(action)),
+    }
+    env.close()
+    return out
+
+
 def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dict[str, Any]:
     """All the suite's speed figures as a JSON-able dict."""
     from baselines.controllers import CONTROLLERS
@@ -134,14 +209,16 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dic
             "reset_ms": reset_time(env_id, resets=5 if quick else 10, repeats=repeats),
         }
     vec_id = env_ids[0]
-    single = out["envs"][vec_id]["image_steps_per_s"]["median"]
-    out["vector"] = {"env_id": vec_id, "single": single}
+    # like the vector envs, include the resets at the end of the 450-step episodes
+    single = step_rate(vec_id, steps, repeats, include_resets=True)["median"]
+    out["vector"] = {"env_id": vec_id, "single": single, "parallel_efficiency": parallel_efficiency()}
     for mode in ("sync", "async"):
         rate = vector_rate(vec_id, mode, steps=steps // 2, repeats=repeats)
         out["vector"][mode] = rate
         out["vector"][f"{mode}_speedup"] = rate["median"] / single
     for name, cls in CONTROLLERS.items():
         out["predict_ms"][name] = predict_time(cls.from_env, repeats=repeats)
+    out["breakdown_us"] = {env_id: step_breakdown(env_id, calls=200 if quick else 500) for env_id in env_ids}
     return out
 
 
@@ -162,7 +239,9 @@ def markdown(results: dict[str, Any]) -> str:
     v = results["vector"]
     lines += [
         "",
-        f"Vector env, {v['env_id']}, 2 workers (total steps/s; single process {v['single']:.0f}):",
+        f"Vector env, {v['env_id']}, 2 workers (total steps/s, resets included; single process with resets "
+        f"{v['single']:.0f}). Parallel efficiency of this machine: two processes finish two equal CPU-bound jobs "
+        f"{v['parallel_efficiency']['median']:.2f}x faster than one does them in turn (2.00 on two free cores).",
         "",
         "| mode | steps/s | speed-up vs single |",
         "|---|---|---|",
@@ -175,6 +254,18 @@ def markdown(results: dict[str, Any]) -> str:
     lines += ["", "| controller | predict (ms) |", "|---|---|"]
     for name, p in results["predict_ms"].items():
         lines.append(f"| {name} | {p['median']:.3f} ({p['min']:.3f}-{p['max']:.3f}) |")
+    if "breakdown_us" in results:
+        stages = ("physics", "outline", "contour+features", "features", "contour_distance", "step")
+        lines += [
+            "",
+            "Step profile, us per call (median); `contour+features` includes `features`; `step` is the whole "
+            "`env.step` through the registered wrappers, the rest of it is validation and assembling obs and info:",
+            "",
+            "| env id | " + " | ".join(stages) + " |",
+            "|---" * (len(stages) + 1) + "|",
+        ]
+        for env_id, b in results["breakdown_us"].items():
+            lines.append(f"| {env_id} | " + " | ".join(f"{b[s]:.0f}" for s in stages) + " |")
     if "evaluation_s" in results:
         e = results["evaluation_s"]
         lines += [
