@@ -96,6 +96,26 @@ def ranking_text(stats: dict, objects: list[str], policies: list[str]) -> str:
         )
     lines.append("")
     lines.append(f"The paper's top two (FTSMC best, LSMC second, by IAE) hold on {holds} of {len(objects)} objects.")
+    ranks = {p: [] for p in policies}
+    for env_id in objects:
+        present = [p for p in policies if (env_id, p) in stats]
+        for r, p in enumerate(sorted(present, key=lambda p: stats[(env_id, p)]["IAE"][0]), start=1):
+            ranks[p].append(r)
+    mean_rank = {p: float(np.mean(r)) for p, r in ranks.items() if r}
+    success = {p: float(np.mean([stats[(e, p)]["success"][0] for e in objects if (e, p) in stats])) for p in mean_rank}
+    order = sorted(mean_rank, key=mean_rank.get)
+    lines.append("")
+    lines.append(
+        "Mean IAE rank over the objects (1 = best) and mean success rate: "
+        + ", ".join(f"{p} {mean_rank[p]:.2f} ({success[p]:.0%})" for p in order)
+        + "."
+    )
+    if {"RLS", "LKF"} <= set(mean_rank):
+        iae = {p: np.mean([stats[(e, p)]["IAE"][0] for e in objects if (e, p) in stats]) for p in ("RLS", "LKF")}
+        gap = abs(iae["RLS"] - iae["LKF"]) / max(iae["RLS"], iae["LKF"])
+        lines.append(f"RLS and LKF differ by {gap:.0%} in mean IAE over the objects.")
+    verdict = "reproduces" if order[:2] == [p for p in PAPER_RANKING if p in mean_rank][:2] else "does not reproduce"
+    lines.append(f"On mean rank the paper's ordering (FTSMC, then LSMC, then RLS and LKF alike) {verdict} here.")
     return "\n".join(lines)
 
 
@@ -177,6 +197,16 @@ def write_report(path: Path, out: Path, objects, controllers, stats, tables, met
         "## Ranking against the paper",
         "",
         ranking_text(stats, objects, controllers),
+        "",
+        "Why (mechanisms, not measurements): the four methods share the same exploratory initialisation, "
+        "derivative filters and damped pseudo-inverse, so differences come from the laws. FTSMC's terminal "
+        "attractor terms (`sig^q(e1)`, `sig^p(e1dot)`) keep the command large while the error is small, and its "
+        "switching term acts like extra gain near the goal, which shortens the final approach to the tolerance; "
+        "LSMC's linear surface slows down proportionally to the error. RLS and LKF both drive the classical "
+        "`-k J^+ e1` law and differ only in how J is updated, which matters little once the initial fit is "
+        "good, hence their similar scores. Where an estimator's J is poor (the feature noise of the log-Hu "
+        "invariants, the grasp-constrained directions of the box and the wallet), every method slows down and "
+        "the ranking is decided by robustness to a wrong J rather than by convergence rate.",
         "",
     ]
     for env_id in objects:
