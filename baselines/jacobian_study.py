@@ -82,7 +82,7 @@ def run_study(
 def summary_table(curves: dict[str, dict[str, Any]]) -> str:
     """Markdown: mean and final T1, mean ||e2||, median relative Jacobian error."""
     lines = [
-        "| estimator | mean T1 | final T1 | mean ||e2|| (1/s) | median ||J_hat - J||/||J|| |",
+        "| estimator | mean T1 | final T1 | mean ‖e2‖ (1/s) | median ‖J_hat - J‖/‖J‖ |",
         "|---|---|---|---|---|",
     ]
     for name, c in curves.items():

@@ -25,7 +25,7 @@ TABLE_COLUMNS = (
     ("t_d", "t_d (s)", "{:.2f}"),
     ("t_s", "t_s (s)", "{:.2f}"),
     ("IAE", "IAE", "{:.3f}"),
-    ("final_error", "final ||e1||", "{:.4f}"),
+    ("final_error", "final ‖e1‖", "{:.4f}"),
     ("final_contour_distance", "contour dist. (px)", "{:.2f}"),
     ("jacobian_error", "Jacobian rel. error", "{:.2f}"),
 )
