@@ -15,19 +15,33 @@ The same filter runs on ``s`` and on ``r`` (a matched, "filtered regressor"), so
 ``s_k = s_0 + J r_k`` the identities ``sdot = J u_f`` and ``sddot = J udot`` hold exactly, with no
 filter lag between the two sides of ``e2 = sdot - J u_f``. ``u_f`` is ``u_{k-1}`` low-passed.
 
-Episode anatomy: the first ``24 * exploration_steps`` steps (48 by default, 1.6 s at 30 Hz) are the
-Jacobian initialisation of Algorithm 1 line 2. For each axis ``j`` in turn the policy commands
-``+a``, ``-a``, ``-a``, ``+a`` times ``exploration_amplitude * limit_j`` along that axis, each for
-``exploration_steps`` steps, so the grippers go out, back through the start, the other way and back
-to the start. ``J(0)`` is the least-squares fit of the observed features on the commanded
-displacement with an intercept (``s_k - mean(s)`` on ``r_k - mean(r)``): regressing levels rather
-than per-step differences uses the white frame noise optimally (a difference doubles its variance).
+Episode anatomy: the first ``24 * exploration_steps`` steps (72 by default, 2.4 s at 30 Hz) are the
+Jacobian initialisation of Algorithm 1 line 2. For each of six exploration directions ``d_j`` in turn
+the policy commands ``+a``, ``-a``, ``-a``, ``+a`` times ``exploration_amplitude * L d_j``
+(``L = diag(velocity_limits)``), each for ``exploration_steps`` steps, so the grippers go out, back
+through the start, the other way and back to the start. The directions are the six velocity axes
+(``exploration_basis="axes"``, the literal reading of SPEC section 8) or, by default (``"dual"``), the
+common and the differential motion of the two grippers along each axis, ``(e_j + e_{j+3})`` and
+``(e_j - e_{j+3})`` for x, y and the angle: the same span, hence the same ``J(0)`` on a linear plant,
+but an object held rigidly by both grippers (the RigidBox) responds only to their common motion,
+so one-gripper strokes of a few millimetres move it by nothing or by a solver artefact and leave
+its ``J(0)`` wrong, whereas the common strokes measure it (measured on the default tasks, seeds
+1000-1019: RigidBox success 50-65 % with the axes, 90-100 % with the dual basis, for all four laws;
+the deformables within the seed-to-seed spread). The default stroke is ``1.0 * limit`` for 3
+steps (6 mm, 0.02 rad per stroke), which moves the features by several times the image-noise floor
+(feature noise 0.002-0.009 in norm); ``0.5 * limit`` for 2 steps (2 mm) was at the noise floor.
+``J(0)`` is the least-squares fit of the observed features on the commanded displacement with an
+intercept (``s_k - mean(s)`` on ``r_k - mean(r)``): regressing levels rather than per-step
+differences uses the white frame noise optimally (a difference doubles its variance).
 These are real env actions and count in the episode. Then the law of the subclass runs.
 
 Every law ends in ``u = J^+ b``; ``J^+`` is a damped pseudo-inverse taken in limit-normalised
 coordinates, ``J^+ b = L (J L)^+_damped b`` with ``L = diag(velocity_limits)``: the minimum-norm
 solution is measured in action units (metres and radians made commensurate by their limits), and the
-damping (:func:`damped_pinv_solve`) keeps it bounded when ``J`` is rank-deficient (the RigidBox).
+damping (:func:`damped_pinv_solve`) keeps it bounded when ``J`` is rank-deficient (the RigidBox); an
+optional relative singular-value cutoff ``pinv_rcond`` truncates it (off by default: on the
+deformables it discards weak but real directions the goal needs; at 0.1, RLS lost 15-45 points of
+success on the cable, the sponge and the wallet, and the RigidBox needed no cutoff once explored well).
 Finally ``u`` is scaled down uniformly (direction kept) into the limits and mapped through
 ``velocity_to_action``; the velocity the env will apply is remembered as ``u_{k-1}`` for the next step.
 """
@@ -58,26 +72,37 @@ EXPLORATION_BASES = ("axes", "dual")
 
 
 def damped_pinv_solve(J: np.ndarray, b: np.ndarray, damping: float, rcond: float = 0.0) -> np.ndarray:
-    """Truncated, damped least squares ``x ~ J^+ b`` through the SVD ``J = U S V^T``.
+    """Damped (and optionally truncated) least squares ``x ~ J^+ b``.
 
-    ``x = sum_i f_i (u_i . b) / s_i v_i`` over the singular triplets with ``s_i >= rcond * s_max``
-    (the others are discarded: a direction whose estimated gain is a small fraction of the largest is
-    most likely noise, e.g. the RigidBox's shape rows), with the Tikhonov filter factors
-    ``f_i = s_i^2 / (s_i^2 + mu^2)``, ``mu^2 = damping^2 * trace(J^T J) / n + 1e-12``: with
-    ``rcond = 0`` this is exactly ``(J^T J + mu^2 I)^{-1} J^T b``. Directions whose singular value is
-    below about ``damping`` times the RMS singular value are attenuated, so a rank-deficient ``J``
-    gives a bounded ``x``. Returns zeros if the decomposition fails or the result is not finite.
+    With ``rcond = 0`` (the default) ``x = (J^T J + mu^2 I)^{-1} J^T b``,
+    ``mu^2 = damping^2 * trace(J^T J) / n + 1e-12``: directions whose singular value is below about
+    ``damping`` times the RMS singular value of ``J`` are attenuated, so a rank-deficient ``J`` (the
+    RigidBox: s1..s7 do not depend on u) gives a bounded ``x``.
+
+    With ``rcond > 0`` the same filter is applied through the SVD ``J = U S V^T``,
+    ``x = sum_i s_i / (s_i^2 + mu^2) (u_i . b) v_i``, and the singular triplets with
+    ``s_i < rcond * s_max`` are discarded (a truncated SVD). Returns zeros if the solve fails or the
+    result is not finite.
     """
-    try:
-        U, sv, Vt = np.linalg.svd(J, full_matrices=False)
-    except np.linalg.LinAlgError:
-        return np.zeros(J.shape[1])
-    mu2 = damping * damping * float(sv @ sv) / J.shape[1] + _TINY
-    f = sv / (sv * sv + mu2)
-    if rcond > 0.0 and sv.size:
+    n = J.shape[1]
+    if rcond <= 0.0:
+        JtJ = J.T @ J
+        mu2 = damping * damping * np.trace(JtJ) / n + _TINY
+        JtJ.flat[:: n + 1] += mu2
+        try:
+            x = np.linalg.solve(JtJ, J.T @ b)
+        except np.linalg.LinAlgError:
+            return np.zeros(n)
+    else:
+        try:
+            U, sv, Vt = np.linalg.svd(J, full_matrices=False)
+        except np.linalg.LinAlgError:
+            return np.zeros(n)
+        mu2 = damping * damping * float(sv @ sv) / n + _TINY
+        f = sv / (sv * sv + mu2)
         f[sv < rcond * sv[0]] = 0.0
-    x = Vt.T @ (f * (U.T @ b))
-    return x if np.isfinite(x).all() else np.zeros(J.shape[1])
+        x = Vt.T @ (f * (U.T @ b))
+    return x if np.isfinite(x).all() else np.zeros(n)
 
 
 def _check_float(value: object, name: str, *, low: float = 0.0, strict: bool = True) -> float:
@@ -126,15 +151,21 @@ class ShapeServoController:
         Per-axis limits (m/s, rad/s); default ``[0.06, 0.06, 0.2, 0.06, 0.06, 0.2]``. ``u`` is scaled
         down uniformly (direction kept) to respect them, then mapped through ``velocity_to_action``.
     exploration_amplitude : float
-        Exploratory speed as a fraction of each axis limit, in (0, 1]; default 0.5.
+        Exploratory speed as a fraction of each axis limit, in (0, 1]; default 1.0.
     exploration_steps : int
-        Steps per exploratory stroke (each axis takes 4 strokes); default 2; 0 disables exploration
-        (then ``initial_jacobian`` is required).
+        Steps per exploratory stroke (each direction takes 4 strokes); default 3; 0 disables
+        exploration (then ``initial_jacobian`` is required).
     initial_jacobian : (10, 6) array or None
         If given, ``J(0)`` is this matrix and no exploration is done.
     damping : float
         Relative damping of the pseudo-inverse of ``J L`` (see :func:`damped_pinv_solve`); default
         0.05 (singular values below 5 % of the RMS one are attenuated).
+    pinv_rcond : float
+        Relative singular-value cutoff of that pseudo-inverse, in [0, 1): directions of ``J L`` with
+        a singular value below ``pinv_rcond`` times the largest are discarded; default 0 (off).
+    exploration_basis : {"dual", "axes"}
+        Exploration directions: common and differential gripper motion per axis (default) or the six
+        velocity axes one by one (see the module docstring).
     derivative_tau : float
         Time constant (s) of the derivative low-pass; default 0.2 (``alpha = 1/7`` at 30 Hz): the
         filtered ``sdot`` then has a noise std of about 0.006 /s and ``sddot`` 0.026 /s^2 per component
@@ -150,12 +181,12 @@ class ShapeServoController:
         *,
         control_dt: float = DEFAULT_CONTROL_DT,
         velocity_limits: np.ndarray | tuple[float, ...] = DEFAULT_VELOCITY_LIMITS,
-        exploration_amplitude: float = 0.5,
-        exploration_steps: int = 2,
+        exploration_amplitude: float = 1.0,
+        exploration_steps: int = 3,
         initial_jacobian: np.ndarray | None = None,
         damping: float = 0.05,
         pinv_rcond: float = 0.0,
-        exploration_basis: str = "axes",
+        exploration_basis: str = "dual",
         derivative_tau: float = 0.2,
         jump_threshold: float | None = None,
     ) -> None:

@@ -111,10 +111,31 @@ def test_sliding_mode_estimate_reduces_e2(cls):
     assert rel[-1] < 0.75 * rel[0]
 
 
+#: Exploration directions (rows, in action units) of the two bases, in the order they are executed.
+EXPLORATION_DIRECTIONS = {
+    "axes": np.eye(6),
+    "dual": np.array(
+        [
+            [1, 0, 0, 1, 0, 0],  # common x
+            [1, 0, 0, -1, 0, 0],  # differential x
+            [0, 1, 0, 0, 1, 0],
+            [0, 1, 0, 0, -1, 0],
+            [0, 0, 1, 0, 0, 1],
+            [0, 0, 1, 0, 0, -1],
+        ],
+        dtype=float,
+    ),
+}
+
+
 @pytest.mark.parametrize("name", NAMES)
-def test_exploration_schedule_and_initial_fit(name):
+@pytest.mark.parametrize("basis", [None, "axes", "dual"])
+def test_exploration_schedule_and_initial_fit(name, basis):
     J = well_conditioned_jacobian(5)
-    policy = CONTROLLERS[name]()
+    policy = CONTROLLERS[name]() if basis is None else CONTROLLERS[name](exploration_basis=basis)
+    if basis is None:
+        assert policy.exploration_basis == "dual"  # the default
+        assert (policy.exploration_amplitude, policy.exploration_steps) == (1.0, 3)
     n = policy.exploration_steps
     s, s_d = np.zeros(10), np.ones(10)
     actions = []
@@ -126,10 +147,9 @@ def test_exploration_schedule_and_initial_fit(name):
     actions = np.array(actions)
     amp = np.float32(policy.exploration_amplitude)
     stroke = np.concatenate((np.ones(n), -np.ones(2 * n), np.ones(n)))
-    for j in range(6):
+    for j, d in enumerate(EXPLORATION_DIRECTIONS[policy.exploration_basis]):
         block = actions[4 * n * j : 4 * n * (j + 1)]
-        np.testing.assert_array_equal(block[:, j], amp * stroke)
-        assert np.all(np.delete(block, j, axis=1) == 0)
+        np.testing.assert_array_equal(block, amp * np.outer(stroke, d).astype(np.float32))
     np.testing.assert_allclose(actions.sum(axis=0), 0.0)  # the grippers come back
     policy.predict(obs(s, s_d))
     assert not policy.is_exploring
@@ -175,6 +195,23 @@ def test_damped_pinv_solve_degenerate():
     np.testing.assert_allclose(damped_pinv_solve(full, b, 0.0), np.arange(6.0), atol=1e-6)
 
 
+def test_damped_pinv_solve_truncation():
+    full = well_conditioned_jacobian(1) * LIMITS  # singular values 0.3 ... 0.1
+    b = np.random.default_rng(3).normal(size=10)
+    # a cutoff below the smallest singular value changes nothing
+    np.testing.assert_allclose(damped_pinv_solve(full, b, 0.05, 0.2), damped_pinv_solve(full, b, 0.05), atol=1e-12)
+    # a cutoff above it removes exactly the weak singular directions (0.12 and 0.1 < 0.5 * 0.3)
+    U, sv, Vt = np.linalg.svd(full, full_matrices=False)
+    x = damped_pinv_solve(full, b, 0.0, 0.5)
+    np.testing.assert_allclose(x, Vt[:4].T @ ((U[:, :4].T @ b) / sv[:4]), atol=1e-10)
+    assert np.all(damped_pinv_solve(np.zeros((10, 6)), b, 0.05, 0.1) == 0.0)
+    # through a controller: the RigidBox-like J with a noisy shape row keeps the command bounded
+    J = rigid_box_jacobian()
+    J[0] = 1e-3  # a spurious, tiny gain
+    u = RLS(initial_jacobian=J, pinv_rcond=0.05)._pinv(np.eye(10)[0])
+    np.testing.assert_array_equal(u, np.zeros(6))
+
+
 @pytest.mark.parametrize("cls", list(CONTROLLERS.values()))
 def test_unknown_keyword_raises_type_error(cls):
     with pytest.raises(TypeError):
@@ -217,6 +254,10 @@ def test_dimension_errors_name_the_argument(cls):
         cls(control_dt=0.0)
     with pytest.raises(ValueError, match="exploration_steps"):
         cls(exploration_steps=0)
+    with pytest.raises(ValueError, match="exploration_basis"):
+        cls(exploration_basis="diagonal")
+    with pytest.raises(ValueError, match="pinv_rcond"):
+        cls(pinv_rcond=1.0)
     with pytest.raises(ValueError, match="velocity"):
         policy.observe(good, np.zeros(5))
 

@@ -1,0 +1,199 @@
+"""The four reference controllers, with their default parameters, on the real environments.
+
+Fixed task seeds (the evaluation's ``1000 + i``), chosen among those on which all four laws work with
+margin in the 10-seed evaluation of issue #4 (minimum ``||e1||`` at most 0.005 on the cable, final
+``||e1||`` at most 0.015 on the box, against the success tolerance 0.03):
+
+* ElasticCable, seeds 1001 and 1003: every controller reaches ``||e1|| <= 0.03`` (in 89-106 steps
+  there; the test allows 250 of the 450).
+* RigidBox, seeds 1000 and 1005: every controller positions the box, servoing on to the end of the
+  15 s horizon (``terminate_on_success=False``, the evaluation protocol): final ``||e1|| <= 0.02`` and
+  ``||e1|| <= 0.03`` over the whole last second.
+
+The first seed of each is a fast test; the second, the degenerate-input cases on a second object and
+the 10-seed acceptance check (at least one controller >= 80 % on every object) are marked slow.
+The degenerate cases feed the controllers what the real env produces when things go wrong: the
+observation of an episode that ended out of view, a run in which nothing moves (zero velocity), and a
+rank-deficient Jacobian (the RigidBox's rank 3, a zero or rank-1 ``J(0)``); the action must stay a
+finite member of the action space.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import shapeservo_gym  # noqa: F401  (registers the envs)
+from baselines.controllers import CONTROLLERS
+from baselines.evaluation import run_episode
+
+NAMES = list(CONTROLLERS)
+TOL = 0.03  # the env's default success tolerance
+#: Seeds on which every controller reaches the goal on ElasticCable (fast seed first).
+CABLE_SEEDS = (1001, 1003)
+#: Seeds on which every controller positions the RigidBox (fast seed first).
+BOX_SEEDS = (1000, 1005)
+#: Bound on the final ``||e1||`` of the RigidBox.
+BOX_FINAL_BOUND = 0.02
+
+
+@pytest.fixture(scope="module")
+def cable_env():
+    env = gym.make("ShapeServo/ElasticCable-v0", terminate_on_success=True)
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def box_env():
+    env = gym.make("ShapeServo/RigidBox-v0", terminate_on_success=False)
+    yield env
+    env.close()
+
+
+def _check_action(env: gym.Env, action: np.ndarray) -> None:
+    action = np.asarray(action)
+    assert action.shape == (6,) and action.dtype == np.float32
+    assert np.isfinite(action).all()
+    assert env.action_space.contains(action)
+
+
+def _reaches_goal_on_cable(env, name, seed):
+    policy = CONTROLLERS[name].from_env(env)
+    record = run_episode(env, policy, seed, policy_name=name, max_steps=250)
+    assert record.failure is None
+    assert record.success, f"{name} seed {seed}: min ||e1|| {record.errors.min():.4f} in {record.steps} steps"
+    assert record.errors[0] > 2 * TOL  # a real task, not one that starts at the goal
+
+
+def _positions_box(env, name, seed):
+    policy = CONTROLLERS[name].from_env(env)
+    record = run_episode(env, policy, seed, policy_name=name)
+    assert record.failure is None and record.steps == 450
+    assert record.errors[0] > 2 * TOL
+    last_second = record.errors[-30:]
+    assert record.errors[-1] <= BOX_FINAL_BOUND, f"{name} seed {seed}: final ||e1|| {record.errors[-1]:.4f}"
+    assert last_second.max() <= TOL, f"{name} seed {seed}: max ||e1|| over the last second {last_second.max():.4f}"
+    assert np.all(np.abs(record.velocities) <= env.unwrapped.velocity_limits + 1e-9)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reaches_goal_on_elastic_cable(cable_env, name):
+    _reaches_goal_on_cable(cable_env, name, CABLE_SEEDS[0])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("seed", CABLE_SEEDS[1:])
+def test_reaches_goal_on_elastic_cable_more_seeds(cable_env, name, seed):
+    _reaches_goal_on_cable(cable_env, name, seed)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_positions_rigid_box(box_env, name):
+    _positions_box(box_env, name, BOX_SEEDS[0])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("seed", BOX_SEEDS[1:])
+def test_positions_rigid_box_more_seeds(box_env, name, seed):
+    _positions_box(box_env, name, seed)
+
+
+def _out_of_view(env_id, name):
+    """Servo for a while, then push the object out of the image open loop; predict on what is left."""
+    env = gym.make(env_id, terminate_on_success=False)
+    try:
+        policy = CONTROLLERS[name].from_env(env)
+        obs, info = env.reset(seed=1000)
+        episode_start = True
+        for _ in range(90):  # past the exploration, into the law
+            action, _ = policy.predict(obs, episode_start=np.array([episode_start]))
+            episode_start = False
+            _check_action(env, action)
+            obs, _, terminated, _, info = env.step(action)
+            assert not terminated and info["failure"] is None
+        push = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0]) * env.unwrapped.velocity_limits
+        for _ in range(600):
+            action = policy.observe(obs, push)  # the estimator keeps learning from this motion
+            _check_action(env, action)
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                break
+        assert info["failure"] == "out_of_view"
+        for _ in range(3):  # the last observation of the failed episode, repeatedly
+            action, _ = policy.predict(obs)
+            _check_action(env, action)
+            assert np.isfinite(policy.jacobian).all()
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_out_of_view_episode_gives_finite_action(name):
+    _out_of_view("ShapeServo/ElasticCable-v0", name)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NAMES)
+def test_out_of_view_episode_gives_finite_action_box(name):
+    _out_of_view("ShapeServo/RigidBox-v0", name)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_zero_velocity_gives_finite_action(box_env, name):
+    """Nothing moves through the exploration and after it: ``J(0) = 0``, no excitation at all."""
+    policy = CONTROLLERS[name].from_env(box_env)
+    obs, _ = box_env.reset(seed=1000)
+    zero = np.zeros(6)
+    for k in range(24 * policy.exploration_steps + 60):
+        action = policy.observe(obs, zero, episode_start=np.array([k == 0]))
+        _check_action(box_env, action)
+        np.testing.assert_array_equal(action, np.zeros(6, np.float32))
+        obs, *_ = box_env.step(action)
+    assert not policy.is_exploring
+    np.testing.assert_allclose(policy.jacobian, 0.0, atol=1e-6)  # nothing was excited
+    for _ in range(30):  # now the law runs on J = 0 and a non-zero error
+        action, _ = policy.predict(obs)
+        _check_action(box_env, action)
+        assert np.isfinite(policy.jacobian).all()
+        obs, *_ = box_env.step(action)
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("rank", [0, 1])
+def test_rank_deficient_initial_jacobian_gives_finite_action(box_env, name, rank):
+    """``J(0)`` of rank 0 or 1 on the real RigidBox (whose own J has rank 3): bounded, finite actions."""
+    J0 = np.zeros((10, 6))
+    if rank:
+        J0[7] = [1.0, 0.0, 0.0, 1.0, 0.0, 0.0]  # only the common x motion moves s8
+    policy = CONTROLLERS[name].from_env(box_env, initial_jacobian=J0)
+    obs, _ = box_env.reset(seed=1000)
+    for k in range(60):
+        action, _ = policy.predict(obs, episode_start=np.array([k == 0]))
+        _check_action(box_env, action)
+        assert np.isfinite(policy.jacobian).all()
+        obs, _, terminated, _, info = box_env.step(action)
+        assert info["failure"] is None
+
+
+@pytest.mark.slow
+def test_acceptance_ten_seeds():
+    """Issue #4: on every object at least one controller succeeds on >= 80 % of the 10 task seeds.
+
+    FTSMC alone, every object: the measured default is 100 % on all six (about 25 s here).
+    """
+    rates = {}
+    for env_id in shapeservo_gym.ENV_IDS:
+        env = gym.make(env_id, terminate_on_success=False)
+        try:
+            successes = [
+                run_episode(env, CONTROLLERS["FTSMC"].from_env(env), seed, policy_name="FTSMC").success
+                for seed in range(1000, 1010)
+            ]
+        finally:
+            env.close()
+        rates[env_id] = float(np.mean(successes))
+    assert all(rate >= 0.8 for rate in rates.values()), rates
