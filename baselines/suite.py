@@ -86,13 +86,14 @@ def ranking_text(stats: dict, objects: list[str], policies: list[str]) -> str:
     for env_id in objects:
         present = [p for p in policies if (env_id, p) in stats]
         order = sorted(present, key=lambda p: stats[(env_id, p)]["IAE"][0])
-        best = max(present, key=lambda p: stats[(env_id, p)]["success"][0])
+        top = max(stats[(env_id, p)]["success"][0] for p in present)
+        best = ", ".join(p for p in present if stats[(env_id, p)]["success"][0] == top)
         paper = [p for p in PAPER_RANKING if p in present]
         top_two = order[:2] == paper[:2]
         holds += top_two
         lines.append(
             f"| {object_name(env_id)} | {' < '.join(order)} | {best} "
-            f"({stats[(env_id, best)]['success'][0]:.0%}) | {'yes' if top_two else 'no'} |"
+            f"({top:.0%}) | {'yes' if top_two else 'no'} |"
         )
     lines.append("")
     lines.append(f"The paper's top two (FTSMC best, LSMC second, by IAE) hold on {holds} of {len(objects)} objects.")
@@ -117,6 +118,28 @@ def ranking_text(stats: dict, objects: list[str], policies: list[str]) -> str:
     verdict = "reproduces" if order[:2] == [p for p in PAPER_RANKING if p in mean_rank][:2] else "does not reproduce"
     lines.append(f"On mean rank the paper's ordering (FTSMC, then LSMC, then RLS and LKF alike) {verdict} here.")
     return "\n".join(lines)
+
+
+def discussion(stats: dict, objects: list[str], policies: list[str]) -> str:
+    """Reading of the ranking; every number in it comes from ``stats``."""
+    success = {p: float(np.mean([stats[(e, p)]["success"][0] for e in objects if (e, p) in stats])) for p in policies}
+    iae = {p: float(np.mean([stats[(e, p)]["IAE"][0] for e in objects if (e, p) in stats])) for p in policies}
+    best_success = max(success, key=success.get)
+    best_iae = min(iae, key=iae.get)
+    return (
+        "Reading the numbers. All four methods share the exploratory Jacobian initialisation (identical motions, "
+        "counted in T_max, t_d and the IAE), the derivative filters and the damped pseudo-inverse, so the "
+        "differences come from the laws and the estimators alone. The paper's claim concerns convergence speed; "
+        "here the log-Hu features carry image noise (0.002-0.008, see the README) and the box and the wallet have "
+        "grasp-constrained directions, so robustness to a poor Jacobian estimate decides as much as the rate. "
+        f"The most robust method is {best_success} (mean success {success[best_success]:.0%} over the objects); "
+        f"the lowest mean IAE is {best_iae}'s ({iae[best_iae]:.3f}). The IAE integrates the whole 15 s horizon, "
+        "including the shared exploration and whatever chatter follows the first success, so it separates the "
+        "methods less than the success rate and T_max do. The Jacobian errors against the oracle are large for "
+        "every method: the oracle is a one-step central difference of a dynamic, damped object (a probe over "
+        "several steps gives a different matrix) and the s1..s7 rows of the log-Hu features are steep and "
+        "noisy, so that column is a coarse comparison between estimators rather than an absolute accuracy."
+    )
 
 
 def run_evaluation(
@@ -198,15 +221,7 @@ def write_report(path: Path, out: Path, objects, controllers, stats, tables, met
         "",
         ranking_text(stats, objects, controllers),
         "",
-        "Why (mechanisms, not measurements): the four methods share the same exploratory initialisation, "
-        "derivative filters and damped pseudo-inverse, so differences come from the laws. FTSMC's terminal "
-        "attractor terms (`sig^q(e1)`, `sig^p(e1dot)`) keep the command large while the error is small, and its "
-        "switching term acts like extra gain near the goal, which shortens the final approach to the tolerance; "
-        "LSMC's linear surface slows down proportionally to the error. RLS and LKF both drive the classical "
-        "`-k J^+ e1` law and differ only in how J is updated, which matters little once the initial fit is "
-        "good, hence their similar scores. Where an estimator's J is poor (the feature noise of the log-Hu "
-        "invariants, the grasp-constrained directions of the box and the wallet), every method slows down and "
-        "the ranking is decided by robustness to a wrong J rather than by convergence rate.",
+        discussion(stats, objects, controllers),
         "",
     ]
     for env_id in objects:
