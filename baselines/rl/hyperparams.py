@@ -47,8 +47,12 @@ _OFF_POLICY_COMMON: dict[str, Any] = {
     "learning_starts": 2_000,
     "gamma": 0.98,
     "tau": 0.01,
-    "train_freq": 1,
-    "gradient_steps": 1,
+    # Two gradient steps every 16 env steps (update-to-data ratio 1/8), not SAC's usual 1/1: on this
+    # project's 2-core CPU one update of the 128x128 networks costs ~5 ms, ten times an env step, so 1/1
+    # would make one 200k-step run last about 70 minutes (measured: 50 env steps/s with 256x256 at 1/1).
+    # The budget is a choice of the benchmark, stated in docs/rl.md; raise it with --set.
+    "train_freq": 16,
+    "gradient_steps": 2,
 }
 
 HYPERPARAMS: dict[str, dict[str, dict[str, Any]]] = {
@@ -73,7 +77,7 @@ HYPERPARAMS: dict[str, dict[str, dict[str, Any]]] = {
             **_OFF_POLICY_COMMON,
             "learning_rate": 3e-4,
             "ent_coef": "auto",
-            "policy_kwargs": {"net_arch": [256, 256]},
+            "policy_kwargs": {"net_arch": [128, 128]},
         },
     },
     "td3": {
@@ -82,7 +86,7 @@ HYPERPARAMS: dict[str, dict[str, dict[str, Any]]] = {
             "learning_rate": 1e-3,
             "noise_type": "normal",
             "noise_std": 0.1,
-            "policy_kwargs": {"net_arch": [256, 256]},
+            "policy_kwargs": {"net_arch": [128, 128]},
         },
     },
     "sac_her": {
@@ -92,7 +96,7 @@ HYPERPARAMS: dict[str, dict[str, dict[str, Any]]] = {
             "ent_coef": "auto",
             # The "future" strategy with 4 relabelled goals per real one (Andrychowicz et al. 2017).
             "replay_buffer_kwargs": {"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-            "policy_kwargs": {"net_arch": [256, 256]},
+            "policy_kwargs": {"net_arch": [128, 128]},
         },
     },
 }

@@ -37,11 +37,12 @@ ENV = "ShapeServo/ElasticCable-v0"
 EPISODE = 50  # max_episode_steps of the training envs in these tests
 STEPS = 300
 NET = {"net_arch": [16, 16]}
+OFF = {"learning_starts": 100, "batch_size": 32, "buffer_size": 2_000, "train_freq": 4, "gradient_steps": 1}
 TINY = {
     "ppo": {"n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 2, "policy_kwargs": NET},
-    "sac": {"learning_starts": 100, "batch_size": 32, "buffer_size": 2_000, "policy_kwargs": NET},
-    "td3": {"learning_starts": 100, "batch_size": 32, "buffer_size": 2_000, "policy_kwargs": NET},
-    "sac_her": {"learning_starts": 100, "batch_size": 32, "buffer_size": 2_000, "policy_kwargs": NET},
+    "sac": {**OFF, "policy_kwargs": NET},
+    "td3": {**OFF, "policy_kwargs": NET},
+    "sac_her": {**OFF, "policy_kwargs": NET},
 }
 REPO = Path(__file__).resolve().parents[2]
 
