@@ -81,9 +81,33 @@ def reset_time(env_id: str, resets: int = 10, repeats: int = 5) -> dict[str, flo
     return _stats(times)
 
 
-def vector_rate(env_id: str, mode: str, num_envs: int = 2, steps: int = 500, repeats: int = 3) -> dict[str, float]:
-    """Total env steps per second of ``gym.make_vec`` (``"sync"`` or ``"async"``), autoreset on."""
-    vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
+#: Worker variants of the async vector env: Gymnasium's, pinned, pinned and spin-waiting.
+WORKERS = ("default", "pinned", "pinned+spin")
+
+
+def async_worker(variant: str) -> Callable[..., None] | None:
+    """The ``AsyncVectorEnv`` worker of a :data:`WORKERS` variant (None: Gymnasium's own)."""
+    from shapeservo_gym.vector import SPIN_S, make_worker
+
+    if variant not in WORKERS:
+        raise ValueError(f"unknown worker variant {variant!r}; known: {', '.join(WORKERS)}")
+    return None if variant == "default" else make_worker(SPIN_S if variant == "pinned+spin" else 0.0)
+
+
+def vector_rate(
+    env_id: str, mode: str, num_envs: int = 2, steps: int = 500, repeats: int = 3, worker: str = "default"
+) -> dict[str, float]:
+    """Total env steps per second of ``gym.make_vec`` (``"sync"`` or ``"async"``), autoreset on.
+
+    ``worker`` (async only) is one of :data:`WORKERS` (see :mod:`shapeservo_gym.vector`).
+    """
+    kwargs: dict[str, Any] = {}
+    fn = async_worker(worker)
+    if fn is not None:
+        if mode != "async":
+            raise ValueError("a worker variant needs mode='async'")
+        kwargs["vector_kwargs"] = {"worker": fn}
+    vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode, **kwargs)
     vec.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = (rng.uniform(-1, 1, size=(steps, num_envs, 6)) * 0.5).astype(np.float32)
@@ -124,6 +148,130 @@ def predict_time(
         if rep:
             per_call.append((time.perf_counter() - t0) / steps * 1e3)
     return _stats(per_call)
+
+
+def _single_rate_job(args: tuple[str, int, int]) -> float:
+    env_id, steps, core = args
+    from shapeservo_gym.vector import pin_to_core
+
+    pin_to_core(core)
+    return step_rate(env_id, steps, repeats=3, include_resets=True)["median"]
+
+
+def concurrent_rate(env_id: str, steps: int = 1000, processes: int = 2) -> dict[str, float]:
+    """Total steps/s of ``processes`` independent single-env processes running at once (one per core).
+
+    No communication at all: the most any vector env with that many workers could reach on this machine.
+    Returns the total and each process's rate.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=processes) as pool:
+        rates = list(pool.map(_single_rate_job, [(env_id, steps, k) for k in range(processes)]))
+    return {"total": float(sum(rates)), "per_process": [float(r) for r in rates]}
+
+
+# ---------------------------------------------------------------------------------------------- vector timeline
+_EVENTS: list[tuple[str, float]] = []
+
+
+class _StepClock(gym.Wrapper):
+    """Records when each ``step`` starts and ends (worker side of :func:`vector_timeline`)."""
+
+    def step(self, action: Any) -> Any:
+        _EVENTS.append(("step0", time.perf_counter()))
+        out = self.env.step(action)
+        _EVENTS.append(("step1", time.perf_counter()))
+        return out
+
+    def timeline_events(self) -> list[tuple[str, float]]:
+        return list(_EVENTS)
+
+    def clear_timeline(self) -> None:
+        _EVENTS.clear()
+
+
+def _timed_worker(index: int, env_fn: Callable, pipe: Any, *args: Any, variant: str = "default", **kwargs: Any) -> None:
+    """The worker of ``variant`` with its pipe's ``recv``/``send`` timestamped."""
+    from gymnasium.vector.async_vector_env import _async_worker
+
+    recv, send = pipe.recv, pipe.send
+
+    def timed_recv() -> Any:
+        message = recv()
+        _EVENTS.append(("recv1", time.perf_counter()))
+        return message
+
+    def timed_send(message: Any) -> None:
+        _EVENTS.append(("send0", time.perf_counter()))  # before: the main process may read it first
+        send(message)
+
+    pipe.recv, pipe.send = timed_recv, timed_send
+    (async_worker(variant) or _async_worker)(index, env_fn, pipe, *args, **kwargs)
+
+
+def vector_timeline(env_id: str, steps: int = 600, worker: str = "default") -> dict[str, float]:
+    """Where the time of one ``step`` of a 2-worker async vector env goes (median us per vector step).
+
+    ``main_send``: ``step_async`` (pickle and write both actions); ``to_worker``: from its start until a
+    worker has read its action; ``worker_step``: ``env.step`` inside the worker; ``worker_reply``: from the end
+    of ``env.step`` until the worker starts its reply (autoreset bookkeeping, shared-memory observation);
+    ``main_collect``: from the later reply's start until ``step_wait`` returns (pickle, pipe, unpickle,
+    merge the infos, copy the observations); ``vector_step``: the whole vector step. ``single_step``:
+    ``env.step`` of the same env alone in this process, for comparison.
+    """
+    import functools
+
+    num_envs = 2
+    async_worker(worker)  # check the name here, not in the workers
+    vec = gym.vector.AsyncVectorEnv(
+        [lambda: _StepClock(gym.make(env_id)) for _ in range(num_envs)],
+        worker=functools.partial(_timed_worker, variant=worker),
+    )
+    vec.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = (rng.uniform(-1, 1, size=(steps + 50, num_envs, 6)) * 0.5).astype(np.float32)
+    for a in actions[:50]:
+        vec.step(a)
+    vec.call("clear_timeline")
+    marks = np.empty((steps, 3))
+    for k, a in enumerate(actions[50:]):
+        marks[k, 0] = time.perf_counter()
+        vec.step_async(a)
+        marks[k, 1] = time.perf_counter()
+        vec.step_wait()
+        marks[k, 2] = time.perf_counter()
+    logs = vec.call("timeline_events")
+    vec.close()
+
+    wake, work, reply, last_reply = [], [], [], np.full(steps, -np.inf)
+    for log in logs:
+        ev: dict[str, list[float]] = {}
+        for name, t in log:
+            ev.setdefault(name, []).append(t)
+        recv1, step0, step1, send0 = (np.array(ev.get(k, [])) for k in ("recv1", "step0", "step1", "send0"))
+        # per vector step k: the first recv after step_async began (a worker may have its action before the
+        # main process has finished writing the other one), and the first reply after that
+        r = recv1[np.minimum(np.searchsorted(recv1, marks[:, 0]), len(recv1) - 1)]
+        s1 = send0[np.minimum(np.searchsorted(send0, r), len(send0) - 1)]
+        wake.append(r - marks[:, 0])
+        st0 = step0[np.minimum(np.searchsorted(step0, r), len(step0) - 1)]
+        st1 = step1[np.minimum(np.searchsorted(step1, st0), len(step1) - 1)]
+        ok = (st0 < s1) & (st1 <= s1)  # a step (not an autoreset) between this recv and its reply
+        work.append((st1 - st0)[ok])
+        reply.append((s1 - st1)[ok])
+        last_reply = np.maximum(last_reply, s1)
+    single = step_rate(env_id, steps=steps, repeats=3)["median"]
+    us = 1e6
+    return {
+        "main_send": float(np.median(marks[:, 1] - marks[:, 0]) * us),
+        "to_worker": float(np.median(np.concatenate(wake)) * us),
+        "worker_step": float(np.median(np.concatenate(work)) * us),
+        "worker_reply": float(np.median(np.concatenate(reply)) * us),
+        "main_collect": float(np.median(marks[:, 2] - last_reply) * us),
+        "vector_step": float(np.median(marks[:, 2] - marks[:, 0]) * us),
+        "single_step": us / single,
+    }
 
 
 def _burn(n: int) -> float:
@@ -211,11 +359,15 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dic
     vec_id = env_ids[0]
     # like the vector envs, include the resets at the end of the 450-step episodes
     single = step_rate(vec_id, steps, repeats, include_resets=True)["median"]
-    out["vector"] = {"env_id": vec_id, "single": single, "parallel_efficiency": parallel_efficiency()}
-    for mode in ("sync", "async"):
-        rate = vector_rate(vec_id, mode, steps=steps // 2, repeats=repeats)
-        out["vector"][mode] = rate
-        out["vector"][f"{mode}_speedup"] = rate["median"] / single
+    vec: dict[str, Any] = {"env_id": vec_id, "single": single, "parallel_efficiency": parallel_efficiency()}
+    vec["independent"] = concurrent_rate(vec_id, steps)
+    vec["rates"] = {}
+    for mode, worker in [("sync", "default")] + [("async", w) for w in WORKERS]:
+        rate = vector_rate(vec_id, mode, steps=steps // 2, repeats=repeats, worker=worker)
+        name = mode if worker == "default" else f"{mode}, {worker}"
+        vec["rates"][name] = {**rate, "speedup": rate["median"] / single}
+    vec["timeline_us"] = {w: vector_timeline(vec_id, steps // 2, worker=w) for w in ("default", "pinned+spin")}
+    out["vector"] = vec
     for name, cls in CONTROLLERS.items():
         out["predict_ms"][name] = predict_time(cls.from_env, repeats=repeats)
     out["breakdown_us"] = {env_id: step_breakdown(env_id, calls=200 if quick else 500) for env_id in env_ids}
@@ -237,20 +389,33 @@ def markdown(results: dict[str, Any]) -> str:
             f"{rs['median']:.1f} ({rs['min']:.1f}-{rs['max']:.1f}) |"
         )
     v = results["vector"]
+    ind = v["independent"]
     lines += [
         "",
-        f"Vector env, {v['env_id']}, 2 workers (total steps/s, resets included; single process with resets "
-        f"{v['single']:.0f}). Parallel efficiency of this machine: two processes finish two equal CPU-bound jobs "
-        f"{v['parallel_efficiency']['median']:.2f}x faster than one does them in turn (2.00 on two free cores).",
+        f"Vector env, {v['env_id']}, 2 envs (total steps/s, resets included). One process alone: "
+        f"{v['single']:.0f} steps/s. Two independent single-env processes at once, one per core, reach "
+        f"{ind['total']:.0f} in total ({ind['total'] / v['single']:.2f}x): the most a 2-worker vector env could "
+        f"reach here. (Pure-Python CPU jobs: {v['parallel_efficiency']['median']:.2f}x.) `pinned` and `spin` are "
+        "the worker options of `shapeservo_gym.vector`.",
         "",
-        "| mode | steps/s | speed-up vs single |",
+        "| mode | steps/s | speed-up vs one process |",
         "|---|---|---|",
     ]
-    for mode in ("sync", "async"):
-        lines.append(
-            f"| {mode} | {v[mode]['median']:.0f} ({v[mode]['min']:.0f}-{v[mode]['max']:.0f}) | "
-            f"{v[f'{mode}_speedup']:.2f}x |"
-        )
+    for mode, r in v["rates"].items():
+        lines.append(f"| {mode} | {r['median']:.0f} ({r['min']:.0f}-{r['max']:.0f}) | {r['speedup']:.2f}x |")
+    parts = ("main_send", "to_worker", "worker_step", "worker_reply", "main_collect", "vector_step", "single_step")
+    lines += [
+        "",
+        "Where one async vector step goes (us, median; `baselines.benchmarking.vector_timeline`): the main "
+        "process sends both actions (`to_worker`: until a worker has read its own), the worker steps its env, "
+        "writes the observation to shared memory (`worker_reply`) and sends the pickled info; `main_collect` "
+        "runs from the later reply's start until both are read and merged; `single_step` is `env.step` alone:",
+        "",
+        "| worker | " + " | ".join(parts) + " |",
+        "|---" * (len(parts) + 1) + "|",
+    ]
+    for worker, t in v["timeline_us"].items():
+        lines.append(f"| {worker} | " + " | ".join(f"{t[k]:.0f}" for k in parts) + " |")
     lines += ["", "| controller | predict (ms) |", "|---|---|"]
     for name, p in results["predict_ms"].items():
         lines.append(f"| {name} | {p['median']:.3f} ({p['min']:.3f}-{p['max']:.3f}) |")

@@ -31,7 +31,7 @@ def _as_vector(x: object, name: str) -> np.ndarray:
 
 def validate_action(action: object) -> np.ndarray:
     """Check shape and finiteness of an action and return it clipped to ``[-1, 1]`` (float64)."""
-    return np.clip(_as_vector(action, "action"), -1.0, 1.0)
+    return np.minimum(np.maximum(_as_vector(action, "action"), -1.0), 1.0)  # np.clip, without its overhead
 
 
 def action_to_velocity(action: object, limits: np.ndarray) -> np.ndarray:

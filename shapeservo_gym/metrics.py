@@ -212,36 +212,26 @@ def contour_distance(a: Any, b: Any) -> float:
     """
     a = _contour(a, "a")
     b = _contour(b, "b")
-    c = a[0]
-    a = a - c  # smaller magnitudes: less cancellation in float32
-    b = b - c
-    aa = np.einsum("ij,ij->i", a, a)
-    bb = np.einsum("ij,ij->i", b, b)
-    A = np.empty((a.shape[0], 4), np.float32)  # rows [x, y, |p|^2, 1]
-    A[:, :2] = a
-    A[:, 2] = aa
-    A[:, 3] = 1.0
-    B = np.empty((b.shape[0], 4), np.float32)
-    B[:, :2] = b
-    B[:, 2] = bb
-    B[:, 3] = 1.0
-    At = np.empty((4, a.shape[0]), np.float32)  # columns [-2x, -2y, 1, |p|^2]
-    At[:2] = a.T
-    At[:2] *= -2.0
-    At[2] = 1.0
-    At[3] = aa
-    Bt = np.empty((4, b.shape[0]), np.float32)
-    Bt[:2] = b.T
-    Bt[:2] *= -2.0
-    Bt[2] = 1.0
-    Bt[3] = bb
-    i = np.dot(A, Bt).argmin(axis=1)  # nearest b for each a
-    j = np.dot(B, At).argmin(axis=1)  # nearest a for each b
-    da = a - b.take(i, axis=0)
-    db = b - a.take(j, axis=0)
-    return 0.5 * float(
-        np.sqrt(np.einsum("ij,ij->i", da, da)).mean() + np.sqrt(np.einsum("ij,ij->i", db, db)).mean()
-    )
+    n = a.shape[0]
+    p = np.concatenate((a, b))
+    p -= a[0]  # smaller magnitudes: less cancellation in float32
+    pp = np.einsum("ij,ij->i", p, p)
+    rows = np.empty((p.shape[0], 4), np.float32)  # rows [x, y, |p|^2, 1]: a's then b's
+    rows[:, :2] = p
+    rows[:, 2] = pp
+    rows[:, 3] = 1.0
+    cols = np.empty((4, p.shape[0]), np.float32)  # columns [-2x, -2y, 1, |p|^2]
+    cols[:2] = p.T
+    cols[:2] *= -2.0
+    cols[2] = 1.0
+    cols[3] = pp
+    nearest = np.empty(p.shape[0], np.intp)  # for each a the nearest b, then for each b the nearest a
+    np.dot(rows[:n], np.ascontiguousarray(cols[:, n:])).argmin(axis=1, out=nearest[:n])
+    np.dot(rows[n:], np.ascontiguousarray(cols[:, :n])).argmin(axis=1, out=nearest[n:])
+    nearest[:n] += n
+    d = p - p.take(nearest, axis=0)
+    dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+    return 0.5 * float(dist[:n].sum() / n + dist[n:].sum() / (p.shape[0] - n))
 
 
 def summarize_episode(

@@ -66,7 +66,7 @@ class ContourObserver:
         if not self.in_view(outline_px):
             return None
         if self.contour_source == "image":
-            contour = image_contour([outline_px], self.image_size, n=self.n_points)
+            contour = image_contour(outline_px, self.image_size, n=self.n_points)
             if contour is None:
                 return None
         else:

@@ -321,8 +321,9 @@ class ShapeServoEnv(gym.Env):
                     self._contour, self._features = observed
         else:
             self._velocity = np.zeros(ACTION_DIM)
-        obs = self._obs()
-        info = self._info(obs)
+        poses = scene.gripper_poses()
+        obs = self._obs(poses)
+        info = self._info(obs, poses.copy())
         if self.reward_type == "dense":  # the same float64 norm as compute_reward, computed once
             reward = float(np.float32(-info["shape_error"]))
         else:
@@ -450,18 +451,21 @@ class ShapeServoEnv(gym.Env):
         out[2::3] = (out[2::3] + 1.0) % 2.0 - 1.0
         return out
 
-    def _obs(self) -> dict[str, np.ndarray]:
+    def _obs(self, poses: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The Dict observation; ``poses`` are the current gripper poses when the caller already has them."""
+        if poses is None:
+            poses = self.scene.gripper_poses()
         obs = np.empty(N_FEATURES + ACTION_DIM, dtype=np.float32)
-        np.clip(self._features, FEATURE_LOW, FEATURE_HIGH, out=obs[:N_FEATURES], casting="same_kind")
-        np.clip(self._normalised_poses(self.scene.gripper_poses()), -1.0, 1.0, out=obs[N_FEATURES:],
-                casting="same_kind")
+        # np.clip in float64, then cast (written as maximum/minimum: np.clip's dispatch costs ~5 us a call)
+        np.minimum(np.maximum(self._features, FEATURE_LOW), FEATURE_HIGH, out=obs[:N_FEATURES], casting="same_kind")
+        np.minimum(np.maximum(self._normalised_poses(poses), -1.0), 1.0, out=obs[N_FEATURES:], casting="same_kind")
         return {
             "observation": obs,
             "achieved_goal": obs[:N_FEATURES].copy(),
             "desired_goal": self._goal_obs.copy(),
         }
 
-    def _info(self, obs: dict[str, np.ndarray]) -> dict[str, Any]:
+    def _info(self, obs: dict[str, np.ndarray], poses: np.ndarray | None = None) -> dict[str, Any]:
         """SPEC section 6 info; ``shape_error`` is computed from the float32 observation, like the reward."""
         scene = self.scene
         err = float(shape_error(obs["achieved_goal"], obs["desired_goal"]))
@@ -473,7 +477,7 @@ class ShapeServoEnv(gym.Env):
             "contour": self._contour.copy(),
             "goal_contour": self.goal.contour.copy(),
             "contour_distance": float(contour_distance(self._contour, self.goal.contour)),
-            "gripper_poses": scene.gripper_poses(),
+            "gripper_poses": scene.gripper_poses() if poses is None else poses,
             "velocity": self._velocity.copy(),
             "grasp_strain": strain,
             "grasp_slip": strain > self.gripper_config.slip_distance,

@@ -48,6 +48,9 @@ from shapeservo_gym.config import CameraConfig, GripperConfig, SceneConfig
 from shapeservo_gym.presets import ObjectPreset, check_stability
 from shapeservo_gym.sim.objects import ObjectHandle, build_object
 
+#: Chipmunk's cpSpaceStep (Pymunk's cffi library handle, ``pymunk.cp``).
+_cp_space_step = pymunk.cp.cpSpaceStep
+
 _FIELDS = (
     pbatch.BodyFields.ANGLE
     | pbatch.BodyFields.POSITION
@@ -305,8 +308,16 @@ class Scene:
         g2.velocity = (v[3], v[4])
         g2.angular_velocity = v[5]
         space, dt = self.space, self._dt
-        for _ in range(self._substeps):
+        if space._bodies_to_check:  # Pymunk's checks of bodies added since the last step, once
             space.step(dt)
+            substeps = self._substeps - 1
+        else:
+            substeps = self._substeps
+        # Chipmunk's step itself: Space.step only adds bookkeeping for add/remove during callbacks, which
+        # this scene never uses (~1 us a call, 10 calls a control step).
+        handle = space._space
+        for _ in range(substeps):
+            _cp_space_step(handle, dt)
 
         records = self._read_bodies()
         speed_sq = records[:, _VX] ** 2 + records[:, _VY] ** 2

@@ -44,7 +44,9 @@ def image_shape(image_size: object) -> tuple[int, int]:
 
 def _polygon_arrays(polygons_px: object) -> list[np.ndarray]:
     """One (N, 2) array, an (M, N, 2) array or a sequence of (N_k, 2) arrays -> list of float64 arrays."""
-    if isinstance(polygons_px, np.ndarray) and polygons_px.ndim == 3:
+    if type(polygons_px) is np.ndarray and polygons_px.ndim == 2:  # the common case, without the ABC checks
+        polys = [polygons_px.astype(np.float64, copy=False)]
+    elif isinstance(polygons_px, np.ndarray) and polygons_px.ndim == 3:
         polys = list(polygons_px.astype(np.float64, copy=False))
     elif isinstance(polygons_px, np.ndarray) or (
         isinstance(polygons_px, Sequence) and len(polygons_px) > 0 and np.ndim(polygons_px[0]) == 1

@@ -331,3 +331,19 @@ def test_scripts_train_then_report(tmp_path):
     done = subprocess.run(report_cmd, capture_output=True, text=True, cwd=REPO, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "| SAC |" in (tmp_path / "rl.md").read_text()
+
+
+def test_rl_study_runs_the_grid_then_skips_finished_runs(tmp_path):
+    runs = tmp_path / "runs"
+    cmd = [sys.executable, str(REPO / "scripts" / "rl_study.py"), "--algos", "sac", "--objects", "ElasticCable",
+           "--seeds", "1", "--steps", "120", "--jobs", "1", "--out", str(runs), "--eval-freq", "0",
+           "--eval-seeds", "1"]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    layout = RunLayout.of(runs, "sac", "ElasticCable", 0)
+    info = json.loads(layout.train_info.read_text())
+    assert layout.final_model.exists() and info["timesteps"] >= 120 and len(info["segments"]) == 1
+    assert "final model:" in (layout.root / "train.log").read_text()
+    again = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert again.returncode == 0 and "seed 0: ok, 0.0 min" in again.stdout
+    assert len(json.loads(layout.train_info.read_text())["segments"]) == 1  # skipped, not retrained

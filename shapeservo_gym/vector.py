@@ -1,0 +1,88 @@
+"""A faster worker for Gymnasium's ``AsyncVectorEnv`` on small machines: pinned to a core, spin-waiting.
+
+Two things cost a 2-worker async env most of its speed on the project's 2-core VM (measured by
+``python scripts/benchmark.py``, see the vector section of ``docs/benchmarks.md``):
+
+* migration: the two workers and the main process share two cores, and a worker that moves evicts its
+  caches; pinning worker ``i`` to core ``i mod n_cores`` avoids it;
+* sleeping: a worker blocked in ``recv`` while the main process merges the results lets its core go idle,
+  and on a virtual machine the first env step after an idle core is about 30% slower (measured: 0.73 ms
+  against 0.56 ms for back-to-back steps); a worker that polls its pipe for a short while, yielding the core
+  (``os.sched_yield``) to any runnable process, keeps it warm.
+
+Use it through Gymnasium's ``worker`` argument::
+
+    import gymnasium as gym
+    from shapeservo_gym.vector import pinned_async_worker
+
+    envs = gym.make_vec("ShapeServo/ElasticCable-v0", num_envs=2, vectorization_mode="async",
+                        vector_kwargs={"worker": pinned_async_worker})
+
+``make_worker(spin_s=0.0)`` pins without spinning; ``make_worker(spin_s=...)`` sets the polling time.
+The episodes are exactly those of Gymnasium's default worker: this one only sets the CPU affinity and
+waits differently, then runs Gymnasium's own worker loop. A spinning worker keeps its core busy for up to
+``spin_s`` after each reply, so keep ``spin_s`` small when the main process has heavy work of its own
+between steps (it still gets the core: the spin yields). Without ``os.sched_setaffinity`` (macOS,
+Windows) the worker runs unpinned.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import time
+from collections.abc import Callable
+from typing import Any
+
+from gymnasium.vector.async_vector_env import _async_worker
+
+__all__ = ["SPIN_S", "make_worker", "pin_to_core", "pinned_async_worker"]
+
+#: Default time (s) a worker polls its pipe before it blocks.
+SPIN_S = 0.002
+
+
+def pin_to_core(index: int) -> int | None:
+    """Pin the calling process to core ``index mod (cores available to it)``; return that core (or None).
+
+    The cores are those of the process's current affinity mask, so an outer restriction (``taskset``, a
+    container's CPU set) is respected.
+    """
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    cores = sorted(os.sched_getaffinity(0))
+    core = cores[index % len(cores)]
+    os.sched_setaffinity(0, {core})
+    return core
+
+
+def _spinning_recv(pipe: Any, spin_s: float) -> Any:
+    recv, poll = pipe.recv, pipe.poll
+    clock, yield_core = time.perf_counter, getattr(os, "sched_yield", lambda: None)
+
+    def spin_then_recv() -> Any:
+        deadline = clock() + spin_s
+        while not poll(0) and clock() < deadline:
+            yield_core()
+        return recv()
+
+    return spin_then_recv
+
+
+def pinned_async_worker(index: int, env_fn: Any, pipe: Any, *args: Any, spin_s: float = SPIN_S, **kwargs: Any) -> None:
+    """An ``AsyncVectorEnv`` worker: pinned to core ``index mod n_cores``, polling the pipe for ``spin_s``.
+
+    After each reply the worker polls its pipe for ``spin_s`` seconds (yielding the core) before it blocks;
+    otherwise it is Gymnasium's worker loop unchanged.
+    """
+    pin_to_core(index)
+    if spin_s > 0.0:
+        pipe.recv = _spinning_recv(pipe, float(spin_s))
+    _async_worker(index, env_fn, pipe, *args, **kwargs)
+
+
+def make_worker(spin_s: float = SPIN_S) -> Callable[..., None]:
+    """:func:`pinned_async_worker` with its polling time set (0: pin only); checked here, in the caller."""
+    if isinstance(spin_s, bool) or not isinstance(spin_s, (int, float)) or not 0.0 <= spin_s <= 1.0:
+        raise ValueError(f"spin_s must be a number of seconds in [0, 1], got {spin_s!r}")
+    return functools.partial(pinned_async_worker, spin_s=float(spin_s))

@@ -1,0 +1,76 @@
+"""The pinned / spin-waiting AsyncVectorEnv worker of shapeservo_gym.vector and the vector benchmark helpers."""
+
+import multiprocessing
+import os
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from baselines.benchmarking import WORKERS, async_worker, vector_timeline
+from shapeservo_gym.vector import SPIN_S, make_worker, pin_to_core, pinned_async_worker
+
+ENV = "ShapeServo/ElasticCable-v0"
+
+
+def rollout(worker, steps=40, max_episode_steps=None):
+    """Observations, rewards, dones and one info key of a 2-env async rollout, with autoresets."""
+    kwargs = {"vector_kwargs": {"worker": worker}} if worker is not None else {}
+    if max_episode_steps:
+        kwargs["max_episode_steps"] = max_episode_steps
+    vec = gym.make_vec(ENV, num_envs=2, vectorization_mode="async", **kwargs)
+    obs, info = vec.reset(seed=3)
+    rng = np.random.default_rng(0)
+    out = [obs["observation"].copy()]
+    for _ in range(steps):
+        obs, rew, term, trunc, info = vec.step(rng.uniform(-1, 1, size=(2, 6)).astype(np.float32))
+        out += [obs["observation"].copy(), rew.copy(), term.copy(), trunc.copy(), info["contour_distance"].copy()]
+    vec.close()
+    return out
+
+
+@pytest.mark.parametrize("worker", [pinned_async_worker, make_worker(0.0)], ids=["pinned+spin", "pinned"])
+def test_worker_gives_the_default_workers_episodes(worker):
+    expected = rollout(None, max_episode_steps=15)  # 40 steps: two autoresets per env
+    got = rollout(worker, max_episode_steps=15)
+    assert len(got) == len(expected)
+    for a, b in zip(expected, got, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def _affinity_after_pin(index, queue):
+    queue.put((pin_to_core(index), sorted(os.sched_getaffinity(0))))
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="no CPU affinity on this platform")
+def test_pin_to_core_pins_a_child_to_one_of_its_cores():
+    cores = sorted(os.sched_getaffinity(0))
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    for index in (0, 1, len(cores) + 1):  # wraps around the available cores
+        p = ctx.Process(target=_affinity_after_pin, args=(index, queue))
+        p.start()
+        core, affinity = queue.get(timeout=30)
+        p.join()
+        assert core == cores[index % len(cores)] and affinity == [core]
+    assert sorted(os.sched_getaffinity(0)) == cores  # the parent is untouched
+
+
+@pytest.mark.parametrize("bad", [-0.1, 2.0, "0.1", True, float("nan")])
+def test_make_worker_rejects_bad_spin_times(bad):
+    with pytest.raises(ValueError, match="spin_s"):
+        make_worker(bad)
+    assert 0.0 < SPIN_S <= 1.0
+
+
+def test_benchmark_worker_variants_and_timeline():
+    assert async_worker("default") is None
+    assert all(callable(async_worker(w)) for w in WORKERS[1:])
+    with pytest.raises(ValueError, match="unknown worker variant"):
+        async_worker("pined")
+    t = vector_timeline(ENV, steps=30, worker="pinned+spin")
+    parts = ("main_send", "to_worker", "worker_step", "worker_reply", "main_collect")
+    assert set(t) == {*parts, "vector_step", "single_step"}
+    assert all(np.isfinite(v) and v > 0 for v in t.values())
+    # the parts of a vector step happen one after another, so none can exceed the whole
+    assert max(t[k] for k in parts) < t["vector_step"]
