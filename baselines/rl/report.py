@@ -206,6 +206,8 @@ def run_report(
         "max_steps": max_steps,
         "machine": machine(),
         "runs": [_run_summary(r) for r in runs],
+        "hyperparams": {r["config"]["algo"]: _key_hyperparams(r["config"]["hyperparams"]) for r in runs},
+        "verdict": verdict_text(stats, env_ids, controllers, agent_names, [_run_summary(r) for r in runs]),
     }
     (out / "run.json").write_text(json.dumps(meta, indent=2))
     if report is not None:
@@ -273,6 +275,88 @@ def _run_summary(run: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+#: The hyperparameters quoted in the report (when a run has them).
+KEY_HYPERPARAMS = (
+    "n_envs", "policy_kwargs", "learning_rate", "batch_size", "n_steps", "n_epochs", "buffer_size",
+    "learning_starts", "train_freq", "gradient_steps", "gamma", "replay_buffer_kwargs", "ent_coef",
+)
+
+
+def _key_hyperparams(hp: dict[str, Any]) -> dict[str, Any]:
+    return {k: hp[k] for k in KEY_HYPERPARAMS if k in hp}
+
+
+def _best(stats: dict, env_id: str, policies: list[str]) -> str | None:
+    """The policy with the highest success rate on ``env_id``, ties broken by the lower mean IAE."""
+    present = [p for p in policies if (env_id, p) in stats]
+    if not present:
+        return None
+    return min(present, key=lambda p: (-stats[(env_id, p)]["success"][0], stats[(env_id, p)]["IAE"][0]))
+
+
+#: How :func:`compare` decides, quoted in the report.
+VERDICT_RULE = (
+    "an agent matches a controller when their success rates are within 10 points and their mean IAEs within "
+    "10% of each other; otherwise the higher success rate wins, and at equal success the lower mean IAE."
+)
+
+
+def compare(agent: tuple[float, float], controller: tuple[float, float]) -> str:
+    """``"beats"``, ``"matches"`` or ``"trails"`` for (success rate, mean IAE) pairs (:data:`VERDICT_RULE`)."""
+    (sa, ia), (sc, ic) = agent, controller
+    if abs(sa - sc) <= 0.1 and abs(ia - ic) <= 0.1 * max(abs(ic), 1e-12):
+        return "matches"
+    if sa != sc:
+        return "beats" if sa > sc else "trails"
+    return "beats" if ia < ic else "trails"
+
+
+def verdict_text(
+    stats: dict, env_ids: list[str], controllers: list[str], agents: list[str], runs: list[dict[str, Any]]
+) -> str:
+    """Best agent against best controller per object, and what the agents cost; every number from the data."""
+    if not controllers or not agents:
+        return "No verdict: it needs both controllers and agents."
+    lines = [
+        "| object | best controller: success, IAE | best agent: success, IAE | the best agent |",
+        "|---|---|---|---|",
+    ]
+    verdicts = []
+    for env_id in env_ids:
+        c, a = _best(stats, env_id, controllers), _best(stats, env_id, agents)
+        if c is None or a is None:
+            continue
+        cs, as_ = stats[(env_id, c)], stats[(env_id, a)]
+        v = compare((as_["success"][0], as_["IAE"][0]), (cs["success"][0], cs["IAE"][0]))
+        verdicts.append(v)
+        lines.append(
+            f"| {object_name(env_id)} | {c}: {cs['success'][0]:.0%}, {cs['IAE'][0]:.3f} | "
+            f"{a}: {as_['success'][0]:.0%}, {as_['IAE'][0]:.3f} | {v} the controllers |"
+        )
+    lines += ["", f"Rule: {VERDICT_RULE}", ""]
+    by_algo: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in runs:
+        by_algo[DISPLAY_NAMES[r["algo"]]].append(r)
+    costs = []
+    for name in agents:
+        rs = by_algo.get(name, [])
+        walls = [r["wall_s"] for r in rs if r["wall_s"]]
+        steps = [r["timesteps"] for r in rs if r["timesteps"]]
+        if rs:
+            costs.append(
+                f"{name}: {len(rs)} runs of {int(np.median(steps)):,} env steps "
+                f"({int(np.median(steps)) // 450:,} episodes) each, median {_duration(float(np.median(walls)))} "
+                f"of training wall time per run"
+            )
+    summary = ", ".join(f"{verdicts.count(v)} {v}" for v in ("beats", "matches", "trails") if verdicts.count(v))
+    lines.append(
+        f"Over {len(verdicts)} object(s) the best agent {summary} the best controller. Cost: "
+        + "; ".join(costs)
+        + ". The controllers need no training: they estimate the Jacobian online within each episode."
+    )
+    return "\n".join(lines)
+
+
 def _duration(seconds: float | None) -> str:
     if seconds is None:
         return "—"
@@ -333,6 +417,14 @@ def write_report(path: Path, out: Path, env_ids: list[str], tables: dict[str, st
     ]
     if meta["max_steps"] is not None:
         parts.append(f"- **Episodes capped at {meta['max_steps']} steps** (a quick check, not the protocol's 450).")
+    for algo, hp in meta.get("hyperparams", {}).items():
+        parts.append(f"- {DISPLAY_NAMES[algo]}: " + ", ".join(f"`{k}={json.dumps(v)}`" for k, v in hp.items()))
+    parts += [
+        "",
+        "## Verdict",
+        "",
+        meta.get("verdict", ""),
+    ]
     parts += [
         "",
         "Each cell is mean ± std over episodes (for an agent: all training seeds x task seeds); t_d and t_s "

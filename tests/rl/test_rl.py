@@ -292,6 +292,38 @@ def test_subproc_vec_env_with_normalisation():
 
 
 # --------------------------------------------------------------------------------------------------- report
+@pytest.mark.parametrize(
+    ("agent", "controller", "verdict"),
+    [
+        ((1.0, 1.0), (1.0, 1.05), "matches"),
+        ((0.95, 1.0), (1.0, 1.0), "matches"),
+        ((0.6, 0.5), (1.0, 1.0), "trails"),  # fewer successes, whatever the IAE
+        ((1.0, 2.0), (0.8, 1.0), "beats"),
+        ((1.0, 0.5), (1.0, 1.0), "beats"),
+        ((1.0, 1.5), (1.0, 1.0), "trails"),
+    ],
+)
+def test_compare_agent_and_controller(agent, controller, verdict):
+    from baselines.rl.report import compare
+
+    assert compare(agent, controller) == verdict
+
+
+def test_verdict_names_the_best_of_each_side():
+    from baselines.rl.report import verdict_text
+
+    def cell(success, iae):
+        return {"success": (success, 0.0, 3), "IAE": (iae, 0.0, 3)}
+
+    stats = {(ENV, "FTSMC"): cell(1.0, 0.5), (ENV, "RLS"): cell(0.5, 0.4), (ENV, "SAC"): cell(0.6, 0.9),
+             (ENV, "PPO"): cell(0.0, 3.0)}
+    runs = [{"algo": a, "timesteps": 200_000, "wall_s": 600.0} for a in ("sac", "ppo")]
+    text = verdict_text(stats, [ENV], ["FTSMC", "RLS"], ["SAC", "PPO"], runs)
+    assert "FTSMC: 100%, 0.500" in text and "SAC: 60%, 0.900" in text and "trails the controllers" in text
+    assert "1 trails the best controller" in text and "SAC: 1 runs of 200,000 env steps (444 episodes)" in text
+    assert verdict_text(stats, [ENV], [], ["SAC"], runs).startswith("No verdict")
+
+
 def test_report_scores_agents_beside_a_controller(trained, tmp_path):
     from baselines.rl.report import run_report
 
@@ -304,7 +336,7 @@ def test_report_scores_agents_beside_a_controller(trained, tmp_path):
     assert {row["seed"] for row in result["rows"]} == set(task_seeds(1))
     text = report.read_text()
     for needle in ("| SAC+HER |", "| RLS |", "Budget:", "Training machine", "capped at 6 steps",
-                   "learning_ElasticCable.png"):
+                   "learning_ElasticCable.png", "## Verdict", "the best agent", "- SAC: ", "`train_freq=4`"):
         assert needle in text
     assert (tmp_path / "rl" / "learning_ElasticCable.png").stat().st_size > 0
     assert (tmp_path / "rl" / "errors_ElasticCable.png").stat().st_size > 0
