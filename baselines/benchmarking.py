@@ -349,7 +349,8 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dic
 
     env_ids = env_ids or list(shapeservo_gym.ENV_IDS)
     steps, repeats = (300, 3) if quick else (1000, 5)
-    out: dict[str, Any] = {"machine": machine_description(), "envs": {}, "predict_ms": {}}
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    out: dict[str, Any] = {"machine": machine_description(), "load_at_start": load, "envs": {}, "predict_ms": {}}
     for env_id in env_ids:
         out["envs"][env_id] = {
             "image_steps_per_s": step_rate(env_id, steps, repeats),
@@ -377,7 +378,13 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dic
 def markdown(results: dict[str, Any]) -> str:
     """The benchmark tables in Markdown."""
     lines = [
-        f"Machine: {results['machine']}. Medians over repeated runs (range of the repeats in brackets).",
+        f"Machine: {results['machine']}. Medians over repeated runs (range of the repeats in brackets)."
+        + (
+            f" Load average (1 min) when the benchmark started: {results['load_at_start']:.2f}; anything else "
+            "running on the machine lowers every figure."
+            if results.get("load_at_start") is not None
+            else ""
+        ),
         "",
     ]
     lines += ["| env id | steps/s, image pipeline | steps/s, geometric | reset (ms) |", "|---|---|---|---|"]
