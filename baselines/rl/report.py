@@ -31,6 +31,7 @@ from baselines.rl.envs import object_name
 from baselines.rl.hyperparams import ALGO_NAMES
 from baselines.rl.layout import RunLayout, find_runs
 from baselines.rl.training import machine
+from shapeservo_gym import MAX_EPISODE_STEPS
 
 #: The reference controllers, in the paper's order.
 REFERENCE_CONTROLLERS = ("FTSMC", "LSMC", "RLS", "LKF")
@@ -66,7 +67,12 @@ def _score_job(job: tuple[str, str, str, int, int | None]) -> dict[str, Any]:
 
 
 def read_eval_csv(path: Path) -> dict[int, dict[str, float]]:
-    """``eval.csv`` -> timestep -> mean over task seeds of ``success`` and ``final_error``."""
+    """``eval.csv`` -> timestep -> mean over task seeds of ``success``, ``final_error`` and ``T_max``.
+
+    The training-time evaluation runs the training env, whose episodes end at the first success, so an
+    episode's length is its ``T_max`` (steps to the tolerance) when it succeeded; an episode that did not
+    counts the full episode, :data:`shapeservo_gym.MAX_EPISODE_STEPS`.
+    """
     groups: dict[int, list[dict[str, str]]] = defaultdict(list)
     with Path(path).open(newline="") as fh:
         for row in csv.DictReader(fh):
@@ -75,6 +81,9 @@ def read_eval_csv(path: Path) -> dict[int, dict[str, float]]:
         t: {
             "success": float(np.mean([float(r["success"]) for r in rows])),
             "final_error": float(np.mean([float(r["final_error"]) for r in rows])),
+            "T_max": float(
+                np.mean([float(r["steps"]) if int(r["success"]) else float(MAX_EPISODE_STEPS) for r in rows])
+            ),
         }
         for t, rows in sorted(groups.items())
     }
@@ -98,14 +107,17 @@ def plot_learning_curves(
     reference: dict[str, float] | None = None,
     tolerance: float | None = None,
 ) -> None:
-    """Success rate and mean final ``||e1||`` against env steps, one line per algorithm (mean ± std over
-    training seeds); the controllers' mean final ``||e1||`` as dashed lines in ``reference``.
+    """Success rate and mean ``T_max`` against env steps, one line per algorithm (mean ± std over training
+    seeds); ``reference`` holds the controllers' mean ``T_max`` on the scoring tasks (dashed lines).
+
+    Both quantities mean the same in the training-time evaluation (episodes ending at the first success)
+    as in the table (full-length episodes): whether and when ``||e1||`` first reaches the tolerance.
     """
     import matplotlib.pyplot as plt  # reporting has already selected the Agg backend
 
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
     for label, runs in curves.items():
-        for ax, key in ((ax0, "success"), (ax1, "final_error")):
+        for ax, key in ((ax0, "success"), (ax1, "T_max")):
             grid, mean, std = learning_curve(runs, key)
             if not len(grid):
                 continue
@@ -113,12 +125,11 @@ def plot_learning_curves(
             ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
     for name, value in (reference or {}).items():
         ax1.axhline(value, ls="--", lw=0.9, color=reporting.POLICY_COLORS.get(name), label=name)
-    if tolerance is not None:
-        ax1.axhline(tolerance, ls=":", color="k", lw=0.9, label="success tolerance")
     ax0.set_ylim(-0.05, 1.05)
     ax0.set_ylabel("success rate on the task seeds")
-    ax1.set_yscale("log")
-    ax1.set_ylabel("mean final ||e1||")
+    ax1.set_ylim(0, MAX_EPISODE_STEPS * 1.05)
+    ax1.set_ylabel(f"mean T_max (steps to ||e1|| <= {tolerance:g}; {MAX_EPISODE_STEPS}: never)"
+                   if tolerance is not None else "mean T_max (steps)")
     for ax in (ax0, ax1):
         ax.set_xlabel("env steps")
         ax.legend(fontsize=8)
@@ -242,7 +253,7 @@ def _object_outputs(
             curves[DISPLAY_NAMES[r["config"]["algo"]]].append(read_eval_csv(r["layout"].eval_csv))
     ours = [res for res in results if res["row"]["env_id"] == env_id]
     reference = {
-        row["policy"]: stats[(env_id, row["policy"])]["final_error"][0]
+        row["policy"]: stats[(env_id, row["policy"])]["T_max"][0]
         for row in (res["row"] for res in ours)
         if row["kind"] == "controller"
     }
@@ -413,7 +424,9 @@ def write_report(path: Path, out: Path, env_ids: list[str], tables: dict[str, st
             f"every {f:,} env steps on the first {n} task seeds" + (f" (capped at {m} steps)" if m else "")
             for f, n, m in evals
         )
-        + ". They are curves only: no model was selected on the task seeds.",
+        + ", on the training env, whose episodes end at the first success: the curves show the success rate "
+        "and T_max, which mean the same there as in the tables (full 15 s episodes); the controllers' mean "
+        "T_max on the scoring tasks is dashed. They are curves only: no model was selected on the task seeds.",
     ]
     if meta["max_steps"] is not None:
         parts.append(f"- **Episodes capped at {meta['max_steps']} steps** (a quick check, not the protocol's 450).")
