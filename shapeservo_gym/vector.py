@@ -1,14 +1,14 @@
 """A faster worker for Gymnasium's ``AsyncVectorEnv`` on small machines: pinned to a core, spin-waiting.
 
-Two things cost a 2-worker async env most of its speed on the project's 2-core VM (measured by
-``python scripts/benchmark.py``, see the vector section of ``docs/benchmarks.md``):
+Two things cost a 2-worker async env much of its speed on the project's 2-core VM (``python
+scripts/benchmark.py``; the timeline in the vector section of ``docs/benchmarks.md`` has the figures):
 
-* migration: the two workers and the main process share two cores, and a worker that moves evicts its
+* migration: the two workers and the main process share two cores, and a worker that moves loses its
   caches; pinning worker ``i`` to core ``i mod n_cores`` avoids it;
 * sleeping: a worker blocked in ``recv`` while the main process merges the results lets its core go idle,
-  and on a virtual machine the first env step after an idle core is about 30% slower (measured: 0.73 ms
-  against 0.56 ms for back-to-back steps); a worker that polls its pipe for a short while, yielding the core
-  (``os.sched_yield``) to any runnable process, keeps it warm.
+  and on a virtual machine the env step that follows an idle spell is slower than back-to-back steps
+  (``worker_step`` against ``single_step`` in the timeline); a worker that polls its pipe for a short
+  while, yielding the core (``os.sched_yield``) to any runnable process, keeps it warm.
 
 Use it through Gymnasium's ``worker`` argument::
 

@@ -48,9 +48,10 @@ _OFF_POLICY_COMMON: dict[str, Any] = {
     "gamma": 0.98,
     "tau": 0.01,
     # Two gradient steps every 16 env steps (update-to-data ratio 1/8), not SAC's usual 1/1: on this
-    # project's 2-core CPU one update of the 128x128 networks costs ~5 ms, ten times an env step, so 1/1
-    # would make one 200k-step run last about 70 minutes (measured: 50 env steps/s with 256x256 at 1/1).
-    # The budget is a choice of the benchmark, stated in docs/rl.md; raise it with --set.
+    # project's 2-core CPU, SAC at 1/1 with 256x256 networks trained at about 50 env steps/s
+    # (scripts/train.py), i.e. about 70 minutes per 200k-step run; at 1/8 with 128x128 networks the runs of
+    # docs/rl.md took about 10 minutes (their train.json). A choice of the benchmark, stated in docs/rl.md;
+    # raise it with --set train_freq=1 gradient_steps=1.
     "train_freq": 16,
     "gradient_steps": 2,
 }

@@ -218,7 +218,9 @@ def run_report(
         "machine": machine(),
         "runs": [_run_summary(r) for r in runs],
         "hyperparams": {r["config"]["algo"]: _key_hyperparams(r["config"]["hyperparams"]) for r in runs},
-        "verdict": verdict_text(stats, env_ids, controllers, agent_names, [_run_summary(r) for r in runs]),
+        "verdict": verdict_text(
+            stats, env_ids, controllers, agent_names, [_run_summary(r) for r in runs], results[0]["curves"]["tolerance"]
+        ),
     }
     (out / "run.json").write_text(json.dumps(meta, indent=2))
     if report is not None:
@@ -323,16 +325,26 @@ def compare(agent: tuple[float, float], controller: tuple[float, float]) -> str:
 
 
 def verdict_text(
-    stats: dict, env_ids: list[str], controllers: list[str], agents: list[str], runs: list[dict[str, Any]]
+    stats: dict,
+    env_ids: list[str],
+    controllers: list[str],
+    agents: list[str],
+    runs: list[dict[str, Any]],
+    tolerance: float = 0.03,
 ) -> str:
-    """Best agent against best controller per object, and what the agents cost; every number from the data."""
+    """Best agent against best controller per object, and what the agents cost; every number from the data.
+
+    Besides the verdict of :func:`compare`, the table says whether each side *holds* the target, i.e. ends its
+    15 s episodes with a mean final ``||e1||`` within the success ``tolerance``.
+    """
     if not controllers or not agents:
         return "No verdict: it needs both controllers and agents."
     lines = [
-        "| object | best controller: success, IAE | best agent: success, IAE | the best agent |",
+        "| object | best controller: success, IAE, final ‖e1‖ | best agent: success, IAE, final ‖e1‖ "
+        "| the best agent |",
         "|---|---|---|---|",
     ]
-    verdicts = []
+    verdicts, loose = [], []
     for env_id in env_ids:
         c, a = _best(stats, env_id, controllers), _best(stats, env_id, agents)
         if c is None or a is None:
@@ -340,11 +352,29 @@ def verdict_text(
         cs, as_ = stats[(env_id, c)], stats[(env_id, a)]
         v = compare((as_["success"][0], as_["IAE"][0]), (cs["success"][0], cs["IAE"][0]))
         verdicts.append(v)
+        holds = {side: st["final_error"][0] <= tolerance for side, st in (("c", cs), ("a", as_))}
+        if holds["c"] and not holds["a"]:
+            loose.append(f"{a} on {object_name(env_id)} ({as_['final_error'][0] / cs['final_error'][0]:.1f}x {c}'s)")
         lines.append(
-            f"| {object_name(env_id)} | {c}: {cs['success'][0]:.0%}, {cs['IAE'][0]:.3f} | "
-            f"{a}: {as_['success'][0]:.0%}, {as_['IAE'][0]:.3f} | {v} the controllers |"
+            f"| {object_name(env_id)} | {c}: {cs['success'][0]:.0%}, {cs['IAE'][0]:.3f}, "
+            f"{cs['final_error'][0]:.4f} | {a}: {as_['success'][0]:.0%}, {as_['IAE'][0]:.3f}, "
+            f"{as_['final_error'][0]:.4f} | {v} the controllers"
+            f"{'' if holds['a'] or not holds['c'] else '; reaches the target but does not hold it'} |"
         )
-    lines += ["", f"Rule: {VERDICT_RULE}", ""]
+    lines += ["", f"Rule: {VERDICT_RULE} Holding the target: a mean final ‖e1‖ within the success tolerance "
+              f"({tolerance:g}).", ""]
+    if loose:
+        lines += [
+            "Reaching is not holding: the best agent reaches the tolerance but drifts off it again, ending the "
+            f"episodes with a larger final ‖e1‖ than the tolerance: {'; '.join(loose)}."
+            + (
+                " The agents were trained (and evaluated during training) on episodes that end at the first "
+                "success, so they never learned what to do after it."
+                if all(r.get("env_kwargs", {}).get("terminate_on_success", True) for r in runs)
+                else ""
+            ),
+            "",
+        ]
     by_algo: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in runs:
         by_algo[DISPLAY_NAMES[r["algo"]]].append(r)

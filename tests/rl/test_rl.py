@@ -312,16 +312,25 @@ def test_compare_agent_and_controller(agent, controller, verdict):
 def test_verdict_names_the_best_of_each_side():
     from baselines.rl.report import verdict_text
 
-    def cell(success, iae):
-        return {"success": (success, 0.0, 3), "IAE": (iae, 0.0, 3)}
+    def cell(success, iae, final=0.01):
+        return {"success": (success, 0.0, 3), "IAE": (iae, 0.0, 3), "final_error": (final, 0.0, 3)}
 
     stats = {(ENV, "FTSMC"): cell(1.0, 0.5), (ENV, "RLS"): cell(0.5, 0.4), (ENV, "SAC"): cell(0.6, 0.9),
              (ENV, "PPO"): cell(0.0, 3.0)}
-    runs = [{"algo": a, "timesteps": 200_000, "wall_s": 600.0} for a in ("sac", "ppo")]
+    runs = [{"algo": a, "timesteps": 200_000, "wall_s": 600.0, "env_kwargs": {}} for a in ("sac", "ppo")]
     text = verdict_text(stats, [ENV], ["FTSMC", "RLS"], ["SAC", "PPO"], runs)
-    assert "FTSMC: 100%, 0.500" in text and "SAC: 60%, 0.900" in text and "trails the controllers" in text
+    assert "FTSMC: 100%, 0.500, 0.0100" in text and "SAC: 60%, 0.900" in text and "trails the controllers |" in text
     assert "1 trails the best controller" in text and "SAC: 1 runs of 200,000 env steps (444 episodes)" in text
+    assert "Reaching is not holding" not in text
     assert verdict_text(stats, [ENV], [], ["SAC"], runs).startswith("No verdict")
+    # an agent as successful as the controller but ending far from the target: reached, not held
+    stats[(ENV, "SAC")] = cell(1.0, 0.5, final=0.08)
+    text = verdict_text(stats, [ENV], ["FTSMC"], ["SAC"], runs, tolerance=0.03)
+    assert "matches the controllers; reaches the target but does not hold it" in text
+    assert "Reaching is not holding" in text and "SAC on ElasticCable (8.0x FTSMC's)" in text
+    assert "never learned what to do after it" in text
+    runs[0]["env_kwargs"] = {"terminate_on_success": False}
+    assert "never learned" not in verdict_text(stats, [ENV], ["FTSMC"], ["SAC"], runs, tolerance=0.03)
 
 
 def test_report_scores_agents_beside_a_controller(trained, tmp_path):
