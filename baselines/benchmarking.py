@@ -375,6 +375,12 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dic
     return out
 
 
+def _columns_table(label: str, columns: tuple[str, ...], rows: dict[str, dict[str, float]]) -> list[str]:
+    """Markdown lines of a table: one row per ``rows`` key, one integer-rounded column per ``columns`` key."""
+    lines = [f"| {label} | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
+    return lines + [f"| {name} | " + " | ".join(f"{row[c]:.0f}" for c in columns) + " |" for name, row in rows.items()]
+
+
 def markdown(results: dict[str, Any]) -> str:
     """The benchmark tables in Markdown."""
     lines = [
@@ -418,11 +424,8 @@ def markdown(results: dict[str, Any]) -> str:
         "writes the observation to shared memory (`worker_reply`) and sends the pickled info; `main_collect` "
         "runs from the later reply's start until both are read and merged; `single_step` is `env.step` alone:",
         "",
-        "| worker | " + " | ".join(parts) + " |",
-        "|---" * (len(parts) + 1) + "|",
+        *_columns_table("worker", parts, v["timeline_us"]),
     ]
-    for worker, t in v["timeline_us"].items():
-        lines.append(f"| {worker} | " + " | ".join(f"{t[k]:.0f}" for k in parts) + " |")
     lines += ["", "| controller | predict (ms) |", "|---|---|"]
     for name, p in results["predict_ms"].items():
         lines.append(f"| {name} | {p['median']:.3f} ({p['min']:.3f}-{p['max']:.3f}) |")
@@ -433,11 +436,8 @@ def markdown(results: dict[str, Any]) -> str:
             "Step profile, us per call (median); `contour+features` includes `features`; `step` is the whole "
             "`env.step` through the registered wrappers, the rest of it is validation and assembling obs and info:",
             "",
-            "| env id | " + " | ".join(stages) + " |",
-            "|---" * (len(stages) + 1) + "|",
+            *_columns_table("env id", stages, results["breakdown_us"]),
         ]
-        for env_id, b in results["breakdown_us"].items():
-            lines.append(f"| {env_id} | " + " | ".join(f"{b[s]:.0f}" for s in stages) + " |")
     if "evaluation_s" in results:
         e = results["evaluation_s"]
         lines += [

@@ -22,7 +22,8 @@ Use it through Gymnasium's ``worker`` argument::
 The episodes are exactly those of Gymnasium's default worker: this one only sets the CPU affinity and
 waits differently, then runs Gymnasium's own worker loop. A spinning worker keeps its core busy for up to
 ``spin_s`` after each reply, so keep ``spin_s`` small when the main process has heavy work of its own
-between steps (it still gets the core: the spin yields). Without ``os.sched_setaffinity`` (macOS,
+between steps (it still gets the core: the spin yields), and prefer the default worker on a machine whose
+cores are busy with other work: there the spinning costs more than it saves. Without ``os.sched_setaffinity`` (macOS,
 Windows) the worker runs unpinned.
 """
 

@@ -352,14 +352,14 @@ def verdict_text(
         cs, as_ = stats[(env_id, c)], stats[(env_id, a)]
         v = compare((as_["success"][0], as_["IAE"][0]), (cs["success"][0], cs["IAE"][0]))
         verdicts.append(v)
-        holds = {side: st["final_error"][0] <= tolerance for side, st in (("c", cs), ("a", as_))}
-        if holds["c"] and not holds["a"]:
+        drifts = cs["final_error"][0] <= tolerance < as_["final_error"][0]  # the controller holds, the agent not
+        if drifts:
             loose.append(f"{a} on {object_name(env_id)} ({as_['final_error'][0] / cs['final_error'][0]:.1f}x {c}'s)")
         lines.append(
             f"| {object_name(env_id)} | {c}: {cs['success'][0]:.0%}, {cs['IAE'][0]:.3f}, "
             f"{cs['final_error'][0]:.4f} | {a}: {as_['success'][0]:.0%}, {as_['IAE'][0]:.3f}, "
             f"{as_['final_error'][0]:.4f} | {v} the controllers"
-            f"{'' if holds['a'] or not holds['c'] else '; reaches the target but does not hold it'} |"
+            f"{'; reaches the target but does not hold it' if drifts else ''} |"
         )
     lines += ["", f"Rule: {VERDICT_RULE} Holding the target: a mean final ‖e1‖ within the success tolerance "
               f"({tolerance:g}).", ""]
@@ -384,10 +384,10 @@ def verdict_text(
         walls = [r["wall_s"] for r in rs if r["wall_s"]]
         steps = [r["timesteps"] for r in rs if r["timesteps"]]
         if rs:
+            n_steps = int(np.median(steps))
             costs.append(
-                f"{name}: {len(rs)} runs of {int(np.median(steps)):,} env steps "
-                f"({int(np.median(steps)) // 450:,} episodes) each, median {_duration(float(np.median(walls)))} "
-                f"of training wall time per run"
+                f"{name}: {len(rs)} runs of {n_steps:,} env steps ({n_steps // MAX_EPISODE_STEPS:,} episodes) each, "
+                f"median {_duration(float(np.median(walls)))} of training wall time per run"
             )
     summary = ", ".join(f"{verdicts.count(v)} {v}" for v in ("beats", "matches", "trails") if verdicts.count(v))
     lines.append(

@@ -301,8 +301,9 @@ class ShapeServoEnv(gym.Env):
         self._contour, self._features = self._observe(scene)
         if self.render_mode == "human":
             self.render()
-        obs = self._obs()
-        return obs, self._info(obs)
+        poses = scene.gripper_poses()
+        obs = self._obs(poses)
+        return obs, self._info(obs, poses)
 
     def step(self, action: Any):
         """Validate and scale the action; substeps; observe; reward; terminated; info."""
@@ -323,7 +324,7 @@ class ShapeServoEnv(gym.Env):
             self._velocity = np.zeros(ACTION_DIM)
         poses = scene.gripper_poses()
         obs = self._obs(poses)
-        info = self._info(obs, poses.copy())
+        info = self._info(obs, poses)
         if self.reward_type == "dense":  # the same float64 norm as compute_reward, computed once
             reward = float(np.float32(-info["shape_error"]))
         else:
@@ -451,10 +452,8 @@ class ShapeServoEnv(gym.Env):
         out[2::3] = (out[2::3] + 1.0) % 2.0 - 1.0
         return out
 
-    def _obs(self, poses: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """The Dict observation; ``poses`` are the current gripper poses when the caller already has them."""
-        if poses is None:
-            poses = self.scene.gripper_poses()
+    def _obs(self, poses: np.ndarray) -> dict[str, np.ndarray]:
+        """The Dict observation; ``poses`` are the current gripper poses (read once per step, not kept)."""
         obs = np.empty(N_FEATURES + ACTION_DIM, dtype=np.float32)
         # np.clip in float64, then cast (written as maximum/minimum: np.clip's dispatch costs ~5 us a call)
         np.minimum(np.maximum(self._features, FEATURE_LOW), FEATURE_HIGH, out=obs[:N_FEATURES], casting="same_kind")
@@ -465,7 +464,7 @@ class ShapeServoEnv(gym.Env):
             "desired_goal": self._goal_obs.copy(),
         }
 
-    def _info(self, obs: dict[str, np.ndarray], poses: np.ndarray | None = None) -> dict[str, Any]:
+    def _info(self, obs: dict[str, np.ndarray], poses: np.ndarray) -> dict[str, Any]:
         """SPEC section 6 info; ``shape_error`` is computed from the float32 observation, like the reward."""
         scene = self.scene
         err = float(shape_error(obs["achieved_goal"], obs["desired_goal"]))
@@ -477,7 +476,7 @@ class ShapeServoEnv(gym.Env):
             "contour": self._contour.copy(),
             "goal_contour": self.goal.contour.copy(),
             "contour_distance": float(contour_distance(self._contour, self.goal.contour)),
-            "gripper_poses": scene.gripper_poses() if poses is None else poses,
+            "gripper_poses": poses,
             "velocity": self._velocity.copy(),
             "grasp_strain": strain,
             "grasp_slip": strain > self.gripper_config.slip_distance,
