@@ -94,12 +94,31 @@ def async_worker(variant: str) -> Callable[..., None] | None:
     return None if variant == "default" else make_worker(SPIN_S if variant == "pinned+spin" else 0.0)
 
 
-def vector_rate(
-    env_id: str, mode: str, num_envs: int = 2, steps: int = 500, repeats: int = 3, worker: str = "default"
-) -> dict[str, float]:
-    """Total env steps per second of ``gym.make_vec`` (``"sync"`` or ``"async"``), autoreset on.
+#: Rows of the vector table: (name, vectorization mode, async worker variant, vector env kwargs).
+VECTOR_ROWS: tuple[tuple[str, str, str, dict[str, Any]], ...] = (
+    ("sync", "sync", "default", {}),
+    ("async", "async", "default", {}),
+    ("async, pinned", "async", "pinned", {}),
+    ("async, pinned+spin", "async", "pinned+spin", {}),
+    ("ShapeServoVectorEnv", "vector_entry_point", "default", {}),
+    ("ShapeServoVectorEnv, every env in a worker", "vector_entry_point", "default", {"main_process_env": False}),
+)
 
-    ``worker`` (async only) is one of :data:`WORKERS` (see :mod:`shapeservo_gym.vector`).
+
+def vector_rate(
+    env_id: str,
+    mode: str,
+    num_envs: int = 2,
+    steps: int = 500,
+    repeats: int = 3,
+    worker: str = "default",
+    **vector_env_kwargs: Any,
+) -> dict[str, float]:
+    """Total env steps per second of ``gym.make_vec`` with autoreset, resets included.
+
+    ``mode``: ``"sync"``, ``"async"`` (Gymnasium's) or ``"vector_entry_point"`` (the ids' own
+    :class:`shapeservo_gym.vector.ShapeServoVectorEnv`, given ``vector_env_kwargs``). ``worker`` (async
+    only) is one of :data:`WORKERS` (see :mod:`shapeservo_gym.vector.workers`).
     """
     kwargs: dict[str, Any] = {}
     fn = async_worker(worker)
@@ -107,6 +126,10 @@ def vector_rate(
         if mode != "async":
             raise ValueError("a worker variant needs mode='async'")
         kwargs["vector_kwargs"] = {"worker": fn}
+    if vector_env_kwargs:
+        if mode != "vector_entry_point":
+            raise ValueError("vector env kwargs need mode='vector_entry_point'")
+        kwargs.update(vector_env_kwargs)
     vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode, **kwargs)
     vec.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -120,6 +143,45 @@ def vector_rate(
             rates.append(steps * num_envs / (time.perf_counter() - t0))
     vec.close()
     return _stats(rates)
+
+
+def serial_rate(env_id: str, num_envs: int = 2, steps: int = 500, repeats: int = 3) -> dict[str, float]:
+    """The work of :func:`vector_rate` done in one process: total env steps per second.
+
+    The same ``num_envs`` envs (seeds ``0 .. num_envs - 1``), the same actions, stepped one after the
+    other with next-step autoreset: exactly the episodes a vector env runs in :func:`vector_rate`, so the
+    ratio of the two is the vector env's speed-up on identical work. Also returns ``lockstep_bound``
+    (median over the repeats): ``sum of all env-step times / sum over vector steps of the slowest env's
+    step``, the speed-up of a vector env that steps the envs at once with no overhead and no core slower
+    than this one, but waits for the slowest env at every step (as every Gymnasium vector env does).
+    """
+    envs = [gym.make(env_id) for _ in range(num_envs)]
+    for i, env in enumerate(envs):
+        env.reset(seed=i)
+    rng = np.random.default_rng(0)
+    actions = (rng.uniform(-1, 1, size=(steps, num_envs, 6)) * 0.5).astype(np.float32)
+    done = [False] * num_envs
+    rates, bounds = [], []
+    clock = time.perf_counter
+    for rep in range(repeats + 1):
+        times = np.empty((steps, num_envs))
+        t0 = clock()
+        for k, a in enumerate(actions):
+            for i, env in enumerate(envs):
+                s0 = clock()
+                if done[i]:
+                    env.reset()
+                    done[i] = False
+                else:
+                    _, _, terminated, truncated, _ = env.step(a[i])
+                    done[i] = terminated or truncated
+                times[k, i] = clock() - s0
+        if rep:
+            rates.append(steps * num_envs / (clock() - t0))
+            bounds.append(float(times.sum() / times.max(axis=1).sum()))
+    for env in envs:
+        env.close()
+    return {**_stats(rates), "lockstep_bound": statistics.median(bounds)}
 
 
 def predict_time(
@@ -274,6 +336,63 @@ def vector_timeline(env_id: str, steps: int = 600, worker: str = "default") -> d
     }
 
 
+def lockstep_profile(env_id: str, steps: int = 600) -> dict[str, float]:
+    """Where the time of one step of a 2-env ``ShapeServoVectorEnv`` goes (median us per vector step).
+
+    Env 0 steps in this process, env 1 in a worker (forked: its env runner is timestamped).
+    ``before``: from ``step`` until env 0 starts (checking the actions, waking the worker); ``to_worker``:
+    until the worker starts; ``env0_step`` / ``worker_step``: each env's step (``env.step``, or the
+    autoreset, plus writing its results to shared memory); ``slower_step``: the longer of the two;
+    ``after``: from the later one's end until ``step`` returns (the reply, the batch of infos and the
+    copies); ``vector_step``: the whole step. ``single_step``: ``env.step`` alone in this process, with
+    the same actions, right after: the step the two envs take in the vector env, had running both at once
+    and in lockstep cost nothing.
+    """
+    import functools
+    import multiprocessing
+
+    from shapeservo_gym.vector import shape_servo_vector_env as sve
+
+    stamps = np.frombuffer(multiprocessing.get_context("fork").RawArray("d", 4))
+    untimed = sve._EnvRunner.step
+
+    def timed(runner: Any) -> bytes:
+        t0 = time.perf_counter()
+        reply = untimed(runner)
+        stamps[2 * runner.index: 2 * runner.index + 2] = (t0, time.perf_counter())
+        return reply
+
+    sve._EnvRunner.step = timed  # the forked worker keeps it
+    try:
+        vec = sve.ShapeServoVectorEnv(2, object_name=env_id, context="fork")
+    finally:
+        sve._EnvRunner.step = untimed
+    vec._local.step = functools.partial(timed, vec._local)
+    vec.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = (rng.uniform(-1, 1, size=(steps + 50, 2, 6)) * 0.5).astype(np.float32)
+    rows = np.empty((steps, 6))
+    for k, a in enumerate(actions):
+        t0 = time.perf_counter()
+        vec.step(a)
+        if k >= 50:
+            rows[k - 50] = (t0, time.perf_counter(), *stamps)
+    vec.close()
+    start, end, e0, e1, w0, w1 = rows.T
+    single = step_rate(env_id, steps=steps, repeats=3)["median"]
+    us, med = 1e6, np.median
+    return {
+        "before": float(med(e0 - start) * us),
+        "to_worker": float(med(w0 - start) * us),
+        "env0_step": float(med(e1 - e0) * us),
+        "worker_step": float(med(w1 - w0) * us),
+        "slower_step": float(med(np.maximum(e1 - e0, w1 - w0)) * us),
+        "after": float(med(end - np.maximum(e1, w1)) * us),
+        "vector_step": float(med(end - start) * us),
+        "single_step": us / single,
+    }
+
+
 def _burn(n: int) -> float:
     """Pure-Python CPU work; returns its own wall time (s)."""
     t0 = time.perf_counter()
@@ -362,12 +481,17 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dic
     single = step_rate(vec_id, steps, repeats, include_resets=True)["median"]
     vec: dict[str, Any] = {"env_id": vec_id, "single": single, "parallel_efficiency": parallel_efficiency()}
     vec["independent"] = concurrent_rate(vec_id, steps)
-    vec["rates"] = {}
-    for mode, worker in [("sync", "default")] + [("async", w) for w in WORKERS]:
-        rate = vector_rate(vec_id, mode, steps=steps // 2, repeats=repeats, worker=worker)
-        name = mode if worker == "default" else f"{mode}, {worker}"
-        vec["rates"][name] = {**rate, "speedup": rate["median"] / single}
+    vec["rates"], bounds = {}, []
+    for name, mode, worker, kwargs in VECTOR_ROWS:
+        # the machine's speed drifts by several per cent over minutes: each row has its own one-process
+        # rate on the identical work, measured just before it, and its speed-up is against that one
+        paired = serial_rate(vec_id, 2, steps // 2, repeats)
+        rate = vector_rate(vec_id, mode, steps=steps // 2, repeats=repeats, worker=worker, **kwargs)
+        vec["rates"][name] = {**rate, "serial": paired["median"], "speedup": rate["median"] / paired["median"]}
+        bounds.append(paired["lockstep_bound"])
+    vec["lockstep_bound"] = statistics.median(bounds)
     vec["timeline_us"] = {w: vector_timeline(vec_id, steps // 2, worker=w) for w in ("default", "pinned+spin")}
+    vec["lockstep_us"] = lockstep_profile(vec_id, steps // 2)
     out["vector"] = vec
     for name, cls in CONTROLLERS.items():
         out["predict_ms"][name] = predict_time(cls.from_env, repeats=repeats)
@@ -405,17 +529,29 @@ def markdown(results: dict[str, Any]) -> str:
     ind = v["independent"]
     lines += [
         "",
-        f"Vector env, {v['env_id']}, 2 envs (total steps/s, resets included). One process alone: "
-        f"{v['single']:.0f} steps/s. Two independent single-env processes at once, one per core, reach "
-        f"{ind['total']:.0f} in total ({ind['total'] / v['single']:.2f}x): the most a 2-worker vector env could "
-        f"reach here. (Pure-Python CPU jobs: {v['parallel_efficiency']['median']:.2f}x.) `pinned` and `spin` are "
-        "the worker options of `shapeservo_gym.vector`.",
+        f"Vector env, {v['env_id']}, 2 envs (total steps/s, resets included). Each row's speed-up is against the "
+        "same work in one process, measured just before it: the same two envs, seeds and actions, stepped one "
+        f"after the other (`serial_rate`). One env alone with resets: {v['single']:.0f} steps/s. Two independent "
+        f"single-env processes at once, one per core, reach {ind['total']:.0f} in total "
+        f"({ind['total'] / v['single']:.2f}x; pure-Python CPU jobs: {v['parallel_efficiency']['median']:.2f}x). "
+        + (
+            f"Lockstep bound: {v['lockstep_bound']:.2f}x, the speed-up of a vector env with no overhead and both "
+            "cores as fast as one alone that, like every Gymnasium vector env, waits at each step for the slower "
+            "env (from the per-step times of the serial runs). "
+            if "lockstep_bound" in v
+            else ""
+        )
+        + "`pinned` and `spin` are the worker options of `shapeservo_gym.vector.workers` for Gymnasium's async "
+        "env; `ShapeServoVectorEnv` is the ids' own vector env (`gym.make_vec(id, num_envs)`), with env 0 in the "
+        "calling process unless every env is in a worker.",
         "",
-        "| mode | steps/s | speed-up vs one process |",
-        "|---|---|---|",
+        "| mode | steps/s | one process, same work (just before) | speed-up |",
+        "|---|---|---|---|",
     ]
     for mode, r in v["rates"].items():
-        lines.append(f"| {mode} | {r['median']:.0f} ({r['min']:.0f}-{r['max']:.0f}) | {r['speedup']:.2f}x |")
+        lines.append(
+            f"| {mode} | {r['median']:.0f} ({r['min']:.0f}-{r['max']:.0f}) | {r['serial']:.0f} | {r['speedup']:.2f}x |"
+        )
     parts = ("main_send", "to_worker", "worker_step", "worker_reply", "main_collect", "vector_step", "single_step")
     lines += [
         "",
@@ -426,6 +562,18 @@ def markdown(results: dict[str, Any]) -> str:
         "",
         *_columns_table("worker", parts, v["timeline_us"]),
     ]
+    if "lockstep_us" in v:
+        parts = ("before", "to_worker", "env0_step", "worker_step", "slower_step", "after", "vector_step",
+                 "single_step")
+        lines += [
+            "",
+            "Where one step of `ShapeServoVectorEnv` goes (us, median; `baselines.benchmarking.lockstep_profile`): "
+            "env 0 steps in the calling process while env 1 steps in the worker; `before` and `after` are the "
+            "caller's own work around the two steps (actions in, batch out), `slower_step` the longer of the two "
+            "steps, and `single_step` is `env.step` alone in one process:",
+            "",
+            *_columns_table("vector env", parts, {"ShapeServoVectorEnv": v["lockstep_us"]}),
+        ]
     lines += ["", "| controller | predict (ms) |", "|---|---|"]
     for name, p in results["predict_ms"].items():
         lines.append(f"| {name} | {p['median']:.3f} ({p['min']:.3f}-{p['max']:.3f}) |")

@@ -35,6 +35,7 @@ for _name, _env_id in zip(OBJECT_NAMES, ENV_IDS):
         register(
             id=_env_id,
             entry_point="shapeservo_gym.envs.shape_servo_env:ShapeServoEnv",
+            vector_entry_point="shapeservo_gym.vector:ShapeServoVectorEnv",
             kwargs={"object_name": _name},
             max_episode_steps=MAX_EPISODE_STEPS,
         )

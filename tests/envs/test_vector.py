@@ -1,4 +1,4 @@
-"""The pinned / spin-waiting AsyncVectorEnv worker of shapeservo_gym.vector and the vector benchmark helpers."""
+"""The pinned / spin-waiting AsyncVectorEnv worker of shapeservo_gym.vector.workers and the vector benchmark helpers."""
 
 import multiprocessing
 import os
@@ -7,7 +7,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from baselines.benchmarking import WORKERS, async_worker, vector_timeline
+from baselines.benchmarking import (
+    WORKERS,
+    async_worker,
+    lockstep_profile,
+    serial_rate,
+    vector_rate,
+    vector_timeline,
+)
 from shapeservo_gym.vector import SPIN_S, make_worker, pin_to_core, pinned_async_worker
 
 ENV = "ShapeServo/ElasticCable-v0"
@@ -74,3 +81,22 @@ def test_benchmark_worker_variants_and_timeline():
     assert all(np.isfinite(v) and v > 0 for v in t.values())
     # the parts of a vector step happen one after another, so none can exceed the whole
     assert max(t[k] for k in parts) < t["vector_step"]
+
+
+def test_benchmark_lockstep_profile_and_vector_rate_modes():
+    t = lockstep_profile(ENV, steps=30)
+    assert set(t) == {"before", "to_worker", "env0_step", "worker_step", "slower_step", "after", "vector_step",
+                      "single_step"}
+    assert all(np.isfinite(v) and v > 0 for v in t.values())
+    assert t["slower_step"] >= max(t["env0_step"], t["worker_step"]) - 1e-9
+    assert t["before"] + t["after"] < t["vector_step"]
+    rate = vector_rate(ENV, "vector_entry_point", steps=20, repeats=1, main_process_env=False)
+    assert rate["median"] > 0 and rate["n"] == 1
+    with pytest.raises(ValueError, match="vector_entry_point"):
+        vector_rate(ENV, "async", steps=5, repeats=1, main_process_env=False)
+
+
+def test_benchmark_serial_rate_runs_the_vector_envs_episodes():
+    r = serial_rate(ENV, num_envs=2, steps=20, repeats=1)
+    assert r["median"] > 0 and r["n"] == 1
+    assert 1.0 <= r["lockstep_bound"] <= 2.0  # sum of both steps over the slower one

@@ -37,7 +37,7 @@ from typing import Any
 
 from gymnasium.vector.async_vector_env import _async_worker
 
-__all__ = ["SPIN_S", "make_worker", "pin_to_core", "pinned_async_worker"]
+__all__ = ["SPIN_S", "make_worker", "pin_to_core", "pinned_async_worker", "wait_readable"]
 
 #: Default time (s) a worker polls its pipe before it blocks.
 SPIN_S = 0.002
@@ -57,14 +57,26 @@ def pin_to_core(index: int) -> int | None:
     return core
 
 
+def wait_readable(conn: Any, spin_s: float, timeout: float | None = None) -> bool:
+    """Wait until ``conn`` has data: poll it for ``spin_s`` s (yielding the core), then block.
+
+    ``timeout`` (s, None: forever) bounds the whole wait; returns whether data arrived.
+    """
+    clock, poll, yield_core = time.perf_counter, conn.poll, getattr(os, "sched_yield", lambda: None)
+    start = clock()
+    deadline = start + spin_s if timeout is None else start + min(spin_s, timeout)
+    while clock() < deadline:
+        if poll(0):
+            return True
+        yield_core()
+    return bool(poll(None if timeout is None else max(0.0, timeout - (clock() - start))))
+
+
 def _spinning_recv(pipe: Any, spin_s: float) -> Any:
-    recv, poll = pipe.recv, pipe.poll
-    clock, yield_core = time.perf_counter, getattr(os, "sched_yield", lambda: None)
+    recv = pipe.recv
 
     def spin_then_recv() -> Any:
-        deadline = clock() + spin_s
-        while not poll(0) and clock() < deadline:
-            yield_core()
+        wait_readable(pipe, spin_s)
         return recv()
 
     return spin_then_recv
