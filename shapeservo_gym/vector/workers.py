@@ -1,5 +1,9 @@
 """A faster worker for Gymnasium's ``AsyncVectorEnv`` on small machines: pinned to a core, spin-waiting.
 
+(The ids' own :class:`shapeservo_gym.vector.ShapeServoVectorEnv`, which ``gym.make_vec(id, num_envs)``
+builds, pins and spins the same way and also avoids Gymnasium's per-step pickling; this worker is for
+code that wants Gymnasium's ``AsyncVectorEnv`` itself, e.g. with wrappers.)
+
 Two things cost a 2-worker async env much of its speed on the project's 2-core VM (``python
 scripts/benchmark.py``; the timeline in the vector section of ``docs/benchmarks.md`` has the figures):
 
