@@ -223,6 +223,13 @@ class ShapeServoVectorEnv(VectorEnv):
         **env_kwargs: Any,
     ) -> None:
         _check_arguments(num_envs, max_episode_steps, main_process_env, pin, spin_s, context)
+        mode = env_kwargs.pop("autoreset_mode", AutoresetMode.NEXT_STEP)
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.NEXT_STEP.value):
+            raise ValueError(
+                f"ShapeServoVectorEnv autoresets at the next step only, got autoreset_mode={mode!r}; "
+                "gym.make_vec(..., vectorization_mode='sync' or 'async', vector_kwargs={'autoreset_mode': ...}) "
+                "gives Gymnasium's vector envs, which have the other modes"
+            )
         self.num_envs = int(num_envs)
         self.env_id = resolve_env_id(object_name)
         self.spin_s = float(spin_s)
@@ -273,7 +280,7 @@ class ShapeServoVectorEnv(VectorEnv):
                 self._conns.append(parent)
             if main_process_env:
                 self._local = _EnvRunner(_make_env(*self._make_args), 0, self._slots)
-                if cores:
+                if cores and self._workers:  # nothing to keep apart without workers
                     self._affinity = set(os.sched_getaffinity(0))
                     pin_to_core(0)
             for k, _ in enumerate(self._conns):

@@ -91,7 +91,10 @@ def test_unknown_or_bad_arguments_raise_before_any_process_starts():
                 {"max_episode_steps": 0}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             ShapeServoVectorEnv(**{"num_envs": 2, **bad})
+    with pytest.raises(ValueError, match="next step only"):
+        ShapeServoVectorEnv(2, autoreset_mode=AutoresetMode.SAME_STEP)
     assert multiprocessing.active_children() == before
+    ShapeServoVectorEnv(1, autoreset_mode=AutoresetMode.NEXT_STEP).close()  # the one mode it has is accepted
 
 
 def test_bad_actions_raise_and_lose_nothing():
@@ -172,6 +175,10 @@ def test_pinning_is_undone_at_close():
     assert os.sched_getaffinity(vec._workers[0].pid) == {cores[1 % len(cores)]}
     vec.close()
     assert os.sched_getaffinity(0) == before
+    ShapeServoVectorEnv(1).close()  # one env, no worker: nothing to pin
+    single = ShapeServoVectorEnv(1)
+    assert os.sched_getaffinity(0) == before
+    single.close()
     unpinned = ShapeServoVectorEnv(2, pin=False)
     assert os.sched_getaffinity(0) == before and os.sched_getaffinity(unpinned._workers[0].pid) == before
     unpinned.close()
