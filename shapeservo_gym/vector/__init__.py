@@ -6,6 +6,6 @@ own vector envs, whose async worker :func:`pinned_async_worker` replaces when as
 """
 
 from shapeservo_gym.vector.shape_servo_vector_env import ShapeServoVectorEnv
-from shapeservo_gym.vector.workers import SPIN_S, make_worker, pin_to_core, pinned_async_worker, wait_readable
+from shapeservo_gym.vector.workers import SPIN_S, PipeWaiter, make_worker, pin_to_core, pinned_async_worker
 
-__all__ = ["SPIN_S", "ShapeServoVectorEnv", "make_worker", "pin_to_core", "pinned_async_worker", "wait_readable"]
+__all__ = ["SPIN_S", "PipeWaiter", "ShapeServoVectorEnv", "make_worker", "pin_to_core", "pinned_async_worker"]

@@ -37,7 +37,7 @@ from gymnasium.vector.utils import batch_space
 
 from shapeservo_gym import MAX_EPISODE_STEPS, resolve_env_id
 from shapeservo_gym.vector.shared_info import InfoLayout, buffer_size, carve
-from shapeservo_gym.vector.workers import SPIN_S, pin_to_core, wait_readable
+from shapeservo_gym.vector.workers import SPIN_S, PipeWaiter, pin_to_core
 
 __all__ = ["ShapeServoVectorEnv"]
 
@@ -152,8 +152,9 @@ def _worker(
         env = _make_env(*make_args)
         runner = _EnvRunner(env, index, _Slots(buffer, env.observation_space, num_envs, InfoLayout(template, num_envs)))
         conn.send_bytes(_RESULT + pickle.dumps(None))
+        waiter = PipeWaiter(conn, spin_s)
         while True:
-            wait_readable(conn, spin_s)
+            waiter.wait()
             message = conn.recv_bytes()
             try:
                 if message == _STEP:
@@ -236,6 +237,7 @@ class ShapeServoVectorEnv(VectorEnv):
         self._make_args = (self.env_id, int(max_episode_steps), dict(env_kwargs))
         self._workers: list[Any] = []
         self._conns: list[Any] = []
+        self._waiters: list[PipeWaiter] = []
         self._local: _EnvRunner | None = None
         self._affinity: set[int] | None = None
         self._pending: str | None = None
@@ -278,6 +280,7 @@ class ShapeServoVectorEnv(VectorEnv):
                 child.close()
                 self._workers.append(proc)
                 self._conns.append(parent)
+                self._waiters.append(PipeWaiter(parent, self.spin_s))
             if main_process_env:
                 self._local = _EnvRunner(_make_env(*self._make_args), 0, self._slots)
                 if cores and self._workers:  # nothing to keep apart without workers
@@ -325,9 +328,9 @@ class ShapeServoVectorEnv(VectorEnv):
             raise ValueError(f"actions must be a numeric ({self.num_envs}, 6) array: {exc}") from None
         if arr.shape != (self.num_envs, 6):
             raise ValueError(f"actions must have shape ({self.num_envs}, 6), got {arr.shape}")
-        bad = ~np.all(np.isfinite(arr), axis=1)
-        if bad.any():
-            raise ValueError(f"actions must be finite; non-finite rows (envs): {np.flatnonzero(bad).tolist()}")
+        if not np.isfinite(arr).all():
+            bad = np.flatnonzero(~np.isfinite(arr).all(axis=1)).tolist()
+            raise ValueError(f"actions must be finite; non-finite rows (envs): {bad}")
         self._slots.actions[:] = arr
         for k in range(len(self._conns)):
             self._send(k, _STEP)
@@ -369,7 +372,7 @@ class ShapeServoVectorEnv(VectorEnv):
         for conn in self._conns:
             if not terminate:
                 try:
-                    if self._pending is not None and wait_readable(conn, 0.0, timeout):
+                    if self._pending is not None and PipeWaiter(conn, 0.0).wait(timeout):
                         conn.recv_bytes()
                     conn.send_bytes(_COMMAND + pickle.dumps(("close", ())))
                 except (OSError, EOFError):
@@ -381,7 +384,7 @@ class ShapeServoVectorEnv(VectorEnv):
                 proc.join()
         for conn in self._conns:
             conn.close()
-        self._workers, self._conns = [], []
+        self._workers, self._conns, self._waiters = [], [], []
         if self._local is not None:
             self._local.env.close()
             self._local = None
@@ -410,7 +413,7 @@ class ShapeServoVectorEnv(VectorEnv):
         """The reply of worker ``k`` (raises if it timed out, died or reported an error)."""
         conn = self._conns[k]
         try:
-            if not wait_readable(conn, self.spin_s, timeout):
+            if not self._waiters[k].wait(timeout):
                 self._broken = f"worker {k} timed out"
                 raise TimeoutError(f"ShapeServoVectorEnv worker {k} did not reply within {timeout} s")
             reply = conn.recv_bytes()

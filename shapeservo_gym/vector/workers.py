@@ -35,13 +35,14 @@ from __future__ import annotations
 
 import functools
 import os
+import select
 import time
 from collections.abc import Callable
 from typing import Any
 
 from gymnasium.vector.async_vector_env import _async_worker
 
-__all__ = ["SPIN_S", "make_worker", "pin_to_core", "pinned_async_worker", "wait_readable"]
+__all__ = ["SPIN_S", "PipeWaiter", "make_worker", "pin_to_core", "pinned_async_worker"]
 
 #: Default time (s) a worker polls its pipe before it blocks.
 SPIN_S = 0.002
@@ -61,26 +62,49 @@ def pin_to_core(index: int) -> int | None:
     return core
 
 
-def wait_readable(conn: Any, spin_s: float, timeout: float | None = None) -> bool:
-    """Wait until ``conn`` has data: poll it for ``spin_s`` s (yielding the core), then block.
+class PipeWaiter:
+    """Waits for data on a ``multiprocessing`` connection: polls it for ``spin_s`` s (yielding), then blocks.
 
-    ``timeout`` (s, None: forever) bounds the whole wait; returns whether data arrived.
+    The readiness check is one ``select.poll`` call on the connection's descriptor (``Connection.poll``
+    builds a selector each time, ~3 us here); without ``select.poll`` (Windows) it falls back to
+    ``Connection.poll``. A closed peer counts as readable, so the ``recv`` that follows raises ``EOFError``.
     """
-    clock, poll, yield_core = time.perf_counter, conn.poll, getattr(os, "sched_yield", lambda: None)
-    start = clock()
-    deadline = start + spin_s if timeout is None else start + min(spin_s, timeout)
-    while clock() < deadline:
-        if poll(0):
-            return True
-        yield_core()
-    return bool(poll(None if timeout is None else max(0.0, timeout - (clock() - start))))
+
+    def __init__(self, conn: Any, spin_s: float = SPIN_S) -> None:
+        self.conn, self.spin_s = conn, float(spin_s)
+        self._poller = None
+        if hasattr(select, "poll"):
+            self._poller = select.poll()
+            self._poller.register(conn.fileno(), select.POLLIN | select.POLLPRI)
+
+    def ready(self, timeout_s: float | None = 0.0) -> bool:
+        """Whether data is there, waiting up to ``timeout_s`` (None: forever) without spinning."""
+        if self._poller is None:
+            return bool(self.conn.poll(timeout_s))
+        return bool(self._poller.poll(None if timeout_s is None else max(0.0, timeout_s) * 1e3))
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait for data: spin for ``spin_s``, then block; ``timeout`` (s, None: forever) bounds the whole wait."""
+        ready, clock, yield_core = self.ready, time.perf_counter, _YIELD
+        start = clock()
+        deadline = start + (self.spin_s if timeout is None else min(self.spin_s, timeout))
+        while True:
+            if ready():
+                return True
+            if clock() >= deadline:
+                break
+            yield_core()
+        return ready(None if timeout is None else timeout - (clock() - start))
+
+
+_YIELD = getattr(os, "sched_yield", lambda: None)
 
 
 def _spinning_recv(pipe: Any, spin_s: float) -> Any:
-    recv = pipe.recv
+    recv, waiter = pipe.recv, PipeWaiter(pipe, spin_s)
 
     def spin_then_recv() -> Any:
-        wait_readable(pipe, spin_s)
+        waiter.wait()
         return recv()
 
     return spin_then_recv

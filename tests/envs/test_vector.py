@@ -15,7 +15,7 @@ from baselines.benchmarking import (
     vector_rate,
     vector_timeline,
 )
-from shapeservo_gym.vector import SPIN_S, make_worker, pin_to_core, pinned_async_worker
+from shapeservo_gym.vector import SPIN_S, PipeWaiter, make_worker, pin_to_core, pinned_async_worker
 
 ENV = "ShapeServo/ElasticCable-v0"
 
@@ -100,3 +100,16 @@ def test_benchmark_serial_rate_runs_the_vector_envs_episodes():
     r = serial_rate(ENV, num_envs=2, steps=20, repeats=1)
     assert r["median"] > 0 and r["n"] == 1
     assert 1.0 <= r["lockstep_bound"] <= 2.0  # sum of both steps over the slower one
+
+
+def test_pipe_waiter_sees_data_times_out_and_sees_a_closed_peer():
+    ours, theirs = multiprocessing.Pipe()
+    waiter = PipeWaiter(ours, spin_s=0.001)
+    assert not waiter.ready() and not waiter.wait(timeout=0.01)  # nothing sent: the timeout ends the wait
+    theirs.send_bytes(b"x")
+    assert waiter.ready() and waiter.wait() and ours.recv_bytes() == b"x"
+    assert not waiter.ready()
+    theirs.close()
+    assert waiter.wait(timeout=5.0)  # a closed peer is readable: the recv raises instead of hanging
+    with pytest.raises(EOFError):
+        ours.recv_bytes()
