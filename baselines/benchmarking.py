@@ -470,6 +470,8 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dic
     steps, repeats = (300, 3) if quick else (1000, 5)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     out: dict[str, Any] = {"machine": machine_description(), "load_at_start": load, "envs": {}, "predict_ms": {}}
+    # a check of the host: on a virtual machine other tenants can slow both cores without any load in here
+    out["host_check"] = {"start": parallel_efficiency()["median"]}
     for env_id in env_ids:
         out["envs"][env_id] = {
             "image_steps_per_s": step_rate(env_id, steps, repeats),
@@ -496,6 +498,7 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dic
     for name, cls in CONTROLLERS.items():
         out["predict_ms"][name] = predict_time(cls.from_env, repeats=repeats)
     out["breakdown_us"] = {env_id: step_breakdown(env_id, calls=200 if quick else 500) for env_id in env_ids}
+    out["host_check"]["end"] = parallel_efficiency()["median"]
     return out
 
 
@@ -517,6 +520,14 @@ def markdown(results: dict[str, Any]) -> str:
         ),
         "",
     ]
+    if "host_check" in results:
+        h = results["host_check"]
+        lines += [
+            f"Host check (`parallel_efficiency`: two equal pure-Python jobs in two processes against one after "
+            f"the other; 2.00 when both cores are free): {h['start']:.2f} at the start, {h['end']:.2f} at the "
+            "end. Well below 2, other work on the host (other virtual machines) slowed this run.",
+            "",
+        ]
     lines += ["| env id | steps/s, image pipeline | steps/s, geometric | reset (ms) |", "|---|---|---|---|"]
     for env_id, r in results["envs"].items():
         im, ge, rs = r["image_steps_per_s"], r["geometric_steps_per_s"], r["reset_ms"]
