@@ -20,8 +20,10 @@ import numpy as np
 import shapeservo_gym
 
 
-def _stats(values: list[float]) -> dict[str, float]:
-    return {"median": statistics.median(values), "min": min(values), "max": max(values), "n": len(values)}
+def _stats(values: list[float]) -> dict[str, Any]:
+    values = [float(v) for v in values]
+    return {"median": statistics.median(values), "min": min(values), "max": max(values), "n": len(values),
+            "values": values}
 
 
 def machine_description() -> str:
@@ -472,12 +474,21 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dic
     out: dict[str, Any] = {"machine": machine_description(), "load_at_start": load, "envs": {}, "predict_ms": {}}
     # a check of the host: on a virtual machine other tenants can slow both cores without any load in here
     out["host_check"] = {"start": parallel_efficiency()["median"]}
+    # the host's speed drifts over minutes: the step rates are pooled from `rounds` rounds spread over the
+    # run (every id in each round), so one slow spell does not decide an id's figure
+    rounds = 1 if quick else 3
+    pooled: dict[str, dict[str, list[float]]] = {e: {"image": [], "geometric": []} for e in env_ids}
+    for _ in range(rounds):
+        for env_id in env_ids:
+            pooled[env_id]["image"] += step_rate(env_id, steps, repeats)["values"]
+            pooled[env_id]["geometric"] += step_rate(env_id, steps, repeats, contour_source="geometric")["values"]
     for env_id in env_ids:
         out["envs"][env_id] = {
-            "image_steps_per_s": step_rate(env_id, steps, repeats),
-            "geometric_steps_per_s": step_rate(env_id, steps, repeats, contour_source="geometric"),
+            "image_steps_per_s": _stats(pooled[env_id]["image"]),
+            "geometric_steps_per_s": _stats(pooled[env_id]["geometric"]),
             "reset_ms": reset_time(env_id, resets=5 if quick else 10, repeats=repeats),
         }
+    out["rounds"] = rounds
     vec_id = env_ids[0]
     # like the vector envs, include the resets at the end of the 450-step episodes
     single = step_rate(vec_id, steps, repeats, include_resets=True)["median"]
@@ -511,7 +522,12 @@ def _columns_table(label: str, columns: tuple[str, ...], rows: dict[str, dict[st
 def markdown(results: dict[str, Any]) -> str:
     """The benchmark tables in Markdown."""
     lines = [
-        f"Machine: {results['machine']}. Medians over repeated runs (range of the repeats in brackets)."
+        f"Machine: {results['machine']}. Medians over repeated runs (range of the repeats in brackets)"
+        + (
+            f"; the step rates of the first table pool {results['rounds']} rounds of repeats spread over the run."
+            if results.get("rounds", 1) > 1
+            else "."
+        )
         + (
             f" Load average (1 min) when the benchmark started: {results['load_at_start']:.2f}; anything else "
             "running on the machine lowers every figure."

@@ -12,7 +12,7 @@ def test_markdown_has_every_table_and_the_bound():
     timeline = dict.fromkeys(("main_send", "to_worker", "worker_step", "worker_reply", "main_collect"), 10.0)
     results = {
         "machine": "test machine",
-        "load_at_start": 0.25, "host_check": {"start": 1.98, "end": 1.5},
+        "load_at_start": 0.25, "rounds": 3, "host_check": {"start": 1.98, "end": 1.5},
         "envs": {env_id: {"image_steps_per_s": stat(2000), "geometric_steps_per_s": stat(2500),
                           "reset_ms": stat(30)}},
         "vector": {
@@ -30,7 +30,7 @@ def test_markdown_has_every_table_and_the_bound():
         "evaluation_s": stat(80.0),
     }
     text = markdown(results)
-    for needle in ("test machine", "1.98 at the start, 1.50 at the end",
+    for needle in ("test machine", "pool 3 rounds of repeats", "1.98 at the start, 1.50 at the end",
                    "Load average (1 min) when the benchmark started: 0.25",
                    f"| {env_id} | 2000 (1800-2200) | 2500 (2250-2750) | 30.0 (27.0-33.0) |",
                    "reach 3500 in total (1.94x", "Lockstep bound: 1.87x",
