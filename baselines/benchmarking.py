@@ -541,7 +541,7 @@ def markdown(results: dict[str, Any]) -> str:
         lines += [
             f"Host check (`parallel_efficiency`: two equal pure-Python jobs in two processes against one after "
             f"the other; 2.00 when both cores are free): {h['start']:.2f} at the start, {h['end']:.2f} at the "
-            "end. Well below 2, other work on the host (other virtual machines) slowed this run.",
+            "end; a value well below 2 means that other work on the host (other virtual machines) slowed the run.",
             "",
         ]
     lines += ["| env id | steps/s, image pipeline | steps/s, geometric | reset (ms) |", "|---|---|---|---|"]

@@ -5,6 +5,7 @@
     python scripts/benchmark.py --quick --ids ElasticCable
 
 ``--evaluation N`` also times the default evaluation (scripts/evaluate.py defaults) N times.
+``--from-json FILE`` measures nothing: it renders the page of a saved run (``--json``) again.
 """
 
 from __future__ import annotations
@@ -47,11 +48,16 @@ def main() -> None:
     )
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--docs", type=Path, default=None, help="write a Markdown page here")
+    parser.add_argument("--from-json", type=Path, default=None, help="render a saved run instead of measuring")
     args = parser.parse_args()
-    ids = [f"ShapeServo/{n}-v0" for n in args.ids] if args.ids else None
-    results = run_benchmarks(ids, quick=args.quick)
-    if args.evaluation:
-        results["evaluation_s"] = time_evaluation(args.evaluation)
+    if args.from_json:
+        results = json.loads(args.from_json.read_text())
+        args.evaluation = results.get("evaluation_s", {}).get("n", 0)
+    else:
+        ids = [f"ShapeServo/{n}-v0" for n in args.ids] if args.ids else None
+        results = run_benchmarks(ids, quick=args.quick)
+        if args.evaluation:
+            results["evaluation_s"] = time_evaluation(args.evaluation)
     table = markdown(results)
     print(table)
     if args.json:
