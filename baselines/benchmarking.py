@@ -40,14 +40,22 @@ def machine_description() -> str:
     return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
+def benchmark_actions(steps: int, num_envs: int = 1) -> np.ndarray:
+    """The benchmark's actions, ``(steps, num_envs, 6)`` float32: seeded uniform in ``[-0.5, 0.5]``.
+
+    One definition for every rate, so the vector envs and :func:`serial_rate` step the same episodes.
+    """
+    rng = np.random.default_rng(0)
+    return (rng.uniform(-1, 1, size=(steps, num_envs, 6)) * 0.5).astype(np.float32)
+
+
 def step_rate(
     env_id: str, steps: int = 1000, repeats: int = 5, include_resets: bool = False, **env_kwargs: Any
 ) -> dict[str, float]:
     """Single-process env steps per second (resets excluded unless ``include_resets``)."""
     env = gym.make(env_id, **env_kwargs)
-    rng = np.random.default_rng(0)
     env.reset(seed=0)
-    actions = (rng.uniform(-1, 1, size=(steps, 6)) * 0.5).astype(np.float32)
+    actions = benchmark_actions(steps)[:, 0]
     rates = []
     for rep in range(repeats + 1):
         elapsed = 0.0
@@ -134,8 +142,7 @@ def vector_rate(
         kwargs.update(vector_env_kwargs)
     vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode, **kwargs)
     vec.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = (rng.uniform(-1, 1, size=(steps, num_envs, 6)) * 0.5).astype(np.float32)
+    actions = benchmark_actions(steps, num_envs)
     rates = []
     for rep in range(repeats + 1):
         t0 = time.perf_counter()
@@ -160,8 +167,7 @@ def serial_rate(env_id: str, num_envs: int = 2, steps: int = 500, repeats: int =
     envs = [gym.make(env_id) for _ in range(num_envs)]
     for i, env in enumerate(envs):
         env.reset(seed=i)
-    rng = np.random.default_rng(0)
-    actions = (rng.uniform(-1, 1, size=(steps, num_envs, 6)) * 0.5).astype(np.float32)
+    actions = benchmark_actions(steps, num_envs)
     done = [False] * num_envs
     rates, bounds = [], []
     clock = time.perf_counter
@@ -293,8 +299,7 @@ def vector_timeline(env_id: str, steps: int = 600, worker: str = "default") -> d
         worker=functools.partial(_timed_worker, variant=worker),
     )
     vec.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = (rng.uniform(-1, 1, size=(steps + 50, num_envs, 6)) * 0.5).astype(np.float32)
+    actions = benchmark_actions(steps + 50, num_envs)
     for a in actions[:50]:
         vec.step(a)
     vec.call("clear_timeline")
@@ -371,8 +376,7 @@ def lockstep_profile(env_id: str, steps: int = 600) -> dict[str, float]:
         sve._EnvRunner.step = untimed
     vec._local.step = functools.partial(timed, vec._local)
     vec.reset(seed=0)
-    rng = np.random.default_rng(0)
-    actions = (rng.uniform(-1, 1, size=(steps + 50, 2, 6)) * 0.5).astype(np.float32)
+    actions = benchmark_actions(steps + 50, 2)
     rows = np.empty((steps, 6))
     for k, a in enumerate(actions):
         t0 = time.perf_counter()

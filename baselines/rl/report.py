@@ -207,6 +207,7 @@ def run_report(
         env_id: _object_outputs(env_id, runs, results, stats, controllers + agent_names, seeds[0], out)
         for env_id in env_ids
     }
+    summaries = [_run_summary(r) for r in runs]
     meta = {
         "command": command or f"python scripts/rl_report.py --runs {runs_root} --out {out} --report {report}",
         "scoring_wall_s": wall,
@@ -216,11 +217,9 @@ def run_report(
         "seeds": seeds,
         "max_steps": max_steps,
         "machine": machine(),
-        "runs": [_run_summary(r) for r in runs],
+        "runs": summaries,
         "hyperparams": {r["config"]["algo"]: _key_hyperparams(r["config"]["hyperparams"]) for r in runs},
-        "verdict": verdict_text(
-            stats, env_ids, controllers, agent_names, [_run_summary(r) for r in runs], results[0]["curves"]["tolerance"]
-        ),
+        "verdict": verdict_text(stats, env_ids, controllers, agent_names, summaries, results[0]["curves"]["tolerance"]),
     }
     (out / "run.json").write_text(json.dumps(meta, indent=2))
     if report is not None:

@@ -36,6 +36,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from shapeservo_gym import MAX_EPISODE_STEPS, resolve_env_id
+from shapeservo_gym.actions import ACTION_DIM
 from shapeservo_gym.vector.shared_info import InfoLayout, buffer_size, carve
 from shapeservo_gym.vector.workers import SPIN_S, PipeWaiter, pin_to_core
 
@@ -62,14 +63,7 @@ class _Slots:
     """The shared arrays of one vector env: actions, observations, rewards, dones, info slots."""
 
     def __init__(self, buffer: Any, obs_space: spaces.Space, num_envs: int, layout: InfoLayout) -> None:
-        specs = [
-            ("actions", (num_envs, 6), np.float64),
-            ("rewards", (num_envs,), np.float64),
-            ("terminations", (num_envs,), np.bool_),
-            ("truncations", (num_envs,), np.bool_),
-            *_obs_specs(obs_space, num_envs),
-        ]
-        views = carve(buffer, specs + [(f"info/{k}", s, d) for k, s, d in layout.specs()])
+        views = carve(buffer, self.specs(obs_space, num_envs, layout))
         self.layout = layout
         self.actions, self.rewards = views["actions"], views["rewards"]
         self.terminations, self.truncations = views["terminations"], views["truncations"]
@@ -77,10 +71,18 @@ class _Slots:
         self.info = {k[5:]: v for k, v in views.items() if k.startswith("info/")}
 
     @staticmethod
-    def size(obs_space: spaces.Space, num_envs: int, layout: InfoLayout) -> int:
-        fixed = [("a", (num_envs, 6), np.float64), ("r", (num_envs,), np.float64)]
-        fixed += [("t", (num_envs,), np.bool_), ("u", (num_envs,), np.bool_)]
-        return buffer_size(fixed + _obs_specs(obs_space, num_envs) + layout.specs())
+    def specs(
+        obs_space: spaces.Space, num_envs: int, layout: InfoLayout
+    ) -> list[tuple[str, tuple[int, ...], np.dtype]]:
+        """The ``(name, shape, dtype)`` of every shared array, in buffer order (see :func:`carve`)."""
+        return [
+            ("actions", (num_envs, ACTION_DIM), np.float64),
+            ("rewards", (num_envs,), np.float64),
+            ("terminations", (num_envs,), np.bool_),
+            ("truncations", (num_envs,), np.bool_),
+            *_obs_specs(obs_space, num_envs),
+            *((f"info/{key}", shape, dtype) for key, shape, dtype in layout.specs()),
+        ]
 
     def write(self, index: int, obs: Any, info: dict[str, Any]) -> bytes:
         """Row ``index``: the observation and the info; returns the reply that carries the rest."""
@@ -257,11 +259,11 @@ class ShapeServoVectorEnv(VectorEnv):
         self.metadata = {**probe.metadata, "autoreset_mode": AutoresetMode.NEXT_STEP}
         self.render_mode = probe.render_mode
         layout = InfoLayout(template, self.num_envs)
-        self._layout = layout
         probe.close()
 
         ctx = mp.get_context(context)
-        self._buffer = ctx.RawArray("b", _Slots.size(self.single_observation_space, self.num_envs, layout))
+        specs = _Slots.specs(self.single_observation_space, self.num_envs, layout)
+        self._buffer = ctx.RawArray("b", buffer_size(specs))
         self._slots = _Slots(self._buffer, self.single_observation_space, self.num_envs, layout)
         cores = sorted(os.sched_getaffinity(0)) if pin and hasattr(os, "sched_getaffinity") else None
         first_worker = 1 if main_process_env else 0
@@ -451,10 +453,10 @@ class ShapeServoVectorEnv(VectorEnv):
         """The vector info from the replies: straight from the slots when every info fitted the layout."""
         decoded = [(r[:1], pickle.loads(r[1:])) for r in replies]
         if all(tag == _FITS for tag, _ in decoded):
-            return self._layout.batch(self._slots.info, [objects for _, objects in decoded])
+            return self._slots.layout.batch(self._slots.info, [objects for _, objects in decoded])
         infos: dict[str, Any] = {}
         for i, (tag, payload) in enumerate(decoded):
-            info = payload if tag == _WHOLE else self._layout.read(self._slots.info, i, payload)
+            info = payload if tag == _WHOLE else self._slots.layout.read(self._slots.info, i, payload)
             infos = self._add_info(infos, info, i)
         return infos
 

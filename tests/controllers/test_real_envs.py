@@ -78,27 +78,20 @@ def _positions_box(env, name, seed):
     assert np.all(np.abs(record.velocities) <= env.unwrapped.velocity_limits + 1e-9)
 
 
-@pytest.mark.parametrize("name", NAMES)
-def test_reaches_goal_on_elastic_cable(cable_env, name):
-    _reaches_goal_on_cable(cable_env, name, CABLE_SEEDS[0])
+def first_fast_rest_slow(seeds):
+    """The first seed in the default run, the others marked ``slow`` (run with ``-m slow``)."""
+    return [seeds[0], *(pytest.param(s, marks=pytest.mark.slow) for s in seeds[1:])]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
-@pytest.mark.parametrize("seed", CABLE_SEEDS[1:])
-def test_reaches_goal_on_elastic_cable_more_seeds(cable_env, name, seed):
+@pytest.mark.parametrize("seed", first_fast_rest_slow(CABLE_SEEDS))
+def test_reaches_goal_on_elastic_cable(cable_env, name, seed):
     _reaches_goal_on_cable(cable_env, name, seed)
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_positions_rigid_box(box_env, name):
-    _positions_box(box_env, name, BOX_SEEDS[0])
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("name", NAMES)
-@pytest.mark.parametrize("seed", BOX_SEEDS[1:])
-def test_positions_rigid_box_more_seeds(box_env, name, seed):
+@pytest.mark.parametrize("seed", first_fast_rest_slow(BOX_SEEDS))
+def test_positions_rigid_box(box_env, name, seed):
     _positions_box(box_env, name, seed)
 
 
