@@ -194,7 +194,7 @@ def serial_rate(env_id: str, num_envs: int = 2, steps: int = 500, repeats: int =
 
 def predict_time(
     factory: Callable[[gym.Env], Any],
-    env_id: str = "ShapeServo/ElasticCable-v0",
+    env_id: str = "ShapeServo/ElasticCable-v1",
     steps: int = 300,
     repeats: int = 5,
 ) -> dict[str, float]:

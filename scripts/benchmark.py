@@ -54,7 +54,7 @@ def main() -> None:
         results = json.loads(args.from_json.read_text())
         args.evaluation = results.get("evaluation_s", {}).get("n", 0)
     else:
-        ids = [f"ShapeServo/{n}-v0" for n in args.ids] if args.ids else None
+        ids = [f"ShapeServo/{n}-v1" for n in args.ids] if args.ids else None
         results = run_benchmarks(ids, quick=args.quick)
         if args.evaluation:
             results["evaluation_s"] = time_evaluation(args.evaluation)

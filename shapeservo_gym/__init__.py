@@ -28,7 +28,7 @@ OBJECT_NAMES: tuple[str, ...] = (
 MAX_EPISODE_STEPS: int = 450
 
 #: The registered environment ids, one per object.
-ENV_IDS: tuple[str, ...] = tuple(f"ShapeServo/{name}-v0" for name in OBJECT_NAMES)
+ENV_IDS: tuple[str, ...] = tuple(f"ShapeServo/{name}-v1" for name in OBJECT_NAMES)
 
 for _name, _env_id in zip(OBJECT_NAMES, ENV_IDS):
     if _env_id not in registry:
@@ -43,7 +43,7 @@ for _name, _env_id in zip(OBJECT_NAMES, ENV_IDS):
 
 
 def resolve_env_id(env: str) -> str:
-    """``"ElasticCable"`` or ``"ShapeServo/ElasticCable-v0"`` -> the registered id; else ``ValueError``."""
+    """``"ElasticCable"`` or ``"ShapeServo/ElasticCable-v1"`` -> the registered id; else ``ValueError``."""
     if env in ENV_IDS:
         return env
     if env in OBJECT_NAMES:
@@ -54,7 +54,7 @@ def resolve_env_id(env: str) -> str:
 
 
 def object_name(env: str) -> str:
-    """The object name of an id or name: ``"ShapeServo/ElasticCable-v0"`` -> ``"ElasticCable"``."""
+    """The object name of an id or name: ``"ShapeServo/ElasticCable-v1"`` -> ``"ElasticCable"``."""
     return OBJECT_NAMES[ENV_IDS.index(resolve_env_id(env))]
 
 

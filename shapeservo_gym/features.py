@@ -53,6 +53,48 @@ Decisions (SPEC section 5 leaves them open):
   shape (phi_7 = 0) s7 differs by about 0.05 and, through the max-min normalisation, s1..s6 by about 0.008;
   for a centrally symmetric one (rectangle: phi_3..phi_7 = 0) s1..s7 differ by O(1). s8..s10 stay within
   0.002 (0.01 for s10 of a 50 px rectangle).
+
+Reflection-aware variant (``contour_features(..., variant="reflection_aware")``, SPEC section 5, issue 11)
+------------------------------------------------------------------------------------------------------------
+
+The paper's ``s`` cannot tell a shape from its mirror image about its principal axis through the centroid
+(:func:`mirror_contour`): phi_1..phi_6 are even under a reflection, phi_7 is odd (it is
+``Im(c30 conj(c21)^3)`` with ``c30 = (e30 - 3 e12) + i (3 e21 - e03)``, ``c21 = (e30 + e12) + i (e21 + e03)``,
+and a reflection conjugates both), ``|log|phi_7||`` drops its sign, and the centroid and the principal angle
+are those of the mirror too. The variant keeps the paper's ``s1..s6`` and ``s8..s10`` **bit for bit** (the
+mean, max and min of eq62 still run over all seven ``sbar_k``, ``sbar_7`` included: they are the paper's
+numbers, computed unchanged) and replaces only ``s7`` by a signed, scale-invariant, smooth function of
+phi_7::
+
+    x  = phi_7 / phi_1^(16/3)                                 (scale invariant: phi_7 ~ L^16, phi_1 ~ L^3)
+    s7 = tanh( asinh(x / REFLECTION_SCALE) / REFLECTION_LOG_SPAN )      REFLECTION_SCALE = 1e-10,
+                                                                         REFLECTION_LOG_SPAN = 40
+
+* **Scale.** ``eta_pq = sum (u - ub)^p (v - vb)^q dm`` scales as ``L^(p+q+1)`` (the arc-length weight
+  ``dm`` is a length), so phi_1 ~ L^3 and phi_7 (quartic in the third-order eta's) ~ L^16:
+  ``phi_7 / phi_1^(16/3)`` is dimensionless. It is bounded: ``|phi_7| <= |c30| |c21|^3 <= (r phi_1)^4``
+  with ``r`` the largest distance of a point from the centroid, and a closed curve has ``r^3 <~ 4 phi_1``,
+  so ``|x| <~ 6`` (random polygons: ``|x| < 0.02``; this suite's goals: ``5e-10 < |x| < 6e-4``).
+* **Continuity and sign.** ``s7`` is an odd, analytic function of ``x``: it passes through 0 smoothly when
+  phi_7 changes sign (``s7 ~ x / (REFLECTION_SCALE * REFLECTION_LOG_SPAN)`` for ``|x| << 1e-10``), where
+  ``sign(phi_7) |log|phi_7||`` would jump. A shape and its mirror give ``s7`` of opposite sign and equal
+  magnitude; a mirror-symmetric shape (phi_7 = 0) gives 0. ``|s7| < 1`` for any input (the tanh).
+* **The constants.** ``x`` is quartic in the third-order moments, so over this suite's goals it spans six
+  decades and its noise under sub-pixel shifts of the image is *relative* (``std(log|x|)`` 0.03-0.5).
+  ``asinh`` is logarithmic above ``REFLECTION_SCALE`` (``s7 ~ sign(x) log(2|x| / 1e-10) / 40``), which
+  makes that noise uniform: ``std(s7) ~ std(log|x|) / 40``, within 1.5 x the paper's own sensitivity
+  ``std(log|phi_7|) / span`` (span = max - min of ``sbar_1..7``, 48-62 on this suite's goals). A smaller
+  ``REFLECTION_LOG_SPAN`` widens the gap to the mirror (``~ 2 asinh(|x| / 1e-10) / 40``) and the noise
+  alike; 40 keeps every measured goal's mirror beyond 0.1 and the noise floor below a third of 0.03.
+  ``REFLECTION_SCALE = 1e-10`` is the image-path noise of ``x`` for an exactly mirror-symmetric object at
+  rest (std 1e-10 for the straight cable): below it, ``x`` is noise and ``s7`` is linear. Near a
+  mirror-symmetric configuration ``x`` is quartic in the asymmetry ``eps`` (``s7 ~ 4 log eps / 40``), so
+  ``s7`` is continuous there but steep (a large, finite gain for a Jacobian-based law). Measured on
+  20 goals per object (``reset(seed=2000..2019)``, image path): a goal and its mirror
+  (:func:`mirror_contour`) differ by 0.12-0.77 in the variant's ``s`` (all 120 above 0.1, four times the
+  0.03 success tolerance; in the paper's features by at most 0.002), while the variant's feature noise
+  floor at rest (sub-pixel shifts, 3 x 3 grid, 6 starts per object) is 0.002-0.007 per object (median;
+  at most 0.009), the paper's 0.002-0.005 (at most 0.007).
 """
 
 from __future__ import annotations
@@ -63,16 +105,21 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = [
+    "FEATURE_VARIANTS",
     "MIN_PERIMETER",
     "MOMENT_FLOOR",
     "PHI_FLOORS",
     "PHI_FLOOR_ORDERS",
     "PHI_SCALE_POWERS",
+    "REFLECTION_LOG_SPAN",
+    "REFLECTION_SCALE",
     "ContourMoments",
     "DegenerateContourError",
     "contour_features",
     "contour_moments",
     "hu_invariants",
+    "mirror_contour",
+    "reflection_feature",
     "resample_contour",
     "validate_contour",
 ]
@@ -90,7 +137,15 @@ MIN_PERIMETER: float = 1e-6
 #: Largest accepted |coordinate| (px); keeps raw moments far from overflow.
 MAX_COORDINATE: float = 1e9
 
+#: Feature variants of :func:`contour_features`: the paper's 10 features, or with s7 the signed phi_7 feature.
+FEATURE_VARIANTS: tuple[str, ...] = ("paper", "reflection_aware")
+#: ``x = phi_7 / phi_1^(16/3)`` below this is treated linearly by the reflection-aware s7 (module docstring).
+REFLECTION_SCALE: float = 1e-10
+#: Units of ``asinh(x / REFLECTION_SCALE)`` (natural log) per unit of the reflection-aware s7 (module docstring).
+REFLECTION_LOG_SPAN: float = 40.0
+
 _LOG_FLOORS = tuple(math.log(f) for f in PHI_FLOORS)
+_LOG_REFLECTION_SCALE = math.log(REFLECTION_SCALE)
 
 
 class DegenerateContourError(ValueError):
@@ -212,17 +267,42 @@ def _image_size(image_size: object) -> tuple[float, float]:
     return W, H
 
 
+def reflection_feature(phi1: float, phi7: float) -> float:
+    """Reflection-aware ``s7 = tanh(asinh(x / REFLECTION_SCALE) / REFLECTION_LOG_SPAN)``, ``x = phi7 / phi1^(16/3)``.
+
+    ``phi1``, ``phi7``: Hu's phi_1 and phi_7 (eq6) of one contour, in any one length unit (``x`` is scale
+    invariant). Odd and smooth in ``phi7``, in (-1, 1); 0 for ``phi7 == 0`` and, deterministically, for a
+    non-positive ``phi1`` (no contour has one). Computed through logs, so it never overflows. See the module
+    docstring for the formula, the constants and why.
+    """
+    if phi7 == 0.0 or not phi1 > 0.0:
+        return 0.0
+    # log(|x| / REFLECTION_SCALE); capped far above any contour's (|x| < 10) so that exp cannot overflow.
+    log_ratio = math.log(abs(phi7)) - (16.0 / 3.0) * math.log(phi1) - _LOG_REFLECTION_SCALE
+    magnitude = math.tanh(math.asinh(math.exp(min(log_ratio, 700.0))) / REFLECTION_LOG_SPAN)
+    return math.copysign(magnitude, phi7)
+
+
 def contour_features(
-    contour: np.ndarray, image_size: tuple[int, int] = (640, 480), *, moment_floor: float = MOMENT_FLOOR
+    contour: np.ndarray,
+    image_size: tuple[int, int] = (640, 480),
+    *,
+    moment_floor: float = MOMENT_FLOOR,
+    variant: str = "paper",
 ) -> np.ndarray:
     """The paper's 10-D shape feature vector ``s`` (Algorithm 1) of a closed (N, 2) pixel contour.
 
     ``image_size = (W, H)`` (px) normalises the centroid (eq66); ``moment_floor`` sets the floors
     ``moment_floor^q_k`` on the dimensionless ``|phi_k| / h00^p_k`` (default :data:`MOMENT_FLOOR`). Returns
     a float64 array of shape (10,), see the module docstring for the formulas. Independent of the contour's
-    start index and direction. Raises ``ValueError`` naming a bad argument, :class:`DegenerateContourError`
-    for a zero perimeter.
+    start index and direction. ``variant`` (one of :data:`FEATURE_VARIANTS`): ``"paper"`` (default) the
+    paper's features; ``"reflection_aware"`` the same vector with ``s7`` replaced by
+    :func:`reflection_feature` of its phi_1 and phi_7 (signed, so a shape and its mirror image differ;
+    ``s1..s6`` and ``s8..s10`` stay bit-identical to ``"paper"``, see the module docstring). Raises
+    ``ValueError`` naming a bad argument, :class:`DegenerateContourError` for a zero perimeter.
     """
+    if variant not in FEATURE_VARIANTS:
+        raise ValueError(f"variant must be one of {FEATURE_VARIANTS}, got {variant!r}")
     W, H = _image_size(image_size)
     if moment_floor == MOMENT_FLOOR:
         floors, log_floors = PHI_FLOORS, _LOG_FLOORS
@@ -251,7 +331,40 @@ def contour_features(
     out[8] = (2.0 * vb - H) / H
     # eta' = eta / h00^3 for second order: same angle as the raw moments.
     out[9] = 0.5 * math.atan2(2.0 * eta[1], eta[0] - eta[2]) / math.pi
+    if variant == "reflection_aware":
+        # phi' = phi / h00^p (dimensionless moments): x = phi_7' / phi_1'^(16/3) = phi_7 / phi_1^(16/3).
+        out[6] = reflection_feature(phi[0], phi[6])
     return out
+
+
+def mirror_contour(contour: np.ndarray) -> np.ndarray:
+    """Reflect a closed (N, 2) pixel contour about its principal axis through its centroid.
+
+    The centroid ``(ub, vb)`` and the principal angle ``theta = 0.5 atan2(2 eta11, eta20 - eta02)`` are
+    those of :func:`contour_features` (eq2, eq3, eq61: arc-length weighted, canonical direction); each point
+    ``p`` goes to ``c + M (p - c)`` with ``M = [[cos 2theta, sin 2theta], [sin 2theta, -cos 2theta]]``, the
+    reflection across the line through ``c`` at angle ``theta``. The result starts at the image of
+    ``contour[0]`` and runs through the others in reverse index order (``m[k]`` is the image of
+    ``contour[-k]``), so it keeps the input's rotational sense (sign of the signed area).
+
+    A reflection flips the sign of phi_7 and keeps phi_1..phi_6, the centroid and the principal axis, so the
+    paper's 10 features of the mirror equal those of ``contour`` and ``mirror_contour(mirror_contour(c))``
+    is ``c`` point for point: exactly (up to rounding) when all chords ``||c_k - c_{k-1}||`` are equal.
+    Otherwise only nearly: eq2 weighs each point by the chord arriving at it (canonical direction), and in
+    the mirror that is the image of the chord departing from it. On the env's goal contours (300 points at
+    equal arc-length steps, the longest chord 1.6-2.2 x the shortest) the paper's
+    features of the mirror differ by at most 2e-3 per component and the double mirror moves points by at
+    most 0.1 px. When the principal axis is undefined (``eta11 = 0`` and
+    ``eta20 = eta02``, e.g. a circle) ``theta = 0``: the reflection across the horizontal line through the
+    centroid. Raises like :func:`contour_moments`.
+    """
+    c = validate_contour(contour)
+    _, ub, vb, eta = _scaled_moments(c)
+    theta2 = math.atan2(2.0 * eta[1], eta[0] - eta[2])
+    cos2, sin2 = math.cos(theta2), math.sin(theta2)
+    centre = np.array([ub, vb])
+    reflected = (c - centre) @ np.array([[cos2, sin2], [sin2, -cos2]]) + centre
+    return np.concatenate((reflected[:1], reflected[:0:-1]))
 
 
 def resample_contour(contour: np.ndarray, n: int = 300) -> np.ndarray:

@@ -12,6 +12,18 @@ vectors themselves (shape (T, p)), whose row norms are taken.
 ``T1``             ``||s_k - s_hat_k||`` with ``s_hat_{k+1} = s_hat_k + J_k u_k dt``, ``s_hat_0 = s_0``
 ``||e2||``         ``||(s_{k+1} - s_k)/dt - J_k u_k||``, one-step prediction error of ``J_k``
 =================  ==============================================================================
+
+Success words (SPEC section 7), one definition each, used by the env, the harness and the reports:
+
+=====================  ==========================================================================
+``within_tolerance``   the predicate ``||e1|| <= tolerance`` (the env's ``info["is_success"]``)
+``reached``            inside the tolerance at some step (``k = 0`` included)
+``held``               inside at the last step *and* on at least ``fraction`` (90%) of the steps of
+                       the last ``window`` (2 s); the headline of every evaluation
+``last_entry_time``    ``k dt`` of the last step at which the error enters the tolerance
+``saturation_share``   share of the steps after the first reach with a velocity at its limit
+``mirror_end``         the final contour is nearer the goal's mirror image than the goal itself
+=====================  ==========================================================================
 """
 
 from __future__ import annotations
@@ -21,16 +33,38 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "HOLD_FRACTION",
+    "HOLD_WINDOW_S",
+    "MIRROR_MIN_PX",
+    "MIRROR_RATIO",
+    "SATURATION_LEVEL",
     "contour_distance",
     "convergence_steps",
     "decay_time",
     "e2_norm",
+    "held",
     "iae",
+    "last_entry_time",
+    "mirror_distances",
+    "mirror_end",
+    "reached",
     "relative_jacobian_error",
+    "saturation_share",
     "settling_time",
     "summarize_episode",
     "t1_curve",
+    "within_tolerance",
 ]
+
+#: ``held``: the trailing window (s) and the share of its steps that must be inside the tolerance.
+HOLD_WINDOW_S = 2.0
+HOLD_FRACTION = 0.9
+#: ``saturation_share``: a velocity component counts as saturated at this share of its limit or more.
+SATURATION_LEVEL = 0.999
+#: ``mirror_end``: nearer the mirrored goal than ``MIRROR_RATIO`` times the goal, and at least
+#: ``MIRROR_MIN_PX`` from the goal (closer than that the two are within the contour noise).
+MIRROR_RATIO = 0.5
+MIRROR_MIN_PX = 3.0
 
 
 def _errors(errors: Any, name: str = "errors") -> np.ndarray:
@@ -105,6 +139,109 @@ def settling_time(errors: Any, dt: float, threshold: float = 0.01) -> float | No
 def iae(errors: Any, dt: float) -> float:
     """Integrated absolute error ``IAE = sum_k ||e1_k|| dt`` (eq43, rectangle rule)."""
     return float(_errors(errors).sum() * _positive(dt, "dt"))
+
+
+# ---------------------------------------------------------------------- success words (SPEC section 7)
+def within_tolerance(error: Any, tolerance: float) -> bool | np.ndarray:
+    """The one success predicate: ``error <= tolerance``.
+
+    ``error`` is ``||e1||`` (a float, or an array of them); returns a ``bool`` for a scalar and a bool
+    array otherwise. The env's ``info["is_success"]`` and every metric below go through it.
+    """
+    if type(error) is float and type(tolerance) is float:  # the env's per-step call: no NumPy dispatch
+        return error <= tolerance
+    out = np.less_equal(error, tolerance)
+    return bool(out) if out.ndim == 0 else out
+
+
+def reached(errors: Any, tolerance: float) -> bool:
+    """*reached*: ``||e1_k|| <= tolerance`` at some step ``k`` (the reset observation ``k = 0`` included)."""
+    e = _errors(errors)
+    return bool(within_tolerance(e, _non_negative(tolerance, "tolerance")).any())
+
+
+def _window_steps(n: int, dt: float, window: float) -> int:
+    """Number of trailing samples in ``window`` seconds: ``round(window / dt)``, at least 1, at most ``n``."""
+    return min(n, max(1, int(round(window / dt))))
+
+
+def held(
+    errors: Any,
+    tolerance: float,
+    dt: float,
+    window: float = HOLD_WINDOW_S,
+    fraction: float = HOLD_FRACTION,
+    *,
+    failure: str | None = None,
+) -> bool:
+    """*held*: inside the tolerance at the last step **and** on at least ``fraction`` of the last ``window`` s.
+
+    The window is the last ``m = round(window / dt)`` samples (60 at 30 Hz for 2 s: the samples at times
+    ``t_K - window < t <= t_K``); an episode with fewer samples than that uses all its samples, the reset
+    observation included. The condition is ``count(inside) >= fraction * m`` (54 of 60 by default; 53 is
+    not enough). An episode that ended in a failure (``failure``, the env's ``info["failure"]``, not
+    None or empty) is never held, whatever its errors: the last observation of a failed step is not a
+    shape the policy holds.
+    """
+    if failure:
+        _errors(errors)
+        return False
+    e = _errors(errors)
+    tolerance = _non_negative(tolerance, "tolerance")
+    dt = _positive(dt, "dt")
+    window = _positive(window, "window")
+    fraction = _non_negative(fraction, "fraction")
+    if fraction > 1.0:
+        raise ValueError(f"fraction must be in [0, 1], got {fraction!r}")
+    m = _window_steps(e.size, dt, window)
+    inside = within_tolerance(e[-m:], tolerance)
+    return bool(inside[-1] and int(inside.sum()) >= fraction * m - 1e-9)
+
+
+def last_entry_time(errors: Any, tolerance: float, dt: float) -> float | None:
+    """Time ``k dt`` (s) of the last entry into the tolerance; None if never inside.
+
+    An entry is a step with ``e_k <= tolerance`` and (``k == 0`` or ``e_{k-1} > tolerance``). It is the
+    *last* such step, not the first: a policy that leaves and comes back is timed at its comeback. (An
+    episode that ends outside still has the time of its last entry; :func:`held` says whether it stayed.)
+    """
+    e = _errors(errors)
+    dt = _positive(dt, "dt")
+    inside = within_tolerance(e, _non_negative(tolerance, "tolerance"))
+    entries = np.flatnonzero(inside & np.concatenate(([True], ~inside[:-1])))
+    return None if entries.size == 0 else float(entries[-1] * dt)
+
+
+def saturation_share(
+    velocities: Any, limits: Any, errors: Any, tolerance: float, level: float = SATURATION_LEVEL
+) -> float | None:
+    """Share of the steps after the first reach whose applied velocity has a component at its limit.
+
+    ``velocities[k]`` (SI, (T, n), or (T + 1, n) whose last row is ignored) is the velocity applied after
+    the observation ``k`` of ``errors`` ((T + 1,)); with ``k_r`` the first step inside the tolerance
+    (:func:`reached`), the steps counted are ``k_r .. T - 1``, and a step is saturated when
+    ``|v_kj| >= level * limits_j`` for some component ``j`` (``level`` = 99.9%). None if the tolerance is
+    never reached, or only at the last observation (no step after it).
+    """
+    e = _errors(errors)
+    tolerance = _non_negative(tolerance, "tolerance")
+    V = np.asarray(velocities, dtype=np.float64)
+    if V.ndim != 2 or V.shape[0] not in (e.size - 1, e.size):
+        raise ValueError(
+            f"velocities must be a (T, n) or (T + 1, n) array with T + 1 = {e.size} errors, got shape {V.shape}"
+        )
+    lim = np.asarray(limits, dtype=np.float64)
+    if lim.shape != (V.shape[1],) or not (np.isfinite(lim).all() and (lim > 0).all()):
+        raise ValueError(f"limits must be {V.shape[1]} positive finite numbers, got {limits!r}")
+    if not np.isfinite(V).all():
+        raise ValueError("velocities must be finite")
+    level = _positive(level, "level")
+    k = _first(within_tolerance(e, tolerance))
+    after = V[: e.size - 1][k:] if k is not None else V[:0]
+    if k is None or after.shape[0] == 0:
+        return None
+    saturated = (np.abs(after) >= level * lim).any(axis=1)
+    return float(saturated.mean())
 
 
 def _trajectory(features: Any, velocities: Any, jacobians: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -234,29 +371,75 @@ def contour_distance(a: Any, b: Any) -> float:
     return 0.5 * float(dist[:n].sum() / n + dist[n:].sum() / (p.shape[0] - n))
 
 
+def mirror_distances(contour: Any, goal_contour: Any) -> tuple[float, float]:
+    """``(d_goal, d_mirror)`` (px): :func:`contour_distance` of ``contour`` to the goal and to its mirror.
+
+    The mirrored goal is :func:`shapeservo_gym.features.mirror_contour` of ``goal_contour`` (its
+    reflection about its principal axis through the centroid): the shape the paper's 10 features cannot
+    tell from the goal (SPEC section 5).
+    """
+    from shapeservo_gym.features import mirror_contour  # lazy: features does not depend on metrics
+
+    contour = _contour(contour, "contour")
+    goal = _contour(goal_contour, "goal_contour")
+    return contour_distance(contour, goal), contour_distance(contour, mirror_contour(goal))
+
+
+def mirror_end(
+    contour: Any, goal_contour: Any, ratio: float = MIRROR_RATIO, min_px: float = MIRROR_MIN_PX
+) -> bool:
+    """True when ``contour`` ended at the goal's mirror twin rather than at the goal.
+
+    With ``(d_goal, d_mirror) =`` :func:`mirror_distances`: ``d_mirror < ratio * d_goal`` and
+    ``d_goal >= min_px`` (default: less than half the distance to the goal, and at least 3 px from the
+    goal, so that a contour at the goal, whose mirror is close too for a nearly symmetric goal, never counts).
+    """
+    ratio = _positive(ratio, "ratio")
+    min_px = _non_negative(min_px, "min_px")
+    d_goal, d_mirror = mirror_distances(contour, goal_contour)
+    return bool(d_goal >= min_px and d_mirror < ratio * d_goal)
+
+
 def summarize_episode(
     errors: Any,
     dt: float,
     tolerance: float,
     *,
     threshold: float = 0.01,
+    failure: str | None = None,
+    window: float = HOLD_WINDOW_S,
+    fraction: float = HOLD_FRACTION,
     contour_distances: Any = None,
+    final_contour: Any = None,
+    goal_contour: Any = None,
     features: Any = None,
     velocities: Any = None,
     jacobians: Any = None,
     true_jacobians: Any = None,
+    velocity_limits: Any = None,
 ) -> dict[str, Any]:
-    """All metrics of one episode in a dict.
+    """All metrics of one episode in a dict; ``errors`` has ``T + 1`` samples for ``T`` control steps.
 
-    Always: ``T_max``, ``t_d``, ``t_s``, ``IAE``, ``initial_error``, ``final_error``, ``min_error``,
-    ``success`` (``||e1|| <= tolerance`` was reached), ``steps``. With ``contour_distances`` (a
-    float or per-step values): ``final_contour_distance``. With ``features``, ``velocities`` and
-    ``jacobians`` (see :func:`t1_curve`): ``T1_final``, ``T1_mean``, ``e2_mean``. With
-    ``true_jacobians`` too ((p, n) or (T, p, n)): ``jacobian_error_final``, ``jacobian_error_mean``.
+    Always: ``held`` (:func:`held`, never after a ``failure``), ``reached``
+    (:func:`reached`), ``last_entry_time`` (:func:`last_entry_time`), the paper's ``T_max``, ``t_d``,
+    ``t_s``, ``IAE``, then ``initial_error``, ``final_error``, ``min_error``, ``steps`` (``T``, the
+    control steps: ``len(errors) - 1``) and ``success``, an alias of ``reached`` kept for the callers
+    written before *reached* and *held* (:mod:`baselines.rl`); reports lead with ``held``.
+    With ``contour_distances`` (a float or per-step values): ``final_contour_distance``. With
+    ``final_contour`` and ``goal_contour`` ((N, 2) px): ``final_contour_distance``, ``mirror_distance``
+    (to the mirrored goal, :func:`mirror_distances`) and ``mirror_end`` (:func:`mirror_end`). With
+    ``velocities`` and ``velocity_limits``: ``saturation_share`` (:func:`saturation_share`). With
+    ``features``, ``velocities`` and ``jacobians`` (see :func:`t1_curve`): ``T1_final``, ``T1_mean``,
+    ``e2_mean``; with ``true_jacobians`` too ((p, n) or (T, p, n)): ``jacobian_error_final``,
+    ``jacobian_error_mean``.
     """
     e = _errors(errors)
     k = convergence_steps(e, tolerance)
+    was_reached = reached(e, tolerance)
     out: dict[str, Any] = {
+        "held": held(e, tolerance, dt, window, fraction, failure=failure),
+        "reached": was_reached,
+        "last_entry_time": last_entry_time(e, tolerance, dt),
         "T_max": k,
         "t_d": decay_time(e, dt),
         "t_s": settling_time(e, dt, threshold),
@@ -264,18 +447,34 @@ def summarize_episode(
         "initial_error": float(e[0]),
         "final_error": float(e[-1]),
         "min_error": float(e.min()),
-        "success": bool(k < e.size),
-        "steps": int(e.size),
+        "steps": int(e.size - 1),
+        "success": was_reached,
     }
     if contour_distances is not None:
         cd = np.atleast_1d(np.asarray(contour_distances, dtype=np.float64))
         if cd.ndim != 1 or cd.size == 0 or not np.isfinite(cd).all():
             raise ValueError("contour_distances must be a finite float or a non-empty (T,) array")
         out["final_contour_distance"] = float(cd[-1])
-    given = [x is not None for x in (features, velocities, jacobians)]
-    if any(given) and not all(given):
+    if (final_contour is None) != (goal_contour is None):
+        raise ValueError("final_contour and goal_contour must be given together")
+    if final_contour is not None:
+        d_goal, d_mirror = mirror_distances(final_contour, goal_contour)
+        out["final_contour_distance"] = d_goal
+        out["mirror_distance"] = d_mirror
+        out["mirror_end"] = mirror_end(final_contour, goal_contour)
+    trio = [x is not None for x in (features, velocities, jacobians)]
+    if (features is not None or jacobians is not None) and not all(trio):
         raise ValueError("features, velocities and jacobians must be given together")
-    if all(given):
+    if velocity_limits is not None and velocities is None:
+        raise ValueError("velocity_limits needs velocities")
+    if velocities is not None and velocity_limits is None and not all(trio):
+        raise ValueError(
+            "velocities must be given together with velocity_limits (saturation share) or with features and "
+            "jacobians (T1, e2)"
+        )
+    if velocity_limits is not None:
+        out["saturation_share"] = saturation_share(velocities, velocity_limits, e, tolerance)
+    if all(trio):
         t1 = t1_curve(features, velocities, jacobians, dt)
         out["T1_final"] = float(t1[-1])
         out["T1_mean"] = float(t1.mean())

@@ -33,13 +33,21 @@ class GoalConfig:
     Per gripper, the displacement is uniform in ``[-max_translation, max_translation]`` (m) per axis and
     ``[-max_rotation, max_rotation]`` (rad); for a rigid object both grippers follow one common SE(2)
     motion of the object about its centre. ``speed_fraction`` of the velocity limits is used to drive a
-    copy of the scene there, followed by ``settle_steps`` control steps at rest.
+    copy of the scene there, then it is left at rest (zero velocity) for at least ``settle_steps``
+    control steps and until the object is at rest: every body slower than ``rest_speed`` for
+    ``rest_steps`` consecutive steps, or ``max_settle_steps`` in all (:func:`settle`). A fixed 15 steps
+    (0.5 s, v0) left the drag-dominated cable moving at 20-45 mm/s: its "goal" kept creeping by 0.07 in
+    the features (11 px) over the next 5 s, so no policy could hold it. At rest the residual creep is
+    below 0.1 px.
     """
 
     max_translation: float = 0.06  #: per-axis gripper displacement bound (m)
     max_rotation: float = math.radians(20.0)  #: gripper rotation bound (rad)
     speed_fraction: float = 0.8  #: fraction of the velocity limits used while driving (-)
-    settle_steps: int = 15  #: control steps at rest after the drive
+    settle_steps: int = 15  #: least control steps at rest after the drive
+    rest_speed: float = 2e-4  #: the object is at rest once every body is slower than this (m/s) ...
+    rest_steps: int = 10  #: ... for this many consecutive control steps
+    max_settle_steps: int = 400  #: most control steps at rest after the drive (then taken as it is)
     min_feature_distance: float = 0.08  #: a goal must be at least this far from the start in feature space
     max_noise_floor: float = 0.01  #: a goal's feature noise floor (sub-pixel shifts) must stay below this
     max_tries: int = 12  #: candidates before giving up (each retry shrinks the displacement by 0.85)
@@ -47,13 +55,17 @@ class GoalConfig:
     def __post_init__(self) -> None:
         check_positive(self, "max_translation", "max_rotation", "speed_fraction")
         check_nonnegative(self, "min_feature_distance")
-        check_positive(self, "max_noise_floor")
+        check_positive(self, "max_noise_floor", "rest_speed")
         if self.speed_fraction > 1.0:
             raise ValueError(f"GoalConfig.speed_fraction must be <= 1, got {self.speed_fraction}")
-        for name in ("settle_steps", "max_tries"):
+        for name in ("settle_steps", "rest_steps", "max_settle_steps", "max_tries"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"GoalConfig.{name} must be an int >= 1, got {value!r}")
+        if self.max_settle_steps < self.settle_steps:
+            raise ValueError(
+                f"GoalConfig.max_settle_steps ({self.max_settle_steps}) must be >= settle_steps ({self.settle_steps})"
+            )
 
 
 #: Named task difficulties for ``ShapeServoEnv(goal_difficulty=...)``.
@@ -148,10 +160,26 @@ def drive_to(scene: Scene, targets: np.ndarray, limits: np.ndarray, config: Goal
             return False
         if not np.array_equal(scene.applied_velocity, velocity):  # the clamp zeroed a component
             return False
-    zero = np.zeros(6)
-    for _ in range(config.settle_steps):
-        scene.step(zero)
+    settle(scene, config)
     return scene.failure is None and not np.any(scene.grasp_slipping())
+
+
+def settle(scene: Scene, config: GoalConfig) -> int:
+    """Hold the grippers still until the object is at rest; return the control steps taken.
+
+    At least ``settle_steps``; then until every body has been slower than ``rest_speed`` (m/s) for
+    ``rest_steps`` consecutive steps, at most ``max_settle_steps`` in all (or a physics failure).
+    """
+    zero = np.zeros(6)
+    calm = 0
+    for k in range(1, config.max_settle_steps + 1):
+        scene.step(zero)
+        if scene.failure is not None:
+            return k
+        calm = calm + 1 if scene.object_speed() < config.rest_speed else 0
+        if k >= config.settle_steps and calm >= config.rest_steps:
+            return k
+    return config.max_settle_steps
 
 
 def sample_goal(

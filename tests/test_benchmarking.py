@@ -12,7 +12,7 @@ def stat(x):
     return {"median": x, "min": 0.9 * x, "max": 1.1 * x, "n": 3}
 
 
-ENV_ID = "ShapeServo/ElasticCable-v0"
+ENV_ID = "ShapeServo/ElasticCable-v1"
 
 
 def fake_results():

@@ -13,13 +13,18 @@ import pytest
 
 import shapeservo_gym.features as features_module
 from shapeservo_gym.features import (
+    FEATURE_VARIANTS,
     MOMENT_FLOOR,
     PHI_FLOORS,
     PHI_SCALE_POWERS,
+    REFLECTION_LOG_SPAN,
+    REFLECTION_SCALE,
     DegenerateContourError,
     contour_features,
     contour_moments,
     hu_invariants,
+    mirror_contour,
+    reflection_feature,
     resample_contour,
 )
 from shapeservo_gym.vision import geometric_contour
@@ -346,3 +351,183 @@ def test_bad_image_size_raises(size):
 def test_bad_n_raises(n):
     with pytest.raises(ValueError, match="n must"):
         resample_contour(GOOD, n=n)
+
+
+# ---------------------------------------------------------------------------------------------- reflection-aware
+
+
+def equilateral_polygon(angles, edge: float, sub: int, start=(320.0, 240.0)) -> np.ndarray:
+    """Convex polygon with unit edge directions ``angles`` (sorted), each edge split into ``sub`` equal chords."""
+    a = np.sort(np.mod(np.asarray(angles, dtype=float), 2 * np.pi))
+    steps = np.repeat(np.stack([np.cos(a), np.sin(a)], axis=1) * (edge / sub), sub, axis=0)
+    return np.asarray(start) + np.concatenate([np.zeros((1, 2)), np.cumsum(steps, axis=0)[:-1]])
+
+
+def closing_angles(angles: np.ndarray) -> np.ndarray:
+    """``angles`` plus the two unit edges that close the polygon (the sum of all unit vectors is 0)."""
+    s = np.array([np.cos(angles).sum(), np.sin(angles).sum()])
+    r = float(np.linalg.norm(s))
+    assert r <= 2.0
+    base, half = math.atan2(-s[1], -s[0]), math.acos(r / 2.0)
+    return np.concatenate([angles, [base + half, base - half]])
+
+
+# All chords equal (72 x 5 px) and no symmetry: eq2 weighs a point and its mirror image alike, so the mirror is
+# exact up to rounding (unequal chords make it exact to O(chord / perimeter) only, see mirror_contour).
+EQUAL_CHORDS = equilateral_polygon(closing_angles(np.array([0.1, 0.9, 1.6, 2.9, 3.4, 4.4, 5.5])), 40.0, 8)
+# Equal chords and mirror-symmetric about the vertical through its centroid: edge directions a and pi - a.
+_A3 = -math.asin(math.sin(0.3) + math.sin(0.5))
+SYMMETRIC = equilateral_polygon([0.3, 0.5, _A3, math.pi - 0.3, math.pi - 0.5, math.pi - _A3], 60.0, 10)
+
+
+def s7_reflection(c: np.ndarray) -> float:
+    return float(contour_features(c, variant="reflection_aware")[6])
+
+
+def test_variants_registry_and_default_unchanged(base_contour):
+    assert FEATURE_VARIANTS == ("paper", "reflection_aware")
+    for c in (base_contour, ASYMMETRIC, circle(40.0, 300), rectangle_outline(200.0, 30.0, 1.0)):
+        default = contour_features(c)
+        np.testing.assert_array_equal(contour_features(c, variant="paper"), default)
+        np.testing.assert_array_equal(contour_features(c, (640, 480), variant="paper"), default)
+    for bad in ("Paper", "reflection", None, 1):
+        with pytest.raises(ValueError, match="variant.*paper.*reflection_aware"):
+            contour_features(base_contour, variant=bad)
+
+
+@pytest.mark.parametrize(
+    "contour",
+    [geometric_contour(ASYMMETRIC), ASYMMETRIC, EQUAL_CHORDS, circle(40.0, 300), rectangle_outline(80.0, 20.0, 1.0)],
+    ids=["asymmetric", "coarse", "equal-chords", "circle", "rectangle"],
+)
+def test_reflection_variant_equals_paper_except_s7(contour):
+    paper = contour_features(contour)
+    refl = contour_features(contour, variant="reflection_aware")
+    others = [0, 1, 2, 3, 4, 5, 7, 8, 9]
+    np.testing.assert_array_equal(refl[others], paper[others])  # bit for bit, normalisation of eq62 included
+    assert np.all(np.isfinite(refl)) and abs(refl[6]) < 1.0
+
+
+def test_reflection_s7_closed_form(base_contour):
+    # s7 = tanh(asinh(x / c) / A), x = phi_7 / phi_1^(16/3), from the raw pixel moments (no rescaling).
+    for c in (base_contour, ASYMMETRIC, EQUAL_CHORDS, base_contour * 3.0):
+        m = contour_moments(c)
+        phi = hu_invariants(*m[3:])
+        x = phi[6] / phi[0] ** (16.0 / 3.0)
+        expected = math.tanh(math.asinh(x / REFLECTION_SCALE) / REFLECTION_LOG_SPAN)
+        assert s7_reflection(c) == pytest.approx(expected, rel=1e-9, abs=1e-15)
+        assert reflection_feature(phi[0], phi[6]) == pytest.approx(expected, rel=1e-12, abs=1e-15)
+
+
+def test_reflection_feature_function():
+    assert reflection_feature(1.0, 0.0) == 0.0
+    assert reflection_feature(0.0, 1.0) == 0.0 and reflection_feature(-1.0, 1.0) == 0.0
+    for phi1, phi7 in ((0.02, 3e-15), (1.0, 1e-3), (5e4, 2e60)):
+        v = reflection_feature(phi1, phi7)
+        assert 0.0 < v < 1.0
+        assert reflection_feature(phi1, -phi7) == -v  # odd
+        # scale invariant: phi_1 ~ L^3, phi_7 ~ L^16 (raw arc-length-weighted moments)
+        assert reflection_feature(phi1 * 7.0**3, phi7 * 7.0**16) == pytest.approx(v, rel=1e-12)
+    # Linear through 0, slope 1 / (REFLECTION_SCALE * REFLECTION_LOG_SPAN); bounded, no overflow.
+    tiny = 1e-3 * REFLECTION_SCALE
+    assert reflection_feature(1.0, tiny) == pytest.approx(tiny / (REFLECTION_SCALE * REFLECTION_LOG_SPAN), rel=1e-6)
+    assert 0.5 < reflection_feature(1e-300, 1e300) < 1.0
+    # Monotone in phi_7.
+    values = [reflection_feature(1.0, x) for x in np.geomspace(1e-16, 1.0, 50)]
+    assert np.all(np.diff(values) > 0.0)
+
+
+def test_mirror_flips_s7_and_keeps_the_paper_features():
+    # Exact for equal chords.
+    c = EQUAL_CHORDS
+    m = mirror_contour(c)
+    assert s7_reflection(c) == pytest.approx(-s7_reflection(m), rel=1e-9)
+    assert abs(s7_reflection(c)) > 0.05  # the pair differs by more than the 0.03 success tolerance
+    np.testing.assert_allclose(contour_features(m), contour_features(c), rtol=1e-9, atol=1e-12)
+    phi, phi_m = hu_invariants(*contour_moments(c)[3:]), hu_invariants(*contour_moments(m)[3:])
+    np.testing.assert_allclose(phi_m[:6], phi[:6], rtol=1e-9)
+    assert phi_m[6] == pytest.approx(-phi[6], rel=1e-9)
+    # Nearly, on a resampled contour (chords shorter across the corners).
+    c = geometric_contour(ASYMMETRIC)
+    s = contour_features(c, variant="reflection_aware")
+    sm = contour_features(mirror_contour(c), variant="reflection_aware")
+    assert np.sign(s[6]) == -np.sign(sm[6]) and abs(s[6] + sm[6]) < 1e-3 * abs(s[6])
+    assert np.linalg.norm(contour_features(mirror_contour(c)) - contour_features(c)) < 1e-3  # the blind spot
+    assert np.linalg.norm(sm - s) > 0.1
+
+
+def test_mirror_contour_properties():
+    for c, tol in ((EQUAL_CHORDS, 1e-9), (geometric_contour(ASYMMETRIC), 0.05)):
+        m = mirror_contour(c)
+        assert m.shape == c.shape and m.dtype == np.float64
+        np.testing.assert_allclose(mirror_contour(m), c, atol=tol)  # an involution, point for point
+        assert np.sign(polygon_area(m)) == np.sign(polygon_area(c))  # same rotational sense
+        a, b = contour_moments(c), contour_moments(m)
+        assert (b.ub, b.vb) == pytest.approx((a.ub, a.vb), abs=max(tol, 1e-9))
+        assert b.h00 == pytest.approx(a.h00, rel=1e-12)
+        assert contour_features(m)[9] == pytest.approx(contour_features(c)[9], abs=max(tol, 1e-9))
+        # m[0] is the image of c[0]; m[k] that of c[-k]: mirrored distances to the centroid are kept.
+        centre = np.array([a.ub, a.vb])
+        np.testing.assert_allclose(
+            np.linalg.norm(m - centre, axis=1), np.linalg.norm(np.roll(c[::-1], 1, axis=0) - centre, axis=1),
+            atol=tol,
+        )
+    # Reflecting a shape that is mirror-symmetric about its principal axis gives the same point set.
+    m = mirror_contour(SYMMETRIC)
+    d = np.linalg.norm(m[:, None] - SYMMETRIC[None], axis=2).min(axis=1)
+    assert d.max() < 1e-9
+    with pytest.raises(ValueError, match="contour"):
+        mirror_contour(np.zeros((2, 2)))
+    with pytest.raises(DegenerateContourError):
+        mirror_contour(np.full((5, 2), 3.0))
+
+
+def test_reflection_s7_invariances():
+    c = EQUAL_CHORDS
+    s7 = s7_reflection(c)
+    centre = np.array([320.0, 240.0])
+    for k in (0.25, 3.7):  # scale about a point
+        assert s7_reflection((c - centre) * k + centre) == pytest.approx(s7, rel=1e-9)
+    for shift in ((-120.0, 35.5), (7.25, -80.0)):
+        assert s7_reflection(c + shift) == pytest.approx(s7, rel=1e-9)
+    for angle in np.linspace(-np.pi, np.pi, 9):
+        assert s7_reflection(rotate(c, angle, about=centre)) == pytest.approx(s7, rel=1e-9)
+    # Start index and traversal direction: phi_7's sign (and value) do not depend on them.
+    phi7 = hu_invariants(*contour_moments(c)[3:])[6]
+    for v in (np.roll(c, 5, axis=0), c[::-1], np.roll(c[::-1], 40, axis=0)):
+        assert hu_invariants(*contour_moments(v)[3:])[6] == pytest.approx(phi7, rel=1e-9)
+        assert s7_reflection(v) == pytest.approx(s7, rel=1e-9)
+    # Also on a coarse, unevenly spaced contour (eq2's dm_k is read in the canonical direction).
+    assert s7_reflection(ASYMMETRIC[::-1]) == pytest.approx(s7_reflection(ASYMMETRIC), rel=1e-9)
+    assert s7_reflection(np.roll(ASYMMETRIC, 3, axis=0)) == pytest.approx(s7_reflection(ASYMMETRIC), rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "contour",
+    [SYMMETRIC, circle(40.0, 300), rectangle_outline(200.0, 30.0, 1.0)],
+    ids=["mirror-symmetric", "circle", "rectangle"],
+)
+def test_symmetric_shapes_give_zero_s7(contour):
+    s = contour_features(contour, variant="reflection_aware")
+    assert np.all(np.isfinite(s)) and abs(s[6]) < 1e-9  # rounding noise of phi_7, linear through 0
+    # An out-and-back line on v = 0: phi_7 is exactly 0, and so is s7.
+    line = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [10.0, 0.0]])
+    assert contour_features(line, variant="reflection_aware")[6] == 0.0
+
+
+def test_reflection_s7_is_continuous_through_zero():
+    # Bend the mirror-symmetric polygon by eps (px at 100 px from its middle): phi_7 changes sign at eps = 0.
+    vc = SYMMETRIC[:, 1].mean()
+    bend = (SYMMETRIC[:, 1] - vc) ** 2 / 100.0
+    eps = np.linspace(-2e-3, 2e-3, 201)
+    bent = [SYMMETRIC + e * bend[:, None] * [1.0, 0.0] for e in eps]
+    s7 = np.array([s7_reflection(c) for c in bent])
+    assert np.sign(s7[0]) == -np.sign(s7[-1]) != 0.0
+    assert np.max(np.abs(np.diff(s7))) < 5e-4  # no jump anywhere, 0 included
+    assert np.max(np.abs(s7)) < 0.02
+    # sign(phi_7) * |paper s7| would jump at eps = 0 by far more than the tolerance.
+    near = (bent[99], bent[101])  # eps = -2e-5, +2e-5
+    signs = [np.sign(hu_invariants(*contour_moments(c)[3:])[6]) for c in near]
+    assert signs[0] == -signs[1]
+    assert min(abs(contour_features(c)[6]) for c in near) > 0.05
+    assert max(abs(s7_reflection(c)) for c in near) < 1e-3

@@ -12,11 +12,18 @@ from shapeservo_gym.metrics import (
     convergence_steps,
     decay_time,
     e2_norm,
+    held,
     iae,
+    last_entry_time,
+    mirror_distances,
+    mirror_end,
+    reached,
     relative_jacobian_error,
+    saturation_share,
     settling_time,
     summarize_episode,
     t1_curve,
+    within_tolerance,
 )
 
 DT = 1 / 30
@@ -160,6 +167,7 @@ def test_summarize_episode():
     assert out["jacobian_error_final"] == 0.0
     short = summarize_episode(np.full(10, 0.5), DT, 0.02)
     assert short["success"] is False and short["T_max"] == 10 and "T1_mean" not in short
+    assert short["steps"] == 9  # control steps: the 10 samples include the reset observation
 
 
 def test_validation_names_the_argument():
@@ -185,3 +193,145 @@ def test_validation_names_the_argument():
         contour_distance(np.zeros((5, 2)), np.full((5, 2), np.inf))
     with pytest.raises(ValueError, match="together"):
         summarize_episode([1.0, 0.5], DT, 0.1, features=np.zeros((2, 10)))
+
+
+# ---------------------------------------------------------------------- success words (SPEC section 7)
+TOL = 0.03
+IN, OUT = 0.01, 0.1  # an error inside and one outside TOL
+
+
+def test_within_tolerance_is_the_closed_predicate():
+    assert within_tolerance(0.03, 0.03) is True  # the boundary is inside
+    assert within_tolerance(0.0300001, 0.03) is False
+    assert within_tolerance(np.float32(0.01), 0.03) is True
+    np.testing.assert_array_equal(within_tolerance(np.array([0.01, 0.03, 0.05]), 0.03), [True, True, False])
+
+
+def test_reached_at_any_step_including_the_reset():
+    assert reached([IN, OUT, OUT], TOL) is True  # k = 0 counts
+    assert reached([OUT, OUT, TOL], TOL) is True
+    assert reached([OUT] * 5, TOL) is False
+
+
+def hold_errors(misses, n=200):
+    """n samples inside TOL except at the given indices (counted from the end when negative)."""
+    e = np.full(n, IN)
+    e[list(misses)] = OUT
+    return e
+
+
+def test_held_needs_more_than_the_last_step():
+    e = np.full(200, OUT)
+    e[-1] = IN
+    assert held(e, TOL, DT) is False  # inside at the last step only
+    assert held(hold_errors([-1]), TOL, DT) is False  # 59/60 inside but out at the end
+    assert held(hold_errors([]), TOL, DT) is True
+
+
+def test_held_fraction_of_the_last_two_seconds():
+    # 2 s at 30 Hz = the last 60 samples; 90% of them = 54
+    six = [-2, -10, -20, -30, -40, -60]
+    assert held(hold_errors(six), TOL, DT) is True  # 54 / 60
+    assert held(hold_errors(six + [-50]), TOL, DT) is False  # 53 / 60
+    # a miss just before the window does not count (a 61-sample window would give 54/61 < 0.9)
+    assert held(hold_errors(six[:-1] + [-59, -61]), TOL, DT) is True
+    # the window has exactly 60 samples: with fraction 1 a miss at -60 counts, one at -61 does not
+    assert held(hold_errors([-60]), TOL, DT, fraction=1.0) is False
+    assert held(hold_errors([-61]), TOL, DT, fraction=1.0) is True
+    # any misses before the window are irrelevant
+    assert held(hold_errors(range(0, 100)), TOL, DT) is True
+    assert held(hold_errors(six), TOL, DT, window=1.0) is False  # 4 misses in the last 30: 26/30 < 0.9
+
+
+def test_held_short_episode_uses_all_its_steps():
+    assert held(np.full(10, IN), TOL, DT) is True
+    assert held(hold_errors([0], n=10), TOL, DT) is True  # 9/10 = 0.9, the reset observation included
+    assert held(hold_errors([0, 5], n=10), TOL, DT) is False  # 8/10
+    assert held([IN], TOL, DT) is True
+    with pytest.raises(ValueError, match="fraction"):
+        held([IN], TOL, DT, fraction=1.5)
+    with pytest.raises(ValueError, match="window"):
+        held([IN], TOL, DT, window=0.0)
+
+
+def test_last_entry_time_is_the_last_not_the_first_entry():
+    e = np.full(40, OUT)
+    e[5:10] = IN  # first entry at k = 5
+    e[20:30] = IN  # last entry at k = 20
+    assert last_entry_time(e, TOL, DT) == pytest.approx(20 * DT)
+    e[30:] = IN  # staying inside from k = 20 on: still the entry at 20, not a later sample
+    assert last_entry_time(e, TOL, DT) == pytest.approx(20 * DT)
+    assert last_entry_time(np.full(5, IN), TOL, DT) == 0.0  # inside from the reset
+    assert last_entry_time(np.full(5, OUT), TOL, DT) is None
+    assert last_entry_time([OUT, OUT, IN], TOL, DT) == pytest.approx(2 * DT)
+
+
+def test_saturation_share_counts_the_steps_after_the_first_reach():
+    limits = np.array([0.06, 0.06, 0.2, 0.06, 0.06, 0.2])
+    errors = [OUT, OUT, IN, OUT, IN]  # first reach at k = 2; steps k = 2, 3 follow it
+    V = np.zeros((4, 6))
+    V[0, 0] = V[1, 2] = 0.2  # saturated before the reach: ignored
+    V[2, 4] = -0.06  # the step right after the reach, saturated (negative side)
+    assert saturation_share(V, limits, errors, TOL) == 0.5
+    V[2, 4] = -0.999 * 0.06  # at 99.9% of the limit: still saturated
+    assert saturation_share(V, limits, errors, TOL) == 0.5
+    V[2, 4] = -0.998 * 0.06
+    assert saturation_share(V, limits, errors, TOL) == 0.0
+    V[3, 5] = 0.25  # beyond the limit (a velocity after clipping never is, but it counts)
+    assert saturation_share(V, limits, errors, TOL) == 0.5
+    assert saturation_share(np.vstack([V, np.ones(6)]), limits, errors, TOL) == 0.5  # (T+1, n): last row ignored
+    assert saturation_share(V, limits, [OUT] * 5, TOL) is None
+    assert saturation_share(V, limits, [OUT] * 4 + [IN], TOL) is None  # reached at the last sample only
+    with pytest.raises(ValueError, match="limits"):
+        saturation_share(V, limits[:3], errors, TOL)
+    with pytest.raises(ValueError, match="velocities"):
+        saturation_share(V[:2], limits, errors, TOL)
+
+
+def test_summarize_episode_success_words():
+    e = hold_errors([-2, -10], n=100)
+    e[:20] = OUT
+    V = np.zeros((99, 6))
+    out = summarize_episode(e, DT, TOL, velocities=V, velocity_limits=np.ones(6))
+    assert out["held"] is True and out["reached"] is True and out["success"] is True
+    assert out["last_entry_time"] == pytest.approx((100 - 1) * DT)  # re-entered after the miss at -2
+    assert out["steps"] == 99 and out["T_max"] == 20
+    assert out["saturation_share"] == 0.0
+    failed = summarize_episode(e, DT, TOL, failure="out_of_view")
+    assert failed["held"] is False and failed["reached"] is True
+    assert held(e, TOL, DT, failure="physics") is False and held(e, TOL, DT, failure="") is True
+    never = summarize_episode(np.full(10, OUT), DT, TOL)
+    assert never["held"] is False and never["reached"] is False and never["last_entry_time"] is None
+    with pytest.raises(ValueError, match="velocity_limits"):
+        summarize_episode(e, DT, TOL, velocity_limits=np.ones(6))
+    with pytest.raises(ValueError, match="together"):
+        summarize_episode(e, DT, TOL, velocities=V)
+    with pytest.raises(ValueError, match="together"):
+        summarize_episode(e, DT, TOL, final_contour=circle(10.0))
+
+
+def l_shape(scale=2.0, center=(320.0, 240.0)):
+    """An asymmetric closed outline (an L), resampled densely: its mirror image is a different shape."""
+    from shapeservo_gym.features import resample_contour
+
+    pts = np.array([[0, 0], [60, 0], [60, 15], [15, 15], [15, 40], [0, 40]], dtype=float) * scale
+    return resample_contour(pts - pts.mean(axis=0) + center, 300)
+
+
+def test_mirror_end_against_the_mirrored_goal():
+    from shapeservo_gym.features import mirror_contour
+
+    goal = l_shape()
+    twin = mirror_contour(goal)
+    d_goal, d_mirror = mirror_distances(twin, goal)
+    assert d_mirror == pytest.approx(0.0, abs=1e-6) and d_goal > 5.0
+    assert mirror_end(twin, goal) is True
+    assert mirror_end(goal, goal) is False  # at the goal
+    assert mirror_end(goal + [1.0, 0.5], goal) is False  # near the goal: under min_px
+    assert mirror_end(goal + [200.0, 0.0], goal) is False  # far from both
+    # the rule: d_mirror < ratio * d_goal and d_goal >= min_px
+    assert mirror_end(twin, goal, min_px=d_goal + 1.0) is False
+    summary = summarize_episode([OUT, IN], DT, TOL, final_contour=twin, goal_contour=goal)
+    assert summary["mirror_end"] is True
+    assert summary["final_contour_distance"] == pytest.approx(d_goal)
+    assert summary["mirror_distance"] == pytest.approx(d_mirror)

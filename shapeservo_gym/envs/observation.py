@@ -5,6 +5,10 @@ resolution and extracts its contour with ``cv2.findContours`` (SPEC section 4); 
 resamples the exact outline polygon (the noise-free reference). Optional camera noise shifts the whole
 object image by a Gaussian sub-pixel offset before rasterisation, adds independent Gaussian noise to each
 contour point, and drops frames (the previous contour is returned again).
+
+``features`` picks the feature set (:data:`FEATURE_SETS`): ``"moments"`` (default) the paper's 10 contour-moment
+features, ``"moments_reflection"`` the same with s7 the signed, reflection-aware phi_7 feature
+(``contour_features(..., variant="reflection_aware")``), so that a shape and its mirror image differ.
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ from shapeservo_gym.features import DegenerateContourError, contour_features
 from shapeservo_gym.vision import Camera, geometric_contour, image_contour
 
 CONTOUR_SOURCES = ("image", "geometric")
+#: Feature sets (``ShapeServoEnv(features=...)``) -> the :func:`contour_features` variant they compute.
+FEATURE_SETS: dict[str, str] = {"moments": "paper", "moments_reflection": "reflection_aware"}
 
 
 class ContourObserver:
@@ -27,9 +33,12 @@ class ContourObserver:
         contour_source: str = "image",
         n_points: int = 300,
         noise: CameraNoiseConfig | None = None,
+        features: str = "moments",
     ) -> None:
         if contour_source not in CONTOUR_SOURCES:
             raise ValueError(f"contour_source must be one of {CONTOUR_SOURCES}, got {contour_source!r}")
+        if not isinstance(features, str) or features not in FEATURE_SETS:
+            raise ValueError(f"features must be one of {tuple(FEATURE_SETS)}, got {features!r}")
         if not isinstance(n_points, int) or isinstance(n_points, bool) or n_points < 3:
             raise ValueError(f"n_contour_points must be an int >= 3, got {n_points!r}")
         self.camera = Camera(camera_config)
@@ -37,6 +46,8 @@ class ContourObserver:
         self.contour_source = contour_source
         self.n_points = n_points
         self.noise = noise if noise is not None else CameraNoiseConfig()
+        self.features = features
+        self._variant = FEATURE_SETS[features]
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
 
     def reset(self) -> None:
@@ -74,7 +85,7 @@ class ContourObserver:
         if noisy and self.noise.pixel_jitter > 0.0:
             contour = contour + rng.normal(0.0, self.noise.pixel_jitter, size=contour.shape)
         try:
-            features = contour_features(contour, image_size=self.image_size)
+            features = contour_features(contour, image_size=self.image_size, variant=self._variant)
         except DegenerateContourError:
             return None
         self._previous = (contour, features)

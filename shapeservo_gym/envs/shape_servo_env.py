@@ -18,8 +18,8 @@ from shapeservo_gym.actions import (
     velocity_to_action,
 )
 from shapeservo_gym.config import CameraConfig, CameraNoiseConfig, GripperConfig, SceneConfig, check_positive
-from shapeservo_gym.envs.observation import ContourObserver, feature_noise_floor, subpixel_grid
-from shapeservo_gym.metrics import contour_distance
+from shapeservo_gym.envs.observation import FEATURE_SETS, ContourObserver, feature_noise_floor, subpixel_grid
+from shapeservo_gym.metrics import contour_distance, within_tolerance
 from shapeservo_gym.presets import make_preset
 from shapeservo_gym.sim import Scene
 from shapeservo_gym.tasks import (
@@ -95,16 +95,28 @@ class ShapeServoEnv(gym.Env):
     (``"default"``, ``"hard"``) or ``goal_config`` (a :class:`GoalConfig`), ``camera_noise``
     (:class:`CameraNoiseConfig`), ``scene_config``, ``gripper_config``, ``camera_config``,
     ``object_overrides`` (dict of preset fields), ``start_offset`` (m), ``start_rotation`` (rad),
-    ``start_deformation`` (bool), ``terminate_on_success`` (bool, default True). Unknown keyword
+    ``start_deformation`` (bool), ``terminate_on_success`` (bool, default True), ``features`` (the
+    feature set, :data:`shapeservo_gym.envs.observation.FEATURE_SETS`): ``"moments"`` (default, the
+    paper's 10 features) or ``"moments_reflection"`` (the same, but s7 is the signed, reflection-aware
+    phi_7 feature of :func:`shapeservo_gym.features.reflection_feature`, still in [-1, 1], so that a goal
+    and its mirror image about its principal axis differ; goal, noise-floor test of goal sampling,
+    observation, reward and :meth:`deformation_jacobian` all use it). Unknown keyword
     arguments raise ``TypeError``.
 
     ## Version History
+    * v1: starts and goals are recorded **at rest**: after each drive the scene is held still until every
+      body is slower than 0.2 mm/s for 10 steps (at least 15, at most 400 steps; ``GoalConfig.rest_speed``,
+      ``rest_steps``, ``max_settle_steps``), where v0 waited a fixed 15 steps (0.5 s). The drag-dominated
+      cable was still moving at 20-45 mm/s then, and its v0 goals crept by 0.07 in the features (11 px)
+      over the next 5 s, so a policy that reached them could not hold them. The task distribution
+      changes on the cable and the beam (and slightly elsewhere); observations, reward and info keys are
+      as in v0. New option ``features="moments_reflection"`` (the default ``"moments"`` is v0's).
     * v0: initial release.
 
     Example:
         >>> import gymnasium as gym
         >>> import shapeservo_gym
-        >>> env = gym.make("ShapeServo/ElasticCable-v0")
+        >>> env = gym.make("ShapeServo/ElasticCable-v1")
         >>> obs, info = env.reset(seed=0)
         >>> sorted(obs)
         ['achieved_goal', 'desired_goal', 'observation']
@@ -123,6 +135,7 @@ class ShapeServoEnv(gym.Env):
         *,
         render_mode: str | None = None,
         contour_source: str = "image",
+        features: str = "moments",
         reward_type: str = "dense",
         success_tolerance: float = 0.03,
         n_contour_points: int = 300,
@@ -146,6 +159,8 @@ class ShapeServoEnv(gym.Env):
             )
         if reward_type not in REWARD_TYPES:
             raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        if not isinstance(features, str) or features not in FEATURE_SETS:
+            raise ValueError(f"features must be one of {tuple(FEATURE_SETS)}, got {features!r}")
         if goal_difficulty not in GOAL_DIFFICULTIES:
             raise ValueError(
                 f"goal_difficulty must be one of {tuple(GOAL_DIFFICULTIES)}, got {goal_difficulty!r}"
@@ -178,8 +193,11 @@ class ShapeServoEnv(gym.Env):
         self.scene_config = scene_config if scene_config is not None else SceneConfig()
         self.gripper_config = gripper_config if gripper_config is not None else GripperConfig()
         self.camera_config = camera_config if camera_config is not None else CameraConfig()
-        self.observer = ContourObserver(self.camera_config, contour_source, n_contour_points, camera_noise)
-        self._floor_observer = ContourObserver(self.camera_config, "image", n_contour_points)
+        self.features = features  #: the feature set name; every observer below computes it
+        self.observer = ContourObserver(
+            self.camera_config, contour_source, n_contour_points, camera_noise, features=features
+        )
+        self._floor_observer = ContourObserver(self.camera_config, "image", n_contour_points, features=features)
         self.velocity_limits = velocity_limits(self.gripper_config)
         cam = self.camera_config
         self._pose_scale = np.array([2.0 / cam.width_m, 2.0 / cam.height_m, 1.0 / np.pi])
@@ -367,22 +385,86 @@ class ShapeServoEnv(gym.Env):
 
     # ------------------------------------------------------------------ oracle and state
     def deformation_jacobian(
-        self, delta: float = 0.5, steps: int = 1, source: str = "geometric"
+        self,
+        delta: float = 0.5,
+        steps: int = 1,
+        source: str = "geometric",
+        *,
+        method: str = "dynamic",
+        settle_steps: int | None = None,
     ) -> np.ndarray:
-        """The true 10 x 6 deformation Jacobian ``ds/du`` (per m/s, rad/s) by central differences.
+        r"""The true 10 x 6 deformation Jacobian ``ds/du`` (per m/s, per rad/s) by central differences.
 
-        For each velocity axis j, two copies of the scene are stepped ``steps`` control periods with
-        ``+-delta * limit_j`` on that axis; ``J[:, j] = (s+ - s-) / (2 delta limit_j steps dt)``. The
-        features come from the exact outline (``source="geometric"``, default) or the camera image.
-        An oracle for judging estimators: the reference controllers never call it. The env is untouched.
+        For each velocity axis j, two copies of the scene (:meth:`Scene.copy`) are driven ``steps``
+        control periods with ``+delta * limit_j`` and ``-delta * limit_j`` on that axis (all other axes
+        zero); the features ``s+`` and ``s-`` of the two copies give
+
+            ``J[:, j] = (s+ - s-) / (2 delta limit_j steps dt)``
+
+        (``limit_j`` the axis' velocity limit in m/s or rad/s, ``dt`` = :attr:`control_dt`), i.e. the
+        feature change per unit of gripper displacement ``2 delta limit_j steps dt`` (m or rad) divided
+        back into a rate. Methods:
+
+        * ``"dynamic"`` (default, unchanged since v0): the features are read right after the probe,
+          while the object still moves. This is the response of one control step, lag and inertia
+          included, so it depends on the object's current motion and on ``delta``.
+        * ``"quasi_static"``: after the probe both copies are **settled** ``settle_steps`` control periods
+          at zero velocity (default 90, 3 s) before the features are read, so ``J`` maps a small gripper
+          displacement to the change of the settled (equilibrium) shape; the formula divides by the
+          probe time only to keep the units of ``ds/du``. A drift of the scene's own (both copies alike)
+          cancels in the difference. With the defaults ``delta=0.5``, ``steps=1`` a probe moves a
+          gripper +-1 mm per linear axis and +-0.0033 rad per angular axis, a feature change of order
+          1e-3, far above the geometric source's rounding noise (1e-12). ``settle_steps=0`` reproduces
+          ``"dynamic"`` with the same ``delta`` and ``steps``. The oracle for judging Jacobian
+          estimators and oracle servos.
+
+        Defaults measured on tuning starts (seeds 2000-2004, at rest and after 1 s of motion) against a
+        240-step settle: the slowest objects (ElasticCable, NHBeam) leave a median relative difference
+        of 35 % / 12 % after 30 settle steps, 7 % / 3 % after 60 and 1 % / 2 % after 90. On the deformable
+        objects the oracle converges as the probe shrinks: probes of 0.5 and 1 mm differ by a median
+        0.1-0.5 % (80th percentile 1-9 %), probes of 1.5 and 3 mm by 0.7-2 % (3-22 %), 3 and 6 mm by
+        2-9 % (8-42 %). Limits of the quasi-static oracle
+        (``docs/jacobian_study.md``): near-symmetric shapes make the log-Hu rows s1..s7 ill-conditioned
+        (the pose rows s8..s10 stay repeatable); an object near a buckling instability settles to no
+        unique shape (``J`` then grows with ``settle_steps``); and with rigidly closed grasps (RigidBox,
+        ArticulatedWallet) a single-gripper stroke strains a grasp whose force is capped, so those
+        columns depend on the probe size at every scale (relative differences 0.1-0.8).
+
+        Args:
+            delta: probe speed as a fraction of the velocity limit, in (0, 1].
+            steps: probe length in control periods, an int >= 1.
+            source: ``"geometric"`` (default: the exact outline, no pixel noise) or ``"image"`` (the
+                camera path without noise; its sub-pixel quantisation needs larger probes).
+            method: ``"dynamic"`` or ``"quasi_static"``.
+            settle_steps: ``"quasi_static"`` only, an int >= 0 (``None``: 90); must stay ``None`` for
+                ``"dynamic"``.
+
+        Cost: 12 scene copies and ``12 (steps + settle_steps)`` control steps. Measured on ElasticCable
+        with the defaults (one call, median, x86_64, 2 shared cores): about 17 ms for ``"dynamic"`` and
+        125 ms for ``"quasi_static"``, of which each settle step costs about 1.2 ms (``settle_steps=60``:
+        90 ms, ``30``: 55 ms); on a busier host up to 1.6 times that.
+        Raises ``ValueError`` naming a bad argument and ``RuntimeError`` when a probe leaves the view or
+        fails. An oracle for judging estimators: the reference controllers never call it. The env (its
+        scene, observation and random generators) is untouched.
+
+        Example:
+            >>> import gymnasium as gym
+            >>> import shapeservo_gym
+            >>> env = gym.make("ShapeServo/ElasticCable-v1").unwrapped
+            >>> _ = env.reset(seed=0)
+            >>> J = env.deformation_jacobian(method="quasi_static")
+            >>> J.shape, bool(np.isfinite(J).all())
+            ((10, 6), True)
+            >>> bool(np.array_equal(env.deformation_jacobian(method="quasi_static", settle_steps=0),
+            ...                     env.deformation_jacobian(method="dynamic")))
+            True
+
         """
         scene = self._require_scene()
-        if not (math.isfinite(delta) and 0.0 < delta <= 1.0):
-            raise ValueError(f"delta must be in (0, 1] (fraction of the velocity limit), got {delta!r}")
-        if not isinstance(steps, int) or steps < 1:
-            raise ValueError(f"steps must be an int >= 1, got {steps!r}")
-        observer = ContourObserver(self.camera_config, source, self.observer.n_points)
+        steps, settle = self._check_jacobian_args(delta, steps, source, method, settle_steps)
+        observer = ContourObserver(self.camera_config, source, self.observer.n_points, features=self.features)
         jac = np.zeros((N_FEATURES, ACTION_DIM))
+        rest = np.zeros(ACTION_DIM)
         for j in range(ACTION_DIM):
             feats = []
             for sign in (1.0, -1.0):
@@ -391,6 +473,8 @@ class ShapeServoEnv(gym.Env):
                 velocity[j] = sign * delta * self.velocity_limits[j]
                 for _ in range(steps):
                     copy.step(velocity)
+                for _ in range(settle):
+                    copy.step(rest)
                 observed = observer.observe(copy.outline())
                 if observed is None or copy.failure is not None:
                     raise RuntimeError(f"deformation_jacobian: probe on axis {j} left the view or failed")
@@ -399,6 +483,39 @@ class ShapeServoEnv(gym.Env):
                 2.0 * delta * self.velocity_limits[j] * steps * self.control_dt
             )
         return jac
+
+    @staticmethod
+    def _check_jacobian_args(
+        delta: Any, steps: Any, source: Any, method: Any, settle_steps: Any
+    ) -> tuple[int, int]:
+        """Validate :meth:`deformation_jacobian`'s arguments; return ``(steps, settle_steps)`` resolved."""
+
+        def _is_int(value: Any) -> bool:  # an int or NumPy integer, not a bool
+            return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+        if method not in ("dynamic", "quasi_static"):
+            raise ValueError(f"method must be 'dynamic' or 'quasi_static', got {method!r}")
+        if source not in ("geometric", "image"):
+            raise ValueError(f"source must be 'geometric' or 'image', got {source!r}")
+        if (
+            isinstance(delta, bool)
+            or not isinstance(delta, (int, float, np.integer, np.floating))
+            or not (math.isfinite(delta) and 0.0 < delta <= 1.0)
+        ):
+            raise ValueError(f"delta must be in (0, 1] (a fraction of the velocity limit), got {delta!r}")
+        if not _is_int(steps) or steps < 1:
+            raise ValueError(f"steps must be an int >= 1, got {steps!r}")
+        if method == "dynamic":
+            if settle_steps is not None:
+                raise ValueError(
+                    f"settle_steps applies to method='quasi_static' only, got {settle_steps!r} with 'dynamic'"
+                )
+            settle = 0
+        else:
+            settle = 90 if settle_steps is None else settle_steps
+            if not _is_int(settle) or settle < 0:
+                raise ValueError(f"settle_steps must be an int >= 0, got {settle_steps!r}")
+        return int(steps), int(settle)
 
     def get_state(self) -> dict[str, Any]:
         """Everything needed to continue the episode exactly: scene state, goal and last observation."""
@@ -480,6 +597,6 @@ class ShapeServoEnv(gym.Env):
             "velocity": self._velocity.copy(),
             "grasp_strain": strain,
             "grasp_slip": strain > self.gripper_config.slip_distance,
-            "is_success": bool(err <= self.success_tolerance and self._failure is None),
+            "is_success": bool(within_tolerance(err, self.success_tolerance) and self._failure is None),
             "failure": self._failure,
         }

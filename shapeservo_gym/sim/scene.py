@@ -340,6 +340,11 @@ class Scene:
         """``[[x1, y1, theta1], [x2, y2, theta2]]`` (m, rad), (2, 3)."""
         return self._records[self._n_object :][:, [_X, _Y, _A]].copy()
 
+    def object_speed(self) -> float:
+        """The largest linear speed of the object's bodies after the last step (m/s)."""
+        rec = self._records[: self._n_object]
+        return float(np.sqrt((rec[:, _VX] ** 2 + rec[:, _VY] ** 2).max()))
+
     def keypoints(self) -> np.ndarray:
         """Ordered world positions of the object's bodies along its length, (n, 2) m."""
         return self._records[: self._n_object, _X : _Y + 1].copy()

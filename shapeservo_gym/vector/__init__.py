@@ -1,6 +1,6 @@
 """Vector envs: the project's shared-memory :class:`ShapeServoVectorEnv`, and a faster worker for Gymnasium's.
 
-``gym.make_vec("ShapeServo/ElasticCable-v0", num_envs=2)`` builds a :class:`ShapeServoVectorEnv` (the ids
+``gym.make_vec("ShapeServo/ElasticCable-v1", num_envs=2)`` builds a :class:`ShapeServoVectorEnv` (the ids
 register it as their ``vector_entry_point``); ``vectorization_mode="sync"`` / ``"async"`` give Gymnasium's
 own vector envs, whose async worker :func:`pinned_async_worker` replaces when asked.
 """

@@ -199,7 +199,7 @@ class ShapeServoVectorEnv(VectorEnv):
 
     Args:
         num_envs: number of sub-envs (>= 1).
-        object_name: the object (or a full id such as ``"ShapeServo/RigidBox-v0"``).
+        object_name: the object (or a full id such as ``"ShapeServo/RigidBox-v1"``).
         max_episode_steps: ``TimeLimit`` of each sub-env (450, as registered).
         main_process_env: step env 0 in the calling process (default) or every env in a worker.
         pin: pin the workers, and the caller while it holds env 0, to cores (see the module docstring).

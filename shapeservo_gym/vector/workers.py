@@ -19,7 +19,7 @@ Use it through Gymnasium's ``worker`` argument::
     import gymnasium as gym
     from shapeservo_gym.vector import pinned_async_worker
 
-    envs = gym.make_vec("ShapeServo/ElasticCable-v0", num_envs=2, vectorization_mode="async",
+    envs = gym.make_vec("ShapeServo/ElasticCable-v1", num_envs=2, vectorization_mode="async",
                         vector_kwargs={"worker": pinned_async_worker})
 
 ``make_worker(spin_s=0.0)`` pins without spinning; ``make_worker(spin_s=...)`` sets the polling time.

@@ -80,9 +80,9 @@ def test_reset_starts_away_from_goal(env_id):
 
 
 def test_compute_reward_batch_matches_steps():
-    env = gym.make("ShapeServo/ElasticCable-v0")
+    env = gym.make("ShapeServo/ElasticCable-v1")
     for reward_type in ("dense", "sparse"):
-        env = gym.make("ShapeServo/ElasticCable-v0", reward_type=reward_type)
+        env = gym.make("ShapeServo/ElasticCable-v1", reward_type=reward_type)
         obs, _ = env.reset(seed=1)
         achieved, desired, rewards = [], [], []
         rng = np.random.default_rng(0)
@@ -118,6 +118,8 @@ def test_unknown_kwarg_raises_type_error():
         ({"render_mode": "ansi"}, "render_mode"),
         ({"start_offset": -0.1}, "start_offset"),
         ({"scene_config": {"substeps": 3}}, "scene_config"),
+        ({"features": "fourier"}, "features.*moments.*moments_reflection"),
+        ({"features": ["moments"]}, "features"),
     ],
 )
 def test_bad_values_raise_value_error(kwargs, name):
@@ -126,13 +128,42 @@ def test_bad_values_raise_value_error(kwargs, name):
         ShapeServoEnv(**kwargs)
 
 
+def test_reflection_aware_feature_set():
+    from shapeservo_gym.features import contour_features
+
+    env = gym.make("ShapeServo/ElasticCable-v1", features="moments_reflection")
+    base = env.unwrapped
+    assert base.features == "moments_reflection"
+    assert {base.observer.features, base._floor_observer.features} == {"moments_reflection"}
+    obs, info = env.reset(seed=2001)
+    assert env.observation_space.contains(obs)
+    goal = contour_features(info["goal_contour"], variant="reflection_aware")
+    np.testing.assert_array_equal(info["goal_features"], goal)
+    np.testing.assert_array_equal(obs["desired_goal"], goal.astype(np.float32))
+    paper = contour_features(info["goal_contour"])
+    np.testing.assert_array_equal(np.delete(goal, 6), np.delete(paper, 6))
+    for _ in range(3):
+        obs, reward, *_, info = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs)
+        np.testing.assert_array_equal(info["features"], contour_features(info["contour"], variant="reflection_aware"))
+        assert reward == pytest.approx(-info["shape_error"], abs=1e-6)
+    jac = base.deformation_jacobian()  # the oracle differentiates the env's feature set too
+    assert jac.shape == (10, 6) and np.all(np.isfinite(jac))
+    base.features = "moments"
+    jac_paper = base.deformation_jacobian()
+    np.testing.assert_array_equal(np.delete(jac, 6, axis=0), np.delete(jac_paper, 6, axis=0))
+    assert not np.allclose(jac[6], jac_paper[6])
+    env.close()
+    assert gym.make("ShapeServo/ElasticCable-v1").unwrapped.features == "moments"
+
+
 def test_bad_object_override_raises():
     with pytest.raises(TypeError):
         ShapeServoEnv("ElasticCable", object_overrides={"lenght": 0.3})
 
 
 def test_action_velocity_helpers():
-    env = gym.make("ShapeServo/ElasticCable-v0").unwrapped
+    env = gym.make("ShapeServo/ElasticCable-v1").unwrapped
     assert env.control_dt == pytest.approx(1 / 30)
     v = env.action_to_velocity(np.ones(6))
     np.testing.assert_allclose(v, [0.06, 0.06, 0.2, 0.06, 0.06, 0.2])
@@ -143,7 +174,7 @@ def test_action_velocity_helpers():
 
 
 def test_reset_options_fix_goal():
-    env = gym.make("ShapeServo/ElasticCable-v0").unwrapped
+    env = gym.make("ShapeServo/ElasticCable-v1").unwrapped
     env.reset(seed=0)
     poses = env.scene.gripper_poses()
     target = poses + np.array([[0.02, 0.01, 0.1], [-0.03, 0.0, -0.1]])
@@ -157,7 +188,7 @@ def test_reset_options_fix_goal():
 
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_vector_env_matches_single(mode):
-    env_id = "ShapeServo/ElasticCable-v0"
+    env_id = "ShapeServo/ElasticCable-v1"
     vec = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode)
     singles = [gym.make(env_id) for _ in range(2)]
     obs_v, _ = vec.reset(seed=[5, 6])
@@ -178,7 +209,7 @@ def test_vector_env_matches_single(mode):
 
 
 def test_vector_sync_equals_async():
-    env_id = "ShapeServo/RigidBox-v0"
+    env_id = "ShapeServo/RigidBox-v1"
     out = []
     for mode in ("sync", "async"):
         vec = gym.make_vec(env_id, num_envs=2, vectorization_mode=mode)

@@ -65,7 +65,7 @@ def test_different_seeds_differ(env_id):
 
 
 def test_get_set_state_replay():
-    env = gym.make("ShapeServo/NHBeam-v0").unwrapped
+    env = gym.make("ShapeServo/NHBeam-v1").unwrapped
     env.reset(seed=4)
     rng = np.random.default_rng(0)
     for _ in range(10):

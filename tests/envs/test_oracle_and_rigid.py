@@ -2,7 +2,9 @@
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
+from shapeservo_gym.config import CameraNoiseConfig
 from shapeservo_gym.envs.observation import feature_noise_floor
 from shapeservo_gym.tasks import drive_to
 
@@ -25,7 +27,7 @@ MOVES = [(0.06, 0.0, 0.0), (0.0, -0.05, 0.3), (-0.08, 0.04, -0.5), (0.03, 0.03, 
 
 
 def test_rigid_box_shape_features_constant_image_path():
-    env = gym.make("ShapeServo/RigidBox-v0").unwrapped
+    env = gym.make("ShapeServo/RigidBox-v1").unwrapped
     env.reset(seed=0)
     floor = feature_noise_floor(env.observer, env.scene.outline(), np.random.default_rng(0).uniform(0, 1, (32, 2)))
     feats = _rigid_motion_features(env, MOVES)
@@ -36,7 +38,7 @@ def test_rigid_box_shape_features_constant_image_path():
 
 
 def test_rigid_box_shape_features_constant_geometric_path():
-    env = gym.make("ShapeServo/RigidBox-v0", contour_source="geometric").unwrapped
+    env = gym.make("ShapeServo/RigidBox-v1", contour_source="geometric").unwrapped
     env.reset(seed=0)
     feats = _rigid_motion_features(env, MOVES)
     assert np.abs(feats[:, :7] - feats[0, :7]).max() < 2e-3
@@ -44,7 +46,7 @@ def test_rigid_box_shape_features_constant_geometric_path():
 
 
 def test_rigid_box_oracle_jacobian():
-    env = gym.make("ShapeServo/RigidBox-v0").unwrapped
+    env = gym.make("ShapeServo/RigidBox-v1").unwrapped
     env.reset(seed=1)
     jac = env.deformation_jacobian()
     assert jac.shape == (10, 6) and np.all(np.isfinite(jac))
@@ -58,7 +60,7 @@ def test_rigid_box_oracle_jacobian():
 
 
 def test_oracle_matches_finite_step_and_leaves_env():
-    env = gym.make("ShapeServo/ElasticCable-v0", contour_source="geometric").unwrapped
+    env = gym.make("ShapeServo/ElasticCable-v1", contour_source="geometric").unwrapped
     env.reset(seed=2)
     before = env.get_state()
     jac = env.deformation_jacobian(delta=0.25)
@@ -73,3 +75,167 @@ def test_oracle_matches_finite_step_and_leaves_env():
     response = env._features - drift
     predicted = jac @ u * env.control_dt
     assert np.linalg.norm(response - predicted) < 0.3 * np.linalg.norm(response)
+
+
+# ---------------------------------------------------------------- the quasi-static oracle (issue 11, point 5)
+def _settled_probe(scene, j, sign, delta, steps, settle, limits):
+    """A copy of ``scene`` driven ``steps`` periods at ``sign * delta * limits[j]`` on axis j, then at rest."""
+    probe = scene.copy()
+    velocity = np.zeros(6)
+    velocity[j] = sign * delta * limits[j]
+    for _ in range(steps):
+        probe.step(velocity)
+    for _ in range(settle):
+        probe.step(np.zeros(6))
+    return probe
+
+
+def _box_pose(scene):
+    """World perimeter centroid of the box outline (m) and the box body's angle (rad)."""
+    p = scene.outline()
+    q = np.roll(p, -1, axis=0)
+    length = np.linalg.norm(q - p, axis=1)
+    centroid = (0.5 * (p + q) * length[:, None]).sum(axis=0) / length.sum()
+    return np.array([centroid[0], centroid[1], scene.body_angles()[0]])
+
+
+def test_quasi_static_oracle_rigid_box_closed_form():
+    env = gym.make("ShapeServo/RigidBox-v1").unwrapped
+    env.reset(seed=1)
+    delta, steps, settle = 0.5, 1, 90  # the documented quasi-static defaults, passed explicitly
+    jac = env.deformation_jacobian(delta, steps, method="quasi_static", settle_steps=settle)
+    np.testing.assert_array_equal(jac, env.deformation_jacobian(method="quasi_static"))
+    # a rigid motion leaves s1..s7 unchanged
+    assert np.linalg.norm(jac[:7]) < 1e-6 * np.linalg.norm(jac[7:])
+    # rows 7..9 from the box's own pose, probed the same way, through the analytic rigid-motion feature map
+    lim, dt = env.velocity_limits, env.control_dt
+    pose_jac = np.column_stack(
+        [
+            (
+                _box_pose(_settled_probe(env.scene, j, 1.0, delta, steps, settle, lim))
+                - _box_pose(_settled_probe(env.scene, j, -1.0, delta, steps, settle, lim))
+            )
+            / (2.0 * delta * lim[j] * steps * dt)
+            for j in range(6)
+        ]
+    )
+    cam = env.camera_config
+    W, H, ppm = cam.width_px, cam.height_px, cam.px_per_m
+    expected = np.vstack(
+        [
+            2.0 * ppm / W * pose_jac[0],  # s8 = (2 u - W) / W, u = x ppm
+            -2.0 * ppm / H * pose_jac[1],  # s9 = (2 v - H) / H, v = H - y ppm
+            -pose_jac[2] / np.pi,  # s10 = image angle / pi; v points down, so it turns against the world angle
+        ]
+    )
+    for row in range(3):
+        # measured <= 6e-4 (outline-polygon vs resampled-contour centroid); a sign or factor 2 gives >= 1
+        err = np.linalg.norm(jac[7 + row] - expected[row])
+        assert err <= 5e-3 * np.linalg.norm(expected[row]), (row, jac[7 + row], expected[row])
+    assert np.linalg.norm(expected[2]) > 0.5  # the angle row is exercised (a y stroke turns the box)
+
+
+def _v0_dynamic_jacobian(env, delta=0.5, steps=1):
+    """The v0 oracle, written out: one copy per sign and axis, ``steps`` periods, features read at once."""
+    jac = np.zeros((10, 6))
+    for j in range(6):
+        feats = []
+        for sign in (1.0, -1.0):
+            probe = _settled_probe(env.scene, j, sign, delta, steps, 0, env.velocity_limits)
+            feats.append(env.observer.observe(probe.outline())[1])
+        jac[:, j] = (feats[0] - feats[1]) / (2.0 * delta * env.velocity_limits[j] * steps * env.control_dt)
+    return jac
+
+
+def test_dynamic_default_unchanged():
+    env = gym.make("ShapeServo/ElasticCable-v1", contour_source="geometric").unwrapped
+    env.reset(seed=2)
+    default = env.deformation_jacobian()
+    np.testing.assert_array_equal(default, _v0_dynamic_jacobian(env))
+    np.testing.assert_array_equal(default, env.deformation_jacobian(0.5, 1, "geometric", method="dynamic"))
+    np.testing.assert_array_equal(
+        env.deformation_jacobian(0.25, 2), env.deformation_jacobian(delta=0.25, steps=2, method="dynamic")
+    )
+    # settle_steps=0 is the dynamic method with the same probe
+    np.testing.assert_array_equal(
+        env.deformation_jacobian(0.25, 2, method="quasi_static", settle_steps=0), _v0_dynamic_jacobian(env, 0.25, 2)
+    )
+
+
+def test_quasi_static_repeatable_between_probe_sizes():
+    from shapeservo_gym.metrics import relative_jacobian_error
+
+    env = gym.make("ShapeServo/ElasticCable-v1").unwrapped
+    env.reset(seed=2)
+    big = env.deformation_jacobian(method="quasi_static")  # 1 mm / 0.0033 rad probes
+    small = env.deformation_jacobian(0.25, method="quasi_static")  # half of that
+    dynamic = env.deformation_jacobian()
+    # measured 0.03 % here, 0.01 % on the pose rows (most cable starts: below 0.5 %; a near-symmetric shape,
+    # whose log-Hu rows are ill-conditioned, reaches 10 %: docs/jacobian_study.md); the dynamic oracle is
+    # another quantity (78 % away here)
+    assert relative_jacobian_error(small, big) < 0.01
+    assert relative_jacobian_error(small[7:], big[7:]) < 0.002
+    assert relative_jacobian_error(dynamic, big) > 0.2
+    assert np.linalg.norm(big) > 1.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"method": "static"}, "method"),
+        ({"method": None}, "method"),
+        ({"delta": 0.0}, "delta"),
+        ({"delta": -0.5}, "delta"),
+        ({"delta": 1.5}, "delta"),
+        ({"delta": float("nan")}, "delta"),
+        ({"delta": True}, "delta"),
+        ({"delta": "0.5"}, "delta"),
+        ({"steps": 0}, "steps"),
+        ({"steps": 2.0}, "steps"),
+        ({"steps": True}, "steps"),
+        ({"steps": 0, "method": "quasi_static"}, "steps"),
+        ({"settle_steps": -1, "method": "quasi_static"}, "settle_steps"),
+        ({"settle_steps": 10.0, "method": "quasi_static"}, "settle_steps"),
+        ({"settle_steps": True, "method": "quasi_static"}, "settle_steps"),
+        ({"settle_steps": 10}, "settle_steps"),  # meaningless for the dynamic method
+        ({"source": "pixels"}, "source"),
+    ],
+)
+def test_oracle_rejects_bad_arguments(box_env, kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        box_env.deformation_jacobian(**kwargs)
+
+
+@pytest.fixture(scope="module")
+def box_env():
+    env = gym.make("ShapeServo/RigidBox-v1").unwrapped
+    env.reset(seed=0)
+    return env
+
+
+def test_quasi_static_oracle_leaves_env_untouched():
+    def make():
+        noise = CameraNoiseConfig(pixel_jitter=0.3, drop_probability=0.2)
+        env = gym.make("ShapeServo/LinearSponge-v1", camera_noise=noise).unwrapped
+        env.reset(seed=3)
+        env.step(np.array([0.2, 0.1, -0.3, 0.0, -0.2, 0.4], dtype=np.float32))
+        return env
+
+    env, twin = make(), make()  # the same history; only env is probed
+    before = env.get_state()
+    rng_before = env.np_random.bit_generator.state
+    env.deformation_jacobian(method="quasi_static", settle_steps=5)
+    after = env.get_state()
+    for key, value in before["scene"].items():
+        np.testing.assert_array_equal(value, after["scene"][key], err_msg=key)
+    for key in ("contour", "features", "velocity"):
+        np.testing.assert_array_equal(before[key], after[key], err_msg=key)
+    assert before["failure"] == after["failure"]
+    assert env.np_random.bit_generator.state == rng_before
+    action = np.array([0.3, -0.2, 0.5, -0.4, 0.1, -0.6], dtype=np.float32)
+    for _ in range(3):  # the next steps (camera noise and dropped frames included) are those of the twin
+        obs, reward, *_ = env.step(action)
+        obs_twin, reward_twin, *_ = twin.step(action)
+        for key in obs:
+            np.testing.assert_array_equal(obs[key], obs_twin[key], err_msg=key)
+        assert reward == reward_twin

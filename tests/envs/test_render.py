@@ -9,7 +9,7 @@ def test_rgb_array_frame_and_no_side_effect():
     actions = rng.uniform(-1, 1, (25, 6))
     runs = []
     for mode in (None, "rgb_array"):
-        env = gym.make("ShapeServo/ArticulatedWallet-v0", render_mode=mode)
+        env = gym.make("ShapeServo/ArticulatedWallet-v1", render_mode=mode)
         env.reset(seed=9)
         traj = []
         for a in actions:
@@ -26,7 +26,7 @@ def test_rgb_array_frame_and_no_side_effect():
 
 
 def test_frame_shows_red_and_green():
-    env = gym.make("ShapeServo/ElasticCable-v0", render_mode="rgb_array")
+    env = gym.make("ShapeServo/ElasticCable-v1", render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render().astype(int)
     red = (frame[..., 0] > 180) & (frame[..., 1] < 60) & (frame[..., 2] < 60)
@@ -36,7 +36,7 @@ def test_frame_shows_red_and_green():
 
 
 def test_human_mode_opens_a_window_and_closes_twice():
-    env = gym.make("ShapeServo/RigidBox-v0", render_mode="human")
+    env = gym.make("ShapeServo/RigidBox-v1", render_mode="human")
     env.reset(seed=0)
     env.step(np.zeros(6, dtype=np.float32))
     assert env.render() is None

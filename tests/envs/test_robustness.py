@@ -49,7 +49,7 @@ def test_bang_bang_and_pull_apart(env_id):
 
 
 def test_pull_apart_reports_strain():
-    env = gym.make("ShapeServo/ElasticCable-v0", max_episode_steps=10_000)
+    env = gym.make("ShapeServo/ElasticCable-v1", max_episode_steps=10_000)
     env.reset(seed=0)
     for _ in range(60):
         *_, info = env.step(np.array([-1.0, 0.0, 0.0, 1.0, 0.0, 0.0]))
@@ -63,7 +63,7 @@ def test_pull_apart_reports_strain():
     ids=["nan", "inf", "short", "2x3", "long"],
 )
 def test_bad_actions_raise_and_leave_state(action):
-    env = gym.make("ShapeServo/ElasticCable-v0")
+    env = gym.make("ShapeServo/ElasticCable-v1")
     env.reset(seed=0)
     env.step(np.zeros(6))
     before = env.unwrapped.get_state()
@@ -80,7 +80,7 @@ def test_out_of_range_actions_equal_clipped():
     rng = np.random.default_rng(3)
     actions = rng.uniform(-4, 4, (30, 6))
     for clip in (False, True):
-        env = gym.make("ShapeServo/PlasticFolder-v0")
+        env = gym.make("ShapeServo/PlasticFolder-v1")
         env.reset(seed=2)
         traj = []
         for a in actions:

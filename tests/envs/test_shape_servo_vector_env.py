@@ -14,7 +14,7 @@ from shapeservo_gym.envs.shape_servo_env import ShapeServoEnv
 from shapeservo_gym.vector import ShapeServoVectorEnv
 from shapeservo_gym.vector.shared_info import InfoLayout, buffer_size, carve
 
-ENV = "ShapeServo/ElasticCable-v0"
+ENV = "ShapeServo/ElasticCable-v1"
 HAS_FORK = "fork" in multiprocessing.get_all_start_methods()
 
 
@@ -68,7 +68,7 @@ def test_same_episodes_and_batches_as_sync_vector_env(num_envs, kwargs):
 
 
 def test_make_vec_builds_it_with_the_registered_kwargs():
-    vec = gym.make_vec("ShapeServo/RigidBox-v0", num_envs=2, reward_type="sparse", max_episode_steps=7)
+    vec = gym.make_vec("ShapeServo/RigidBox-v1", num_envs=2, reward_type="sparse", max_episode_steps=7)
     assert isinstance(vec, ShapeServoVectorEnv)
     assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     assert vec.get_attr("object_name") == ("RigidBox", "RigidBox")

@@ -17,7 +17,7 @@ from baselines.benchmarking import (
 )
 from shapeservo_gym.vector import SPIN_S, PipeWaiter, make_worker, pin_to_core, pinned_async_worker
 
-ENV = "ShapeServo/ElasticCable-v0"
+ENV = "ShapeServo/ElasticCable-v1"
 
 
 def rollout(worker, steps=40, max_episode_steps=None):

@@ -33,7 +33,7 @@ from baselines.rl.hyperparams import check_algo
 from baselines.rl.layout import RunLayout
 from baselines.rl.training import algo_kwargs
 
-ENV = "ShapeServo/ElasticCable-v0"
+ENV = "ShapeServo/ElasticCable-v1"
 EPISODE = 50  # max_episode_steps of the training envs in these tests
 STEPS = 300
 NET = {"net_arch": [16, 16]}
@@ -73,7 +73,7 @@ def test_unknown_algo_or_env_raises_value_error(tmp_path):
     with pytest.raises(ValueError, match="unknown algorithm"):
         get_hyperparams("dqn", ENV)
     with pytest.raises(ValueError, match="unknown environment"):
-        get_hyperparams("sac", "ShapeServo/Rope-v0")
+        get_hyperparams("sac", "ShapeServo/Rope-v1")
     with pytest.raises(ValueError, match="unknown hyperparameter"):
         algo_kwargs("sac", {**get_hyperparams("sac", ENV), "n_step": 3}, 6)
     with pytest.raises(ValueError, match="steps"):
