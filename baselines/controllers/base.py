@@ -44,6 +44,28 @@ deformables it discards weak but real directions the goal needs; at 0.1, RLS los
 success on the cable, the sponge and the wallet, and the RigidBox needed no cutoff once explored well).
 Finally ``u`` is scaled down uniformly (direction kept) into the limits and mapped through
 ``velocity_to_action``; the velocity the env will apply is remembered as ``u_{k-1}`` for the next step.
+
+Discrete-time safeguard shared by the four laws, the **hold band** (SPEC section 8): with
+``e1_f`` the error low-passed by the derivative filter (time constant ``derivative_tau``), the policy
+*holds* (commands ``u = 0`` and freezes the Jacobian adaptation) once ``||e1_f|| <= hold_band`` and
+resumes the law once ``||e1_f|| > release_band`` (hysteresis; defaults 0.4 and 0.8 times the env's
+success tolerance, 0.012 and 0.024). Why: inside the tolerance ``e1`` is a few times the image-noise
+floor (0.002-0.008), and every law maps it through ``J^+``, whose weak directions (gripper rotations)
+amplify noise into full-scale motion. Measured on the tuning tasks (seeds 2000-2011, settled goals;
+``python scripts/tune_controllers.py --seeds 12`` with ``--kwargs`` switching the band off):
+after the first reach FTSMC had a velocity component at its limit on a median 68 % of the steps on
+the cable and 22-33 % on the sponge, the beam, the wallet and the box (bang-bang in the angular
+velocities), and held 50-75 % of the tasks on four objects; with the band (and ``phi1 = 0.1``) the
+saturation fell to 33, 8, 22, 4 and 2 % and the held rate rose on four objects (cable 50 -> 75 %,
+sponge 58 -> 83, wallet 75 -> 83, box 75 -> 100), stayed at 100 % on the folder and fell on the beam
+(58 -> 50, one task in twelve). An object that is at rest when the band is entered stays there
+(the goals are settled, at rest); one reached while still moving creeps on with the grippers still
+(the beam at 6-10 mm/s, seed 2011), and the law resumes once it leaves the release band. The hold
+decision reads the low-passed error because single frames spike: near a mirror-symmetric shape
+phi_7 -> 0 and the log-Hu s7 jumps by up to 0.08 from one frame to the next. The band acts in closed loop
+only: :meth:`observe` (an imposed motion) keeps estimating. Optional, off by default: a slew-rate
+limit ``|u_k - u_{k-1}| <= slew_rate * dt * limit`` per axis (``slew_rate`` in 1/s; 3/s removed the
+remaining saturation on the tuning tasks but cost holds on the cable and the beam, so it stays off).
 """
 
 from __future__ import annotations
@@ -65,6 +87,12 @@ N_INPUTS = ACTION_DIM
 DEFAULT_CONTROL_DT = 1.0 / 30.0
 #: The paper's velocity limits (m/s, m/s, rad/s, m/s, m/s, rad/s).
 DEFAULT_VELOCITY_LIMITS = (0.06, 0.06, 0.2, 0.06, 0.06, 0.2)
+
+#: The env's default success tolerance on ``||e1||``; the hold bands are fractions of it.
+DEFAULT_SUCCESS_TOLERANCE = 0.03
+#: ``hold_band`` and ``release_band`` as fractions of the success tolerance (see ``from_env``).
+HOLD_FRACTION = 0.4
+RELEASE_FRACTION = 0.8
 
 _TINY = 1e-12
 #: Bases of the exploratory motions (see :class:`ShapeServoController`).
@@ -173,6 +201,13 @@ class ShapeServoController:
     jump_threshold : float or None
         If set, a step change ``||s_k - s_{k-1}||`` above it is taken as a new episode (reset).
         Off by default: a new episode is detected by ``episode_start`` or a change of ``s_d``.
+    hold_band, release_band : float
+        The hold band on the low-passed ``||e1||`` (see the module docstring): hold below
+        ``hold_band``, resume above ``release_band >= hold_band``; 0 and 0 disable it. Defaults 0.012
+        and 0.024 (:meth:`from_env`: 0.4 and 0.8 times the env's ``success_tolerance``).
+    slew_rate : float
+        Largest change of each velocity component per second, in units of its limit (1/s); default
+        0 (off).
 
     """
 
@@ -189,6 +224,9 @@ class ShapeServoController:
         exploration_basis: str = "dual",
         derivative_tau: float = 0.2,
         jump_threshold: float | None = None,
+        hold_band: float = 0.012,
+        release_band: float = 0.024,
+        slew_rate: float = 0.0,
     ) -> None:
         self.control_dt = _check_float(control_dt, "control_dt")
         limits = np.asarray(velocity_limits, dtype=np.float64)
@@ -227,14 +265,27 @@ class ShapeServoController:
         self.jump_threshold = (
             None if jump_threshold is None else _check_float(jump_threshold, "jump_threshold")
         )
+        self.hold_band = _check_float(hold_band, "hold_band", strict=False)
+        self.release_band = _check_float(release_band, "release_band", strict=False)
+        self.slew_rate = _check_float(slew_rate, "slew_rate", strict=False)
+        if self.release_band < self.hold_band:
+            raise ValueError(f"release_band ({release_band!r}) must be >= hold_band ({hold_band!r})")
         self._schedule = self._exploration_schedule()
         self.reset()
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
     def from_env(cls, env: Any, **kwargs: Any) -> ShapeServoController:
-        """Build from ``env.unwrapped.control_dt`` and ``env.unwrapped.velocity_limits`` only."""
+        """Build from the env's control period, velocity limits and success tolerance only.
+
+        ``env.unwrapped.control_dt`` and ``velocity_limits`` set the loop; the hold and release bands
+        default to 0.4 and 0.8 times ``env.unwrapped.success_tolerance`` (a task parameter a user knows,
+        not simulator state).
+        """
         base = env.unwrapped
+        tol = float(getattr(base, "success_tolerance", DEFAULT_SUCCESS_TOLERANCE))
+        kwargs.setdefault("hold_band", HOLD_FRACTION * tol)
+        kwargs.setdefault("release_band", RELEASE_FRACTION * tol)
         return cls(
             control_dt=float(base.control_dt),
             velocity_limits=np.asarray(base.velocity_limits, dtype=np.float64),
@@ -278,6 +329,8 @@ class ShapeServoController:
         self._explore_r: list[np.ndarray] = []
         self._J = np.zeros((N_FEATURES, N_INPUTS))
         self._controlling = False
+        self._e1_f: np.ndarray | None = None  # low-passed e1 (the hold decision)
+        self.holding = False
         # signals of the current step (see module docstring)
         self.e1 = np.zeros(N_FEATURES)
         self.ds = np.zeros(N_FEATURES)
@@ -382,11 +435,16 @@ class ShapeServoController:
             self._explore_r.append(self._r.copy())
             u = self._schedule[self.step_count] if u_ext is None else u_ext
         else:
+            # the hold band acts in closed loop only: an imposed motion (observe) keeps the estimator on
+            holding = self._update_hold() and u_ext is None
             if not self._controlling:
                 self._start_control(s)
-            else:
+            elif not holding:
                 self._update_estimate()
-            u = self._control() if u_ext is None else u_ext
+            if u_ext is not None:  # noqa: SIM108
+                u = u_ext
+            else:
+                u = np.zeros(N_INPUTS) if holding else self._control()
         action = self._output(u)
         self.step_count += 1
         return action
@@ -421,6 +479,17 @@ class ShapeServoController:
         self.sdot, self.u_f = self._d1[:p], self._d1[p:]
         self.sddot, self.udot = self._d2[:p], self._d2[p:]
 
+    def _update_hold(self) -> bool:
+        """Hysteresis of the hold band on the low-passed error; True while holding (see the docstring)."""
+        e1_f = self.e1 if self._e1_f is None else self._e1_f + self._alpha * (self.e1 - self._e1_f)
+        self._e1_f = e1_f
+        err = float(np.linalg.norm(e1_f))
+        if self.holding:
+            self.holding = err <= self.release_band
+        else:
+            self.holding = err <= self.hold_band
+        return self.holding
+
     def _start_control(self, s: np.ndarray) -> None:
         if self.initial_jacobian is not None:
             J0 = self.initial_jacobian.copy()
@@ -445,6 +514,9 @@ class ShapeServoController:
         ratio = float(np.max(np.abs(u) / self.velocity_limits))
         if ratio > 1.0:
             u = u / ratio
+        if self.slew_rate > 0.0 and self._controlling:
+            step = self.slew_rate * self.control_dt * self.velocity_limits
+            u = self._u1 + np.clip(u - self._u1, -step, step)
         action = velocity_to_action(u, self.velocity_limits)
         applied = action.astype(np.float64) * self.velocity_limits
         self._u2 = self._u1

@@ -238,12 +238,14 @@ class FTSMC(_AdaptiveSlidingMode):
         beta_hat += dt (tanh(||u||^2/chi) ||u||^2 - gamma beta_hat)                   (eq49)
 
     The reaching law makes ``J u ~ -eps1 tanh(sigma1/phi1)``: ``eps1`` is the feature speed far
-    from the goal and ``eps1 / phi1`` the rate close to it (4 /s by default). The boundary layer
-    ``phi1 = 0.1`` is wider than the feature errors of most components, so the ten components are
-    weighed by their size rather than by their sign alone: with ``phi1 = 0.03`` the reaching law
-    pushed a 0.04 error of a shape feature as hard as a 0.18 centroid error, and the final errors on
-    the default tasks were about twice as large (median per object 0.003-0.043 against 0.002-0.027,
-    seeds 1000-1019).
+    from the goal and ``eps1 / phi1`` the rate close to it (2 /s by default). The boundary layer
+    ``phi1 = 0.2`` is wider than the feature errors of most components, so the ten components are
+    weighed by their size rather than by their sign alone (with ``phi1 = 0.03`` the reaching law
+    pushed a 0.04 error of a shape feature as hard as a 0.18 centroid error). ``phi1 = 0.1`` (4 /s
+    near the goal) chattered: on the tuning tasks (seeds 2000-2011, ``scripts/tune_controllers.py``) a
+    velocity component sat at its limit on a median 33 % of the steps after the first reach on the
+    cable and 22 % on the beam, even with the hold band; ``phi1 = 0.2`` gave 8 % and 16 %, and held
+    as many tasks or more on five objects (the wallet one task fewer).
 
     Parameters
     ----------
@@ -258,7 +260,7 @@ class FTSMC(_AdaptiveSlidingMode):
     eps2 : float
         Reaching speed of ``sigma2`` (feature/s^2); default 0.05.
     phi1, phi2 : float
-        Boundary layers of the ``tanh`` switch; ``0`` gives ``sign``; defaults 0.1 and 0.02.
+        Boundary layers of the ``tanh`` switch; ``0`` gives ``sign``; defaults 0.2 and 0.02.
     chi, gamma, beta0, u_min, u_reg, sigma2_min, sigma2_damping, max_jacobian_step
         As for :class:`LSMC` (defaults 1e-3, 1, 1e-3, 1e-3, 0.06, 1e-6, 0.2, 0.05).
     **kwargs
@@ -274,7 +276,7 @@ class FTSMC(_AdaptiveSlidingMode):
         p1: float = 1.5,
         q1: float = 2.0,
         eps1: float = 0.4,
-        phi1: float = 0.1,
+        phi1: float = 0.2,
         a2: float = 0.02,
         b2: float = 0.5,
         p2: float = 1.5,

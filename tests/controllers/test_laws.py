@@ -331,3 +331,87 @@ def test_saturation_keeps_direction():
 def test_controllers_registry():
     assert list(CONTROLLERS) == ["RLS", "LKF", "LSMC", "FTSMC"]
     assert all(issubclass(c, ShapeServoController) for c in CONTROLLERS.values())
+
+
+# ---------------------------------------------------------------- the hold band (issue 11)
+#: The largest feature noise floor measured at rest on the image path (norm of the per-component std).
+NOISE_FLOOR = 0.008
+TOL = 0.03
+
+
+def _converge_then_hold(name, noise_norm, steps=600, **kwargs):
+    J = well_conditioned_jacobian(0)
+    s0 = np.random.default_rng(1).uniform(-0.3, 0.3, 10)
+    s_d = s0 + J @ np.array([0.04, -0.03, 0.2, -0.02, 0.05, -0.15])
+    policy = CONTROLLERS[name](**kwargs)
+    errors, actions, _ = rollout(policy, J, s0, s_d, steps=steps, noise=noise_norm / np.sqrt(10), seed=4)
+    return errors, actions
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_hold_band_holds_under_noise_floor(name):
+    """With frame noise at the measured floor, each law ends inside the tolerance and stays there, still."""
+    from shapeservo_gym.metrics import held
+
+    errors, actions = _converge_then_hold(name, NOISE_FLOOR)
+    assert held(np.concatenate(([1.0], errors)), TOL, DT), f"{name}: last errors {errors[-60:].max():.4f}"
+    assert np.all(errors[-200:] <= TOL), f"{name}: max error over the last 200 steps {errors[-200:].max():.4f}"
+    # holding means not moving: over the last 200 steps most actions are exactly zero
+    still = np.mean(np.all(actions[-200:] == 0.0, axis=1))
+    assert still >= 0.9, f"{name}: only {still:.0%} of the last 200 actions are zero"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_without_hold_band_the_law_keeps_moving_on_noise(name):
+    """The safeguard is what stills the loop: with ``hold_band=0`` the law chases the noise."""
+    _, actions = _converge_then_hold(name, NOISE_FLOOR, hold_band=0.0, release_band=0.0)
+    still = np.mean(np.all(actions[-200:] == 0.0, axis=1))
+    assert still < 0.1
+    assert np.mean(np.abs(actions[-200:])) > 1e-3
+
+
+def test_hold_band_releases_on_disturbance():
+    """Hysteresis: a disturbance that takes ``||e1||`` past ``release_band`` resumes the law, which returns."""
+    J = well_conditioned_jacobian(0)
+    s_d = np.zeros(10)
+    policy = FTSMC(hold_band=0.012, release_band=0.024)
+    s = s_d + J @ np.array([0.04, -0.03, 0.2, -0.02, 0.05, -0.15])
+    rng = np.random.default_rng(5)
+    for _ in range(400):
+        a, _ = policy.predict(obs(s + 1e-3 * rng.normal(size=10), s_d))
+        s = s + J @ (a.astype(np.float64) * LIMITS) * DT
+    assert policy.holding and np.linalg.norm(s - s_d) <= 0.012 + 0.005
+    kick = J @ np.array([0.01, 0.01, -0.03, 0.01, -0.01, 0.03])  # a reachable disturbance
+    s = s + 0.04 * kick / np.linalg.norm(kick)  # ||e1|| ~ 0.04, past the release band
+    moved, errors = [], []
+    for _ in range(300):
+        a, _ = policy.predict(obs(s + 1e-3 * rng.normal(size=10), s_d))
+        moved.append(np.any(a != 0.0))
+        s = s + J @ (a.astype(np.float64) * LIMITS) * DT
+        errors.append(np.linalg.norm(s - s_d))
+    assert any(moved[:30]), "the law did not resume after the disturbance"
+    assert errors[-1] <= 0.015 and policy.holding
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"hold_band": -0.1}, "hold_band"),
+        ({"hold_band": 0.02, "release_band": 0.01}, "release_band"),
+        ({"slew_rate": -1.0}, "slew_rate"),
+        ({"hold_band": float("nan")}, "hold_band"),
+    ],
+)
+def test_hold_band_parameters_validated(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        FTSMC(**kwargs)
+
+
+def test_slew_rate_limits_the_change_of_velocity():
+    J = well_conditioned_jacobian(0)
+    s0 = np.random.default_rng(1).uniform(-0.3, 0.3, 10)
+    s_d = s0 + J @ np.array([0.04, -0.03, 0.2, -0.02, 0.05, -0.15])
+    policy = FTSMC(slew_rate=2.0)
+    _, actions, _ = rollout(policy, J, s0, s_d, steps=300, noise=5e-4)
+    control = actions[len(policy._schedule) + 1 :].astype(np.float64)
+    assert np.max(np.abs(np.diff(control, axis=0))) <= 2.0 * DT + 1e-6

@@ -1,17 +1,18 @@
 """The four reference controllers, with their default parameters, on the real environments.
 
-Fixed task seeds (the evaluation's ``1000 + i``), chosen among those on which all four laws work with
-margin in the 10-seed evaluation of issue #4 (minimum ``||e1||`` at most 0.005 on the cable, final
-``||e1||`` at most 0.015 on the box, against the success tolerance 0.03):
+Task seeds from the *tuning* range (2000+, never the reporting seeds 1000+), chosen among the tasks on
+which all four laws held the target in the 12-task tuning study of issue #11
+(``scripts/evaluate.py``-style episodes over the full 15 s horizon, ``terminate_on_success=False``):
 
-* ElasticCable, seeds 1001 and 1003: every controller reaches ``||e1|| <= 0.03`` (in 89-106 steps
-  there; the test allows 250 of the 450).
-* RigidBox, seeds 1000 and 1005: every controller positions the box, servoing on to the end of the
-  15 s horizon (``terminate_on_success=False``, the evaluation protocol): final ``||e1|| <= 0.02`` and
-  ``||e1|| <= 0.03`` over the whole last second.
+* ElasticCable, seeds 2000 and 2003; RigidBox, seeds 2000 and 2001: every controller *holds* the goal
+  (inside the tolerance at the end and on 90 % of the last 2 s, :func:`shapeservo_gym.metrics.held`),
+  with a velocity component at its limit on at most 10 % of the steps after the first reach
+  (:func:`shapeservo_gym.metrics.saturation_share`; measured at most 6.8 %, FTSMC on the cable; the
+  issue's target of 5 % is a median over tasks, reported in docs/results.md), and the box ends within
+  ``BOX_FINAL_BOUND``.
 
 The first seed of each is a fast test; the second, the degenerate-input cases on a second object and
-the 10-seed acceptance check (at least one controller >= 80 % on every object) are marked slow.
+the 10-seed acceptance check are marked slow.
 The degenerate cases feed the controllers what the real env produces when things go wrong: the
 observation of an episode that ended out of view, a run in which nothing moves (zero velocity), and a
 rank-deficient Jacobian (the RigidBox's rank 3, a zero or rank-1 ``J(0)``); the action must stay a
@@ -27,27 +28,30 @@ import pytest
 import shapeservo_gym  # noqa: F401  (registers the envs)
 from baselines.controllers import CONTROLLERS
 from baselines.evaluation import run_episode
+from shapeservo_gym import metrics
 
 NAMES = list(CONTROLLERS)
 TOL = 0.03  # the env's default success tolerance
-#: Seeds on which every controller reaches the goal on ElasticCable (fast seed first).
-CABLE_SEEDS = (1001, 1003)
-#: Seeds on which every controller positions the RigidBox (fast seed first).
-BOX_SEEDS = (1000, 1005)
+#: Tuning seeds on which every controller holds the goal on ElasticCable (fast seed first).
+CABLE_SEEDS = (2000, 2003)
+#: Tuning seeds on which every controller holds the RigidBox in place (fast seed first).
+BOX_SEEDS = (2000, 2001)
 #: Bound on the final ``||e1||`` of the RigidBox.
 BOX_FINAL_BOUND = 0.02
+#: Most steps after the first reach with a velocity component at its limit, per episode.
+MAX_SATURATION = 0.10
 
 
 @pytest.fixture(scope="module")
 def cable_env():
-    env = gym.make("ShapeServo/ElasticCable-v0", terminate_on_success=True)
+    env = gym.make("ShapeServo/ElasticCable-v1", terminate_on_success=False)
     yield env
     env.close()
 
 
 @pytest.fixture(scope="module")
 def box_env():
-    env = gym.make("ShapeServo/RigidBox-v0", terminate_on_success=False)
+    env = gym.make("ShapeServo/RigidBox-v1", terminate_on_success=False)
     yield env
     env.close()
 
@@ -59,23 +63,22 @@ def _check_action(env: gym.Env, action: np.ndarray) -> None:
     assert env.action_space.contains(action)
 
 
-def _reaches_goal_on_cable(env, name, seed):
-    policy = CONTROLLERS[name].from_env(env)
-    record = run_episode(env, policy, seed, policy_name=name, max_steps=250)
-    assert record.failure is None
-    assert record.success, f"{name} seed {seed}: min ||e1|| {record.errors.min():.4f} in {record.steps} steps"
-    assert record.errors[0] > 2 * TOL  # a real task, not one that starts at the goal
-
-
-def _positions_box(env, name, seed):
+def _holds(env, name, seed):
     policy = CONTROLLERS[name].from_env(env)
     record = run_episode(env, policy, seed, policy_name=name)
     assert record.failure is None and record.steps == 450
-    assert record.errors[0] > 2 * TOL
-    last_second = record.errors[-30:]
-    assert record.errors[-1] <= BOX_FINAL_BOUND, f"{name} seed {seed}: final ||e1|| {record.errors[-1]:.4f}"
-    assert last_second.max() <= TOL, f"{name} seed {seed}: max ||e1|| over the last second {last_second.max():.4f}"
+    assert record.errors[0] > 2 * TOL  # a real task, not one that starts at the goal
+    e = record.errors
+    assert metrics.held(e, TOL, record.dt), f"{name} seed {seed}: errors over the last 2 s up to {e[-60:].max():.4f}"
+    share = metrics.saturation_share(record.velocities, env.unwrapped.velocity_limits, e, TOL)
+    assert share is not None and share <= MAX_SATURATION, f"{name} seed {seed}: saturated on {share:.0%} of the steps"
     assert np.all(np.abs(record.velocities) <= env.unwrapped.velocity_limits + 1e-9)
+    return record
+
+
+def _positions_box(env, name, seed):
+    record = _holds(env, name, seed)
+    assert record.errors[-1] <= BOX_FINAL_BOUND, f"{name} seed {seed}: final ||e1|| {record.errors[-1]:.4f}"
 
 
 def first_fast_rest_slow(seeds):
@@ -85,8 +88,8 @@ def first_fast_rest_slow(seeds):
 
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("seed", first_fast_rest_slow(CABLE_SEEDS))
-def test_reaches_goal_on_elastic_cable(cable_env, name, seed):
-    _reaches_goal_on_cable(cable_env, name, seed)
+def test_holds_goal_on_elastic_cable(cable_env, name, seed):
+    _holds(cable_env, name, seed)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -126,13 +129,13 @@ def _out_of_view(env_id, name):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_out_of_view_episode_gives_finite_action(name):
-    _out_of_view("ShapeServo/ElasticCable-v0", name)
+    _out_of_view("ShapeServo/ElasticCable-v1", name)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_out_of_view_episode_gives_finite_action_box(name):
-    _out_of_view("ShapeServo/RigidBox-v0", name)
+    _out_of_view("ShapeServo/RigidBox-v1", name)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -173,20 +176,21 @@ def test_rank_deficient_initial_jacobian_gives_finite_action(box_env, name, rank
 
 
 @pytest.mark.slow
-def test_acceptance_ten_seeds():
-    """Issue #4: on every object at least one controller succeeds on >= 80 % of the 10 task seeds.
+def test_acceptance_tuning_seeds():
+    """FTSMC *holds* the goal on at least 60 % of the 12 tuning tasks (2000-2011) of every object.
 
-    FTSMC alone, every object: the measured default is 100 % on all six (about 25 s here).
+    A regression guard, not the issue's target: measured with the defaults 83, 83, 100, 67, 75, 100 %
+    (cable, sponge, folder, beam, wallet, box); the reporting figures are in docs/results.md.
     """
     rates = {}
     for env_id in shapeservo_gym.ENV_IDS:
         env = gym.make(env_id, terminate_on_success=False)
         try:
-            successes = [
-                run_episode(env, CONTROLLERS["FTSMC"].from_env(env), seed, policy_name="FTSMC").success
-                for seed in range(1000, 1010)
+            holds = [
+                run_episode(env, CONTROLLERS["FTSMC"].from_env(env), seed, policy_name="FTSMC").held
+                for seed in range(2000, 2012)
             ]
         finally:
             env.close()
-        rates[env_id] = float(np.mean(successes))
-    assert all(rate >= 0.8 for rate in rates.values()), rates
+        rates[env_id] = float(np.mean(holds))
+    assert all(rate >= 0.6 for rate in rates.values()), rates

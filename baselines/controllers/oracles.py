@@ -1,0 +1,155 @@
+"""Privileged upper bounds for the reference controllers (SPEC section 8): *oracles*, not controllers.
+
+Both read the simulator through the unwrapped env, which no real robot can; they are marked as oracles
+in every table and excluded from rankings. They tell a controller's gap from the task's limit:
+
+- :class:`OracleJacobianServo` (``"Oracle-J"``): the visual-servoing law ``u = -k J^+ e1`` of
+  :class:`~baselines.controllers.RLS` on the env's *true* Jacobian
+  (:meth:`~shapeservo_gym.envs.ShapeServoEnv.deformation_jacobian`, quasi-static), refreshed every
+  ``refresh`` steps. No exploration. The best a Jacobian-based law can do with these features: a gap
+  between a controller and Oracle-J comes from its estimator or its law.
+- :class:`PoseServo` (``"Oracle-pose"``): drives the grippers along a straight line in pose space to the
+  goal's gripper poses (``env.unwrapped.goal.gripper_poses``), the path the goal sampler itself took
+  (projected onto the loop-closure constraint of the box and the wallet, as there), then stops. What
+  the task itself allows: a gap between Oracle-J and Oracle-pose is the features' limit (shapes they
+  cannot tell apart, local minima of ``||e1||``).
+
+Both share the controllers' output stage (uniform saturation into the limits, ``velocity_to_action``)
+and the hold band of :class:`~baselines.controllers.base.ShapeServoController` where it applies.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from baselines.controllers.base import _check_float, damped_pinv_solve
+from shapeservo_gym.actions import velocity_to_action
+from shapeservo_gym.tasks import project_to_closure
+
+__all__ = ["ORACLES", "OracleJacobianServo", "PoseServo"]
+
+
+def _saturate(u: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    ratio = float(np.max(np.abs(u) / limits))
+    return u / ratio if ratio > 1.0 else u
+
+
+class _Oracle:
+    """SB3-style ``predict`` over a privileged reference to the env (``oracle = True``)."""
+
+    oracle = True
+
+    def __init__(self, env: Any) -> None:
+        self.env = env
+        base = env.unwrapped
+        self.control_dt = float(base.control_dt)
+        self.velocity_limits = np.asarray(base.velocity_limits, dtype=np.float64)
+        self.reset()
+
+    @classmethod
+    def from_env(cls, env: Any, **kwargs: Any) -> _Oracle:
+        """Build on ``env`` (kept: the oracle reads its simulator every step)."""
+        return cls(env, **kwargs)
+
+    def reset(self) -> None:
+        """Forget the episode."""
+        self.step_count = 0
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]:
+        """``(action, state)`` for the env's current state (``observation`` gives ``e1`` only)."""
+        if episode_start is not None and bool(np.any(episode_start)):
+            self.reset()
+        s = np.asarray(observation["achieved_goal"], dtype=np.float64).reshape(-1)
+        s_d = np.asarray(observation["desired_goal"], dtype=np.float64).reshape(-1)
+        u = _saturate(self._velocity(s - s_d), self.velocity_limits)
+        self.step_count += 1
+        action = velocity_to_action(u, self.velocity_limits)
+        batched = np.ndim(observation["achieved_goal"]) == 2
+        return (action[None, :] if batched else action), state
+
+    def _velocity(self, e1: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class OracleJacobianServo(_Oracle):
+    """``u = -k L (J L)^+_damped e1`` on the env's true, quasi-static Jacobian (privileged).
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        The env being servoed (its unwrapped ``deformation_jacobian`` is called).
+    gain : float
+        ``k`` (1/s); default 2 (as :class:`~baselines.controllers.RLS`).
+    damping : float
+        Relative damping of the pseudo-inverse, as the controllers'; default 0.05.
+    refresh : int
+        Steps between two oracle calls; default 10. Each call settles 12 probe copies of the scene for
+        90 steps (about 125 ms on the cable), so the main job uses ``refresh=30``
+        (:data:`baselines.suite.ORACLE_KWARGS`).
+    hold_band : float
+        Below this ``||e1||`` the servo stops; default 0 (off: the oracle servos on to the noise floor).
+
+    """
+
+    def __init__(
+        self, env: Any, *, gain: float = 2.0, damping: float = 0.05, refresh: int = 10, hold_band: float = 0.0
+    ) -> None:
+        self.gain = _check_float(gain, "gain")
+        self.damping = _check_float(damping, "damping", strict=False)
+        if isinstance(refresh, bool) or not isinstance(refresh, int) or refresh < 1:
+            raise ValueError(f"refresh must be an int >= 1, got {refresh!r}")
+        self.refresh = refresh
+        self.hold_band = _check_float(hold_band, "hold_band", strict=False)
+        super().__init__(env)
+
+    def reset(self) -> None:
+        """Forget the episode (the Jacobian is fetched again at the next step)."""
+        super().reset()
+        self._J: np.ndarray | None = None
+
+    def _velocity(self, e1: np.ndarray) -> np.ndarray:
+        if self.hold_band and float(np.linalg.norm(e1)) <= self.hold_band:
+            return np.zeros_like(self.velocity_limits)
+        if self._J is None or self.step_count % self.refresh == 0:
+            try:
+                self._J = self.env.unwrapped.deformation_jacobian(method="quasi_static")
+            except RuntimeError:  # a probe left the view: keep the last Jacobian
+                if self._J is None:
+                    return np.zeros_like(self.velocity_limits)
+        lim = self.velocity_limits
+        return -self.gain * lim * damped_pinv_solve(self._J * lim, e1, self.damping)
+
+
+class PoseServo(_Oracle):
+    """Straight-line pose servo to the goal's gripper poses (privileged).
+
+    ``u = (p(t + dt) - p(t)) / dt`` toward the waypoint ``p + min(1, k dt) (p_goal - p)`` projected onto
+    the object's loop-closure constraint (box, wallet), then saturated uniformly: a first-order approach
+    at rate ``k`` (1/s, default 3) that becomes a constant-speed straight line whenever it saturates.
+    Angles are wrapped to the shortest turn.
+    """
+
+    def __init__(self, env: Any, *, gain: float = 3.0) -> None:
+        self.gain = _check_float(gain, "gain")
+        super().__init__(env)
+
+    def _velocity(self, e1: np.ndarray) -> np.ndarray:
+        base = self.env.unwrapped
+        poses = base.scene.gripper_poses()
+        delta = base.goal.gripper_poses - poses
+        delta[:, 2] = (delta[:, 2] + np.pi) % (2.0 * np.pi) - np.pi
+        step = delta * min(1.0, self.gain * self.control_dt)
+        # the largest step the limits allow along this direction, then onto the closure constraint
+        ratio = float(np.max(np.abs(step.reshape(6)) / (self.velocity_limits * self.control_dt)))
+        if ratio > 1.0:
+            step /= ratio
+        waypoint = project_to_closure(base.scene, poses + step)
+        return (waypoint - poses).reshape(6) / self.control_dt
+
+
+#: Oracle name -> class (privileged; marked as oracles wherever they appear).
+ORACLES: dict[str, type[_Oracle]] = {"Oracle-J": OracleJacobianServo, "Oracle-pose": PoseServo}
