@@ -1,14 +1,25 @@
 """One harness that scores any ``predict()``-style policy on fixed task seeds (SPEC section 10).
 
 A policy is anything with stable-baselines3's ``predict(observation, state=None, episode_start=None,
-deterministic=True) -> (action, state)``: the reference controllers of :mod:`baselines.controllers`
-and trained SB3 models alike. A policy that also has ``reset()`` is reset before each episode; one that
-exposes ``jacobian`` (its current 10 x 6 estimate) has it recorded and, every ``oracle_every`` steps,
-compared with the env's oracle :meth:`~shapeservo_gym.envs.ShapeServoEnv.deformation_jacobian`.
-An episode counts as a success when ``||e1|| <= success_tolerance`` at some step without a failure; with
-``terminate_on_success=False`` (the paper-style protocol of :mod:`baselines.suite`) the policy keeps
-servoing to the end of the horizon, so the decay and settling times and the IAE are measured too.
-The harness sees the env only through its public API; the policy sees only observations.
+deterministic=True) -> (action, state)``: the reference controllers of :mod:`baselines.controllers`,
+the privileged oracles of :mod:`baselines.controllers.oracles` and trained SB3 models alike. A policy
+that also has ``reset()`` is reset before each episode; one that exposes ``jacobian`` (its current
+10 x 6 estimate) has it recorded and, every ``oracle_every`` steps, compared with the env's quasi-static
+oracle :meth:`~shapeservo_gym.envs.ShapeServoEnv.deformation_jacobian` (``method="quasi_static"``).
+
+Success words are those of :mod:`shapeservo_gym.metrics` and nothing else (one definition each):
+*held* (inside the tolerance at the last step and on 90% of the last 2 s, no failure), the headline;
+*reached* (inside at some step); the last entry time; the saturation share after the first reach; the
+final contour distance to the goal and to its mirror image, and *mirror end*. With
+``terminate_on_success=False`` (the protocol of :mod:`baselines.suite`) the policy keeps servoing to the
+end of the horizon, so holding, the decay and settling times and the IAE are measured over it.
+
+Seeds: task ``i`` of an object is ``reset(seed=base + i)``. Reports use the **reporting seeds**
+(:func:`task_seeds`, 1000 and up); every default of a controller or of the protocol is chosen on the
+**tuning seeds** (:func:`tuning_seeds`, 2000 and up) only, never by looking at a reporting task.
+Policies named in :data:`baselines.controllers.oracles.ORACLES` (or with ``oracle = True``) read the
+simulator: they are marked ``oracle`` in every record and row and excluded from rankings.
+The harness sees the env only through its public API.
 """
 
 from __future__ import annotations
@@ -21,19 +32,53 @@ import numpy as np
 
 from shapeservo_gym import metrics
 
-#: The documented evaluation task seeds: task i of every object is ``reset(seed=TASK_SEED_BASE + i)``.
-TASK_SEED_BASE = 1000
+#: Reporting seeds: task i of every object in a report is ``reset(seed=REPORTING_SEED_BASE + i)``.
+REPORTING_SEED_BASE = 1000
+#: Tuning seeds: defaults (gains, filters, protocol options) are chosen on ``TUNING_SEED_BASE + i`` only.
+TUNING_SEED_BASE = 2000
+#: The name of :data:`REPORTING_SEED_BASE` before tuning seeds were kept apart.
+TASK_SEED_BASE = REPORTING_SEED_BASE
 DEFAULT_N_SEEDS = 10
+_MAX_SEEDS = TUNING_SEED_BASE - REPORTING_SEED_BASE  # the two ranges never overlap
 #: The evaluation protocol's env options: the registered env (15 s horizon), servoing on after the first
-#: success so that t_d, t_s and the IAE are measured over the whole horizon (paper Fig. 13/17).
+#: success so that holding, t_d, t_s and the IAE are measured over the whole horizon (paper Fig. 13/17).
 EVAL_ENV_KWARGS: dict[str, Any] = {"terminate_on_success": False}
 
 
+def _seeds(base: int, n: int) -> list[int]:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= _MAX_SEEDS:
+        raise ValueError(f"n must be an int in [1, {_MAX_SEEDS}], got {n!r}")
+    return [base + i for i in range(int(n))]
+
+
 def task_seeds(n: int = DEFAULT_N_SEEDS) -> list[int]:
-    """The first ``n`` fixed evaluation seeds: ``1000, 1001, ...``."""
-    if n < 1:
-        raise ValueError(f"n must be >= 1, got {n}")
-    return [TASK_SEED_BASE + i for i in range(n)]
+    """The first ``n`` reporting seeds ``1000, 1001, ...``: the tasks every report is computed on."""
+    return _seeds(REPORTING_SEED_BASE, n)
+
+
+#: The reporting seeds under the name that says what they are for.
+reporting_seeds = task_seeds
+
+
+def tuning_seeds(n: int = DEFAULT_N_SEEDS) -> list[int]:
+    """The first ``n`` tuning seeds ``2000, 2001, ...``: the only tasks defaults may be chosen on.
+
+    Disjoint from :func:`task_seeds` for any ``n`` (both are capped at 1000 seeds). Tune a controller or
+    a protocol option on these, then report on :func:`task_seeds`.
+    """
+    return _seeds(TUNING_SEED_BASE, n)
+
+
+def oracle_names() -> tuple[str, ...]:
+    """Names of the privileged policies (:data:`baselines.controllers.oracles.ORACLES`)."""
+    from baselines.controllers.oracles import ORACLES
+
+    return tuple(ORACLES)
+
+
+def is_oracle(policy: Any = None, name: str | None = None) -> bool:
+    """True for a privileged policy: its ``name`` is in ``ORACLES``, or the object has ``oracle = True``."""
+    return bool((name is not None and name in oracle_names()) or getattr(policy, "oracle", False))
 
 
 class Policy(Protocol):
@@ -52,7 +97,11 @@ class Policy(Protocol):
 
 @dataclass
 class EpisodeRecord:
-    """Per-step record of one episode: index k = 0 is the reset observation."""
+    """Per-step record of one episode: index k = 0 is the reset observation, ``steps`` control steps follow.
+
+    The success words and every other metric are computed from these arrays by
+    :func:`shapeservo_gym.metrics.summarize_episode` (:meth:`summary`), nowhere else.
+    """
 
     env_id: str
     policy: str
@@ -66,11 +115,27 @@ class EpisodeRecord:
     contour_distance: np.ndarray  #: px, (T+1,)
     contours: list[np.ndarray]  #: every ``contour_every``-th contour (px), first and last always
     goal_contour: np.ndarray
-    success: bool  #: ``||e1|| <= tolerance`` was reached at some step
     failure: str | None
-    steps: int
+    steps: int  #: T, the control steps (``len(errors) - 1``)
+    velocity_limits: np.ndarray | None = None  #: the env's limits (SI, (6,)), for the saturation share
+    oracle: bool = False  #: a privileged policy (reads the simulator): never ranked
     jacobians: np.ndarray | None = None  #: the policy's estimate after each step, (T, 10, 6)
     jacobian_error: dict[int, float] = field(default_factory=dict)  #: step -> relative error to the oracle
+
+    @property
+    def reached(self) -> bool:
+        """:func:`shapeservo_gym.metrics.reached`: ``||e1|| <= tolerance`` at some step."""
+        return metrics.reached(self.errors, self.tolerance)
+
+    @property
+    def held(self) -> bool:
+        """:func:`shapeservo_gym.metrics.held`: inside at the end and on 90% of the last 2 s, no failure."""
+        return metrics.held(self.errors, self.tolerance, self.dt, failure=self.failure)
+
+    @property
+    def success(self) -> bool:
+        """Alias of :attr:`reached`, kept for the callers written before *reached* and *held* existed."""
+        return self.reached
 
     def curves(self) -> dict[str, Any]:
         """The per-step signals the figures need (picklable, without the Jacobians)."""
@@ -82,22 +147,42 @@ class EpisodeRecord:
             "dt": self.dt,
             "tolerance": self.tolerance,
             "seed": self.seed,
+            "held": self.held,
+            "reached": self.reached,
             "success": self.success,
+            "oracle": self.oracle,
             "failure": self.failure,
             "steps": self.steps,
+            "final_contour_distance": float(self.contour_distance[-1]),
         }
 
     def summary(self) -> dict[str, Any]:
-        """The paper's indices for this episode (see :func:`shapeservo_gym.metrics.summarize_episode`)."""
-        row = metrics.summarize_episode(self.errors, self.dt, self.tolerance)
+        """One row: :func:`shapeservo_gym.metrics.summarize_episode` plus the episode's identity.
+
+        Keys: ``held``, ``reached``, ``last_entry_time``, ``saturation_share`` (with the velocity limits),
+        ``final_contour_distance``, ``mirror_distance``, ``mirror_end``, the paper's ``T_max``, ``t_d``,
+        ``t_s``, ``IAE``, ``initial_error``, ``final_error``, ``min_error``, ``steps`` (control steps),
+        ``success`` (= ``reached``), then ``env_id``, ``policy``, ``seed``, ``oracle``, ``tolerance``,
+        ``failure`` ("" if none) and ``jacobian_error`` (median over the episode of the relative error to
+        the quasi-static oracle Jacobian; NaN when not measured).
+        """
+        row = metrics.summarize_episode(
+            self.errors,
+            self.dt,
+            self.tolerance,
+            failure=self.failure,
+            final_contour=self.contours[-1],
+            goal_contour=self.goal_contour,
+            velocities=self.velocities if self.velocity_limits is not None else None,
+            velocity_limits=self.velocity_limits,
+        )
         row.update(
             env_id=self.env_id,
             policy=self.policy,
             seed=self.seed,
-            success=self.success,
+            oracle=self.oracle,
+            tolerance=self.tolerance,
             failure=self.failure or "",
-            steps=self.steps,
-            final_contour_distance=float(self.contour_distance[-1]),
             jacobian_error=(
                 float(np.median(list(self.jacobian_error.values()))) if self.jacobian_error else float("nan")
             ),
@@ -115,7 +200,12 @@ def run_episode(
     oracle_every: int = 0,
     max_steps: int | None = None,
 ) -> EpisodeRecord:
-    """Run one episode of ``policy`` on ``env`` from ``reset(seed=seed)`` and record it."""
+    """Run one episode of ``policy`` on ``env`` from ``reset(seed=seed)`` and record it.
+
+    ``oracle_every`` > 0: every that many steps, a policy with a ``jacobian`` estimate is compared with
+    ``env.unwrapped.deformation_jacobian(method="quasi_static")`` (12 settled probe copies of the scene,
+    about 35 ms, so keep it sparse). The record is marked ``oracle`` when :func:`is_oracle` says so.
+    """
     if contour_every < 1:
         raise ValueError(f"contour_every must be >= 1, got {contour_every}")
     if oracle_every < 0:
@@ -144,11 +234,17 @@ def run_episode(
         if has_jacobian:
             jacobians.append(np.array(policy.jacobian, dtype=np.float64))
             if oracle_every and k % oracle_every == 0 and info["failure"] is None:
-                jac_err[k] = metrics.relative_jacobian_error(jacobians[-1], unwrapped.deformation_jacobian())
+                try:
+                    true_j = unwrapped.deformation_jacobian(method="quasi_static")
+                except RuntimeError:  # a probe left the view: no oracle at this step
+                    true_j = None
+                if true_j is not None:
+                    jac_err[k] = metrics.relative_jacobian_error(jacobians[-1], true_j)
         if max_steps is not None and k >= max_steps:
             break
     if k % contour_every:
         contours.append(info["contour"])
+    limits = getattr(unwrapped, "velocity_limits", None)
     return EpisodeRecord(
         env_id=env.spec.id if env.spec else type(unwrapped).__name__,
         policy=policy_name,
@@ -162,9 +258,10 @@ def run_episode(
         contour_distance=np.array(dists),
         contours=contours,
         goal_contour=info["goal_contour"],
-        success=bool(np.any(np.array(errors) <= unwrapped.success_tolerance)) and info["failure"] is None,
         failure=info["failure"],
         steps=k,
+        velocity_limits=None if limits is None else np.asarray(limits, dtype=np.float64),
+        oracle=is_oracle(policy, policy_name),
         jacobians=np.array(jacobians) if jacobians else None,
         jacobian_error=jac_err,
     )
@@ -179,7 +276,7 @@ def evaluate(
     env_kwargs: dict[str, Any] | None = None,
     **episode_kwargs: Any,
 ) -> list[EpisodeRecord]:
-    """Score ``policy`` on ``env_id`` over ``seeds`` (default :func:`task_seeds`)."""
+    """Score ``policy`` on ``env_id`` over ``seeds`` (default :func:`task_seeds`, the reporting seeds)."""
     env = gym.make(env_id, **(env_kwargs or {}))
     try:
         return [

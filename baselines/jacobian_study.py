@@ -5,7 +5,12 @@ exploratory initialisation (Algorithm 1 line 2, identical for all four), the vel
 (``controller.observe``) and only the estimate runs. Scored per step: ``T1 = ||s - s_hat||`` with
 ``s_hat`` integrated from ``J_hat u`` (eq40-41, restarted at the end of the initialisation),
 ``||e2|| = ||(s_{k+1} - s_k)/dt - J_hat u_k||`` (unfiltered), and every ``oracle_every`` steps the
-relative error ``||J_hat - J_true||_F / ||J_true||_F`` against the environment's oracle.
+relative error ``||J_hat - J_true||_F / ||J_true||_F`` against the environment's oracle
+(``deformation_jacobian(method="quasi_static")`` by default: probes settled before they are read).
+
+:func:`oracle_repeatability` measures how well that oracle is defined: on a few task starts per object
+(and the same states after ``moving_steps`` of the prescribed motion) it compares the quasi-static oracle
+between two probe sizes and two settle lengths, and against the one-step ``"dynamic"`` oracle.
 """
 
 from __future__ import annotations
@@ -34,13 +39,18 @@ def prescribed_velocity(t: float, limits: np.ndarray) -> np.ndarray:
 
 
 def run_study(
-    env_id: str = "ShapeServo/ElasticCable-v0",
+    env_id: str = "ShapeServo/ElasticCable-v1",
     seed: int = 0,
     duration: float = 12.0,
     oracle_every: int = 10,
     controllers: list[str] | None = None,
+    oracle_method: str = "quasi_static",
 ) -> dict[str, dict[str, Any]]:
-    """Run every estimator on the same prescribed trajectory; return per-method curves."""
+    """Run every estimator on the same prescribed trajectory; return per-method curves.
+
+    ``oracle_method`` is passed to ``deformation_jacobian(method=...)`` (its other arguments at their
+    defaults) for the relative Jacobian error.
+    """
     out = {}
     for name in controllers or list(CONTROLLERS):
         env = gym.make(env_id, max_episode_steps=1_000_000)
@@ -63,7 +73,8 @@ def run_study(
             vels.append(info["velocity"])
             feats.append(obs["achieved_goal"].astype(np.float64))
             if k % oracle_every == 0:
-                rel_err.append(metrics.relative_jacobian_error(jacs[-1], unwrapped.deformation_jacobian()))
+                oracle = unwrapped.deformation_jacobian(method=oracle_method)
+                rel_err.append(metrics.relative_jacobian_error(jacs[-1], oracle))
                 times.append(k * dt)
             if info["failure"] is not None:
                 raise RuntimeError(f"{name}: the prescribed motion failed ({info['failure']})")
@@ -104,7 +115,7 @@ def plot_curves(curves: dict[str, dict[str, Any]], env_id: str, path: Path) -> N
         axes[2].plot(c["oracle_t"], c["rel_error"], "o-", ms=3, label=name, color=color)
     axes[0].set_title("T1 = ||s - s_hat|| (eq40)")
     axes[1].set_title("||e2|| (0.5 s moving average)")
-    axes[2].set_title("||J_hat - J_true||_F / ||J_true||_F")
+    axes[2].set_title("||J_hat - J_true||_F / ||J_true||_F (quasi-static oracle)")
     for ax in axes:
         ax.set_xlabel("time after initialisation (s)")
         ax.legend(fontsize=8)
@@ -112,3 +123,84 @@ def plot_curves(curves: dict[str, dict[str, Any]], env_id: str, path: Path) -> N
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+#: Comparisons of :func:`oracle_repeatability`: (key, Markdown header).
+REPEATABILITY_COLUMNS = (
+    ("probe", "probe 0.5 vs 1 mm"),
+    ("probe_pose", "probe, s8-s10 only"),
+    ("settle", "settle 90 vs 180 steps"),
+    ("dynamic", "dynamic vs quasi-static"),
+)
+
+
+def oracle_repeatability(
+    env_id: str,
+    seeds: list[int] | tuple[int, ...] = (1000, 1001, 1002, 1003, 1004),
+    *,
+    moving_steps: int = 30,
+    small_delta: float = 0.25,
+    long_settle: int = 180,
+) -> dict[str, Any]:
+    """Relative Frobenius differences between versions of the oracle Jacobian, on task starts of ``env_id``.
+
+    For each seed the env is reset (a task start) and, if ``moving_steps > 0``, also measured again after
+    ``moving_steps`` control steps of :func:`prescribed_velocity` (a moving object, as in
+    :func:`run_study`). At each state, with ``J = deformation_jacobian(method="quasi_static")`` (its
+    defaults: ``delta=0.5``, ``steps=1``, ``settle_steps=90``) and
+    ``rel(A, B) = metrics.relative_jacobian_error(A, B)``:
+
+    * ``probe``: ``rel(J(delta=small_delta), J)`` (a probe of half the size by default), and
+      ``probe_pose`` the same on the pose rows s8..s10 only;
+    * ``settle``: ``rel(J, J(settle_steps=long_settle))``;
+    * ``dynamic``: ``rel(deformation_jacobian(), J)``, the default one-step dynamic oracle.
+
+    Returns ``{"states": n, "skipped": m, key: array of n values}``; a state whose probe leaves the view
+    or fails (``RuntimeError``) is skipped and counted.
+    """
+    env = gym.make(env_id)
+    unwrapped = env.unwrapped
+    rows: dict[str, list[float]] = {key: [] for key, _ in REPEATABILITY_COLUMNS}
+    skipped = 0
+    rel = metrics.relative_jacobian_error
+    for seed in seeds:
+        env.reset(seed=int(seed))
+        for phase in ("start", "moving") if moving_steps > 0 else ("start",):
+            if phase == "moving":
+                dt, limits = unwrapped.control_dt, unwrapped.velocity_limits
+                for k in range(moving_steps):
+                    env.step(unwrapped.velocity_to_action(prescribed_velocity(k * dt, limits)))
+            try:
+                ref = unwrapped.deformation_jacobian(method="quasi_static")
+                small = unwrapped.deformation_jacobian(small_delta, method="quasi_static")
+                longer = unwrapped.deformation_jacobian(method="quasi_static", settle_steps=long_settle)
+                dynamic = unwrapped.deformation_jacobian()
+            except RuntimeError:
+                skipped += 1
+                continue
+            rows["probe"].append(rel(small, ref))
+            rows["probe_pose"].append(rel(small[7:], ref[7:]))
+            rows["settle"].append(rel(ref, longer))
+            rows["dynamic"].append(rel(dynamic, ref))
+    env.close()
+    out: dict[str, Any] = {key: np.array(values) for key, values in rows.items()}
+    out["states"] = len(rows["probe"])
+    out["skipped"] = skipped
+    return out
+
+
+def repeatability_table(results: dict[str, dict[str, Any]]) -> str:
+    """Markdown, one row per object: median (max) of each :func:`oracle_repeatability` comparison."""
+    header = " | ".join(title for _, title in REPEATABILITY_COLUMNS)
+    lines = [
+        f"| object | states | {header} |",
+        "|---|---|" + "---|" * len(REPEATABILITY_COLUMNS),
+    ]
+    for name, res in results.items():
+        cells = [
+            f"{np.median(res[key]):.3f} ({np.max(res[key]):.3f})" if res["states"] else "-"
+            for key, _ in REPEATABILITY_COLUMNS
+        ]
+        states = f"{res['states']}" + (f" ({res['skipped']} skipped)" if res["skipped"] else "")
+        lines.append(f"| {name} | {states} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

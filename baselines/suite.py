@@ -1,17 +1,52 @@
-"""The project's main job: objects x controllers x seeds, scored and written to a results folder.
+"""The project's main job: conditions x objects x policies x seeds, scored and written to a results folder.
 
-``run_evaluation`` runs every (object, controller, seed) episode through
-:func:`baselines.evaluation.run_episode` in a process pool, then writes ``metrics.csv``, one Markdown
-table per object, the figures, and optionally a ``results.md`` report (as ``docs/results.md``).
+``run_evaluation`` runs every (condition, object, policy, seed) episode as one job of a process pool
+through :func:`baselines.evaluation.run_episode`, then writes ``metrics.csv`` (one row per episode, with
+its ``condition``, ``difficulty`` and ``features`` columns), one Markdown file of tables per object, the
+figures, ``run.json`` and optionally the ``results.md`` report (as ``docs/results.md``).
+
+The conditions (:data:`CONDITIONS`, selected on the command line by ``--difficulties`` and ``--features``):
+
+==============  ===============  ========================  ===============================================
+condition       goal difficulty  features                  policies
+==============  ===============  ========================  ===============================================
+``default``     ``"default"``    ``"moments"`` (paper)     the four controllers, the two oracles;
+                                                           the controllers' Jacobian error
+``hard``        ``"hard"``       ``"moments"``             the four controllers, the two oracles
+``reflection``  ``"default"``    ``"moments_reflection"``  the four controllers (the mirror-end comparison)
+==============  ===============  ========================  ===============================================
+
+Seeds: the reporting seeds ``1000 ..`` (:func:`baselines.evaluation.task_seeds`), 30 per object by default;
+every default was chosen on the tuning seeds ``2000 ..`` only. All policies of a condition run on the same
+tasks, so the report compares them paired (:mod:`baselines.statistics`).
+
+Time budget: the default main job must stay under 10 minutes on the project's 2-core VM. Measured there on
+a quiet host (CPU seconds per episode, medians of a ``--seeds 2`` run, reset and metrics included): a
+controller 0.36-0.38 s; a controller whose Jacobian estimate is compared with the quasi-static oracle every
+90 steps 0.76-0.85 s (one oracle call, 12 scene copies settled 18 control steps each, about 85 ms);
+Oracle-J 1.45 s with ``refresh=30`` (about 4 s with its default 10); Oracle-pose 0.30-0.35 s. All of it on
+30 seeds would take about 11 minutes before the Jacobian error is even counted, so by default:
+
+* the oracles run on the first :data:`DEFAULT_ORACLE_SEEDS` = 10 reporting seeds of each object (the
+  controllers' tasks: the comparisons stay paired), Oracle-J with ``refresh=30`` (:data:`ORACLE_KWARGS`);
+* the controllers' Jacobian error is measured on the ``default`` condition only, on those 10 seeds, every
+  :data:`DEFAULT_ORACLE_EVERY` = 150 steps (at 5, 10 and 15 s);
+* the expensive jobs are queued first so that the pool's tail is short.
+
+That is about 1,080 CPU seconds, 9-9.5 minutes on the two cores with the figures; the host's speed varies by a
+factor of about 3 from hour to hour (README, Speed), so a busy host can exceed it.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import time
+from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,30 +55,106 @@ import numpy as np
 from tqdm import tqdm
 
 import shapeservo_gym
-from baselines import reporting
+from baselines import reporting, statistics
 from baselines.controllers import CONTROLLERS
-from baselines.evaluation import EVAL_ENV_KWARGS, run_episode, task_seeds
-from shapeservo_gym import object_name
+from baselines.controllers.oracles import ORACLES
+from baselines.evaluation import EVAL_ENV_KWARGS, TUNING_SEED_BASE, run_episode, task_seeds
+from shapeservo_gym import metrics, object_name
 
-PAPER_RANKING = ("FTSMC", "LSMC", "RLS", "LKF")
+#: Reporting tasks per object in the main job (seeds 1000-1029).
+DEFAULT_N_SEEDS = 30
+#: Steps between two comparisons of a controller's Jacobian estimate with the quasi-static oracle.
+DEFAULT_ORACLE_EVERY = 150
+#: The oracles run on the first this many reporting seeds of each object (the controllers' tasks, so
+#: they stay paired): the time budget (see the module doc).
+DEFAULT_ORACLE_SEEDS = 10
+#: Options of the oracles in the suite. Oracle-J refreshes its quasi-static Jacobian every 30 steps
+#: (1 s) instead of its default 10: on the tuning seeds 2000-2002 of the six objects (default goals) both
+#: held 17 of 18 tasks with similar final contour distances, at 2.2-3.0x less CPU time.
+ORACLE_KWARGS: dict[str, dict[str, Any]] = {"Oracle-J": {"refresh": 30}}
 
 
-def _episode_job(job: tuple[str, str, int, int]) -> dict[str, Any]:
-    env_id, name, seed, oracle_every = job
-    env = gym.make(env_id, **EVAL_ENV_KWARGS)
-    policy = CONTROLLERS[name].from_env(env)
-    t0 = time.perf_counter()
-    record = run_episode(env, policy, seed, policy_name=name, oracle_every=oracle_every)
-    wall = time.perf_counter() - t0
-    env.close()
+@dataclass(frozen=True)
+class Condition:
+    """One evaluation condition: env options (goal difficulty, feature set) and who runs on it."""
+
+    name: str
+    difficulty: str  #: the env's ``goal_difficulty``
+    features: str  #: the env's ``features``
+    oracles: bool  #: the oracles run on it too
+    jacobian_error: bool  #: the controllers' Jacobian error is measured on it (costly: oracle calls)
+    description: str
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """The env's keyword arguments: :data:`EVAL_ENV_KWARGS` plus difficulty and features."""
+        return {**EVAL_ENV_KWARGS, "goal_difficulty": self.difficulty, "features": self.features}
+
+
+#: The main job's conditions, in report order.
+CONDITIONS: tuple[Condition, ...] = (
+    Condition("default", "default", "moments", True, True, "default goals, the paper's features"),
+    Condition("hard", "hard", "moments", True, False, "hard goals (larger displacements), the paper's features"),
+    Condition(
+        "reflection", "default", "moments_reflection", False, False,
+        "default goals, reflection-aware features (signed phi_7)",
+    ),
+)
+DIFFICULTIES = tuple(dict.fromkeys(c.difficulty for c in CONDITIONS))
+FEATURE_SETS = tuple(dict.fromkeys(c.features for c in CONDITIONS))
+
+
+def select_conditions(difficulties: list[str] | None = None, features: list[str] | None = None) -> list[Condition]:
+    """The conditions whose difficulty is in ``difficulties`` and feature set in ``features`` (None: all)."""
+    for given, known, what in ((difficulties, DIFFICULTIES, "difficulty"), (features, FEATURE_SETS, "feature set")):
+        unknown = sorted(set(given or ()) - set(known))
+        if unknown:
+            raise ValueError(f"unknown {what}(s) {unknown}; known: {list(known)}")
+    out = [
+        c for c in CONDITIONS
+        if (difficulties is None or c.difficulty in difficulties) and (features is None or c.features in features)
+    ]
+    if not out:
+        raise ValueError(f"no condition has difficulty in {difficulties} and features in {features}")
+    return out
+
+
+def make_policy(name: str, env: gym.Env) -> Any:
+    """A controller (:data:`CONTROLLERS`) or an oracle (:data:`ORACLES`) built on ``env``."""
+    if name in CONTROLLERS:
+        return CONTROLLERS[name].from_env(env)
+    if name in ORACLES:
+        return ORACLES[name].from_env(env, **ORACLE_KWARGS.get(name, {}))
+    raise ValueError(f"unknown policy {name!r}; known: {sorted(CONTROLLERS) + sorted(ORACLES)}")
+
+
+def _episode_job(job: tuple) -> dict[str, Any]:
+    cond, env_id, name, seed, oracle_every, keep_curves, max_steps = job
+    t0, c0 = time.perf_counter(), time.process_time()
+    env = gym.make(env_id, **cond.env_kwargs())
+    try:
+        policy = make_policy(name, env)
+        record = run_episode(env, policy, seed, policy_name=name, oracle_every=oracle_every, max_steps=max_steps)
+    finally:
+        env.close()
     row = record.summary()
-    row["wall_s"] = wall
-    return {"row": row, "curves": record.curves()}
+    row.update(
+        condition=cond.name,
+        difficulty=cond.difficulty,
+        features=cond.features,
+        object=object_name(env_id),
+        wall_s=time.perf_counter() - t0,
+        cpu_s=time.process_time() - c0,
+    )
+    return {"row": row, "curves": record.curves() if keep_curves else None}
 
 
-def feature_motion(env_id: str = "ShapeServo/ElasticCable-v0", n_shapes: int = 100, seed: int = 0) -> np.ndarray:
+#: Relative cost of a job per policy, to queue the expensive ones first (measured, see the module doc).
+_COST = {"Oracle-J": 4.0}
+
+
+def feature_motion(env_id: str = "ElasticCable", n_shapes: int = 100, seed: int = 0) -> np.ndarray:
     """Features of ``n_shapes`` shapes along a slow continuous two-gripper motion (paper Sect. VI-A)."""
-    env = gym.make(env_id, max_episode_steps=100_000)
+    env = gym.make(shapeservo_gym.resolve_env_id(env_id), max_episode_steps=100_000)
     env.reset(seed=seed)
     feats = []
     for k in range(n_shapes * 3):
@@ -76,165 +187,506 @@ def embed(features: np.ndarray, seed: int = 0) -> tuple[np.ndarray, str]:
     return TSNE(n_components=2, perplexity=perplexity, random_state=seed, init="pca").fit_transform(features), "t-SNE"
 
 
-def ranking_text(stats: dict, objects: list[str], policies: list[str]) -> str:
-    """Compare the measured ranking (by mean IAE, then success) with the paper's claim."""
-    lines = [
-        "| object | ranking by mean IAE (best first) | best success rate | paper's order holds |",
-        "|---|---|---|---|",
-    ]
-    holds = 0
-    for env_id in objects:
-        present = [p for p in policies if (env_id, p) in stats]
-        order = sorted(present, key=lambda p: stats[(env_id, p)]["IAE"][0])
-        top = max(stats[(env_id, p)]["success"][0] for p in present)
-        best = ", ".join(p for p in present if stats[(env_id, p)]["success"][0] == top)
-        paper = [p for p in PAPER_RANKING if p in present]
-        top_two = order[:2] == paper[:2]
-        holds += top_two
-        lines.append(
-            f"| {object_name(env_id)} | {' < '.join(order)} | {best} "
-            f"({top:.0%}) | {'yes' if top_two else 'no'} |"
-        )
-    lines.append("")
-    lines.append(f"The paper's top two (FTSMC best, LSMC second, by IAE) hold on {holds} of {len(objects)} objects.")
-    ranks = {p: [] for p in policies}
-    for env_id in objects:
-        present = [p for p in policies if (env_id, p) in stats]
-        for r, p in enumerate(sorted(present, key=lambda p: stats[(env_id, p)]["IAE"][0]), start=1):
-            ranks[p].append(r)
-    mean_rank = {p: float(np.mean(r)) for p, r in ranks.items() if r}
-    success = {p: float(np.mean([stats[(e, p)]["success"][0] for e in objects if (e, p) in stats])) for p in mean_rank}
-    order = sorted(mean_rank, key=mean_rank.get)
-    lines.append("")
-    lines.append(
-        "Mean IAE rank over the objects (1 = best) and mean success rate: "
-        + ", ".join(f"{p} {mean_rank[p]:.2f} ({success[p]:.0%})" for p in order)
-        + "."
-    )
-    if {"RLS", "LKF"} <= set(mean_rank):
-        iae = {p: np.mean([stats[(e, p)]["IAE"][0] for e in objects if (e, p) in stats]) for p in ("RLS", "LKF")}
-        gap = abs(iae["RLS"] - iae["LKF"]) / max(iae["RLS"], iae["LKF"])
-        lines.append(f"RLS and LKF differ by {gap:.0%} in mean IAE over the objects.")
-    verdict = "reproduces" if order[:2] == [p for p in PAPER_RANKING if p in mean_rank][:2] else "does not reproduce"
-    lines.append(f"On mean rank the paper's ordering (FTSMC, then LSMC, then RLS and LKF alike) {verdict} here.")
-    return "\n".join(lines)
-
-
-def discussion(stats: dict, objects: list[str], policies: list[str]) -> str:
-    """Reading of the ranking; every number in it comes from ``stats``."""
-    success = {p: float(np.mean([stats[(e, p)]["success"][0] for e in objects if (e, p) in stats])) for p in policies}
-    iae = {p: float(np.mean([stats[(e, p)]["IAE"][0] for e in objects if (e, p) in stats])) for p in policies}
-    best_success = max(success, key=success.get)
-    best_iae = min(iae, key=iae.get)
-    return (
-        "Reading the numbers. All four methods share the exploratory Jacobian initialisation (identical motions, "
-        "counted in T_max, t_d and the IAE), the derivative filters and the damped pseudo-inverse, so the "
-        "differences come from the laws and the estimators alone. The paper's claim concerns convergence speed; "
-        "here the log-Hu features carry image noise (0.002-0.008, see the README) and the box and the wallet have "
-        "grasp-constrained directions, so robustness to a poor Jacobian estimate decides as much as the rate. "
-        f"The most robust method is {best_success} (mean success {success[best_success]:.0%} over the objects); "
-        f"the lowest mean IAE is {best_iae}'s ({iae[best_iae]:.3f}). The IAE integrates the whole 15 s horizon, "
-        "including the shared exploration and whatever chatter follows the first success, so it separates the "
-        "methods less than the success rate and T_max do. The Jacobian errors against the oracle are large for "
-        "every method: the oracle is a one-step central difference of a dynamic, damped object (a probe over "
-        "several steps gives a different matrix) and the s1..s7 rows of the log-Hu features are steep and "
-        "noisy, so that column is a coarse comparison between estimators rather than an absolute accuracy."
-    )
-
-
 def run_evaluation(
     out: Path,
     objects: list[str] | None = None,
     controllers: list[str] | None = None,
-    n_seeds: int = 10,
+    n_seeds: int = DEFAULT_N_SEEDS,
     workers: int | None = None,
-    oracle_every: int = 30,
+    oracle_every: int = DEFAULT_ORACLE_EVERY,
     report: Path | None = None,
     progress: bool = True,
+    *,
+    oracles: list[str] | None = None,
+    difficulties: list[str] | None = None,
+    features: list[str] | None = None,
+    max_steps: int | None = None,
+    oracle_seeds: int = DEFAULT_ORACLE_SEEDS,
+    command: str | None = None,
 ) -> dict[str, Any]:
-    """Run the suite and write ``out/``; return ``{"rows": ..., "stats": ..., "wall_s": ...}``."""
+    """Run the suite and write ``out/``; return ``{"rows", "stats", "wall_s", "conditions"}``.
+
+    ``objects``: env ids (default all six); ``controllers``, ``oracles``: names (default all; ``[]``: none);
+    ``difficulties``, ``features``: select :data:`CONDITIONS`; ``oracle_every``: Jacobian-error cadence on
+    the conditions that measure it, on the oracles' seeds (0: never); ``max_steps``: cut episodes short
+    (smoke tests only: held, t_s and the IAE then mean little); ``oracle_seeds``: the oracles run on the
+    first that many of the ``n_seeds`` reporting seeds. ``stats`` maps a condition name to :func:`reporting.aggregate`.
+    """
     objects = objects or list(shapeservo_gym.ENV_IDS)
-    controllers = controllers or list(CONTROLLERS)
-    unknown = sorted(set(controllers) - set(CONTROLLERS))
-    if unknown:
-        raise ValueError(f"unknown controller(s) {unknown}; known: {sorted(CONTROLLERS)}")
+    controllers = list(CONTROLLERS) if controllers is None else list(controllers)
+    oracles = list(ORACLES) if oracles is None else list(oracles)
+    for names, known, what in ((controllers, CONTROLLERS, "controller"), (oracles, ORACLES, "oracle")):
+        unknown = sorted(set(names) - set(known))
+        if unknown:
+            raise ValueError(f"unknown {what}(s) {unknown}; known: {sorted(known)}")
+    if not controllers and not oracles:
+        raise ValueError("nothing to run: no controller and no oracle")
     for env_id in objects:
         gym.spec(env_id)
+    conditions = select_conditions(difficulties, features)
     seeds = task_seeds(n_seeds)
-    jobs = [(env_id, name, seed, oracle_every) for env_id in objects for name in controllers for seed in seeds]
+    if isinstance(oracle_seeds, bool) or not isinstance(oracle_seeds, int) or oracle_seeds < 1:
+        raise ValueError(f"oracle_seeds must be an int >= 1, got {oracle_seeds!r}")
+    oracle_seed_set = set(seeds[:oracle_seeds])
+    jobs = [
+        (cond, env_id, name, seed, oracle_every if cond.jacobian_error and seed in oracle_seed_set else 0,
+         seed == seeds[0], max_steps)
+        for cond in conditions
+        for env_id in objects
+        for name in controllers + (oracles if cond.oracles else [])
+        for seed in seeds
+        if name not in ORACLES or seed in oracle_seed_set
+    ]
+    jobs.sort(key=lambda j: -_COST.get(j[2], 1.0))  # stable: the expensive jobs first, then the given order
     workers = workers or os.cpu_count() or 1
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    results = []
     with ProcessPoolExecutor(max_workers=workers) as pool:
         iterator = pool.map(_episode_job, jobs, chunksize=1)
-        for res in tqdm(iterator, total=len(jobs), desc="episodes", disable=not progress):
-            results.append(res)
+        results = list(tqdm(iterator, total=len(jobs), desc="episodes", disable=not progress))
     wall = time.perf_counter() - t0
+    rank = {x: i for i, x in enumerate([c.name for c in conditions] + objects + controllers + oracles)}
+    results.sort(key=lambda r: (rank[r["row"]["condition"]], rank[r["row"]["env_id"]], rank[r["row"]["policy"]],
+                                r["row"]["seed"]))
     rows = [r["row"] for r in results]
     reporting.write_csv(rows, out / "metrics.csv")
-    stats = reporting.aggregate(rows)
-    tables = {}
-    for env_id in objects:
-        name = object_name(env_id)
-        tables[env_id] = reporting.markdown_table(env_id, stats, controllers)
-        (out / f"table_{name}.md").write_text(f"### {env_id}\n\n{tables[env_id]}\n")
-        episodes = {
-            r["row"]["policy"]: r["curves"]
-            for r in results
-            if r["row"]["env_id"] == env_id and r["row"]["seed"] == seeds[0]
-        }
-        reporting.plot_error_curves(env_id, episodes, out / f"errors_{name}.png")
-        reporting.plot_contour_trajectories(env_id, episodes, out / f"contours_{name}.png")
+    stats, tables = _write_figures_and_tables(out, results, objects, controllers, oracles, conditions)
+    meta = {
+        "wall_s": wall,
+        "workers": workers,
+        "n_seeds": n_seeds,
+        "seeds": seeds,
+        "tuning_seed_base": TUNING_SEED_BASE,
+        "machine": machine(),
+        "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "episodes": len(rows),
+        "conditions": [c.name for c in conditions],
+        "oracle_every": oracle_every,
+        "oracle_seeds": sorted(oracle_seed_set),
+        "oracle_kwargs": {o: ORACLE_KWARGS.get(o, {}) for o in oracles},
+        "max_steps": max_steps,
+        "command": command,
+        "timing": timing(rows),
+    }
+    (out / "run.json").write_text(json.dumps(meta, indent=2))
+    if report is not None:
+        write_report(report, out, objects, controllers, oracles, conditions, rows, stats, tables, meta)
+    return {"rows": rows, "stats": stats, "wall_s": wall, "conditions": [c.name for c in conditions]}
+
+
+def _write_figures_and_tables(out, results, objects, controllers, oracles, conditions):
+    """Per-object tables and the figures; returns (stats per condition, tables per condition and env id)."""
+    rows = [r["row"] for r in results]
+    by_cond = {c.name: [r for r in rows if r["condition"] == c.name] for c in conditions}
+    stats = {name: reporting.aggregate(cond_rows) for name, cond_rows in by_cond.items()}
+    names = [object_name(e) for e in objects]
+    curves: dict[str, dict[str, dict[str, dict]]] = {c.name: {n: {} for n in names} for c in conditions}
+    for r in results:
+        if r["curves"] is not None:
+            curves[r["row"]["condition"]][r["row"]["object"]][r["row"]["policy"]] = r["curves"]
+    tables: dict[str, dict[str, str]] = {c.name: {} for c in conditions}
+    for env_id, name in zip(objects, names):
+        parts = []
+        for cond in conditions:
+            policies = controllers + (oracles if cond.oracles else [])
+            tables[cond.name][env_id] = reporting.markdown_table(env_id, stats[cond.name], policies)
+            parts += [f"### {env_id}: {cond.name} ({cond.description})", "", tables[cond.name][env_id], ""]
+        (out / f"table_{name}.md").write_text("\n".join(parts))
+        first = conditions[0].name
+        reporting.plot_error_curves(env_id, curves[first][name], out / f"errors_{name}.png")
+        reporting.plot_contour_trajectories(env_id, curves[first][name], out / f"contours_{name}.png")
+    for cond in conditions:
+        policies = controllers + (oracles if cond.oracles else [])
+        label = f"{cond.name}: {cond.description}"
+        reporting.plot_held_and_distance(by_cond[cond.name], names, policies, out / f"held_{cond.name}.png", label)
+        reporting.plot_final_contours(curves[cond.name], out / f"final_contours_{cond.name}.png", label, mirror=True)
     feats = feature_motion()
     embedding, method = embed(feats)
     reporting.plot_feature_profiles(feats, embedding, method, out / "feature_profiles.png")
-    meta = {"wall_s": wall, "workers": workers, "n_seeds": n_seeds, "seeds": seeds, "machine": machine()}
-    (out / "run.json").write_text(json.dumps(meta, indent=2))
-    if report is not None:
-        write_report(report, out, objects, controllers, stats, tables, meta)
-    return {"rows": rows, "stats": stats, "wall_s": wall}
+    return stats, tables
+
+
+def timing(rows: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
+    """Condition -> policy -> episodes, median and total wall and CPU seconds per episode (one worker)."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for r in rows:
+        groups[(r["condition"], r["policy"])].append(r)
+    out: dict[str, dict[str, dict[str, float]]] = defaultdict(dict)
+    for (cond, policy), g in groups.items():
+        wall = np.array([r["wall_s"] for r in g])
+        cpu = np.array([r["cpu_s"] for r in g])
+        out[cond][policy] = {
+            "episodes": len(g),
+            "median_wall_s": float(np.median(wall)),
+            "median_cpu_s": float(np.median(cpu)),
+            "total_cpu_s": float(cpu.sum()),
+        }
+    return dict(out)
 
 
 def machine() -> str:
-    """A one-line description of this machine."""
+    """A one-line description of this machine: CPU model (where Linux says it), cores, Python."""
     impl = f"{platform.python_implementation()} {platform.python_version()}"
-    return f"{platform.machine()}, {os.cpu_count()} cores, {impl}"
+    cpu = platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = f"{line.split(':', 1)[1].strip()} ({platform.machine()})"
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, {impl}"
 
 
-def write_report(path: Path, out: Path, objects, controllers, stats, tables, meta) -> None:
-    """``results.md``: the six tables, the main figures and the ranking against the paper."""
-    rel = os.path.relpath(out, path.parent)
+# ---------------------------------------------------------------------- the written report
+def _rate_cell(group: list[dict[str, Any]], key: str) -> str:
+    vals = reporting._finite([r.get(key) for r in group])
+    return "—" if not len(vals) else f"{vals.mean():.0%} ({int(vals.sum())}/{len(vals)})"
+
+
+def held_overview(rows: list[dict[str, Any]], names: list[str], policies: list[str]) -> str:
+    """Held rate (count) per policy (rows, oracles † last) and object (columns), and over all objects."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for r in rows:
+        groups[(r["object"], r["policy"])].append(r)
+        groups[("all", r["policy"])].append(r)
+    oracles = {p for p in policies if any(reporting.is_oracle_row(r) for r in groups.get(("all", p), []))}
+    lines = ["| policy | " + " | ".join(names) + " | all |", "|" + "---|" * (len(names) + 2)]
+    for p in reporting.order_policies([p for p in policies if ("all", p) in groups], oracles):
+        cells = [_rate_cell(groups.get((n, p), []), "held") for n in names + ["all"]]
+        lines.append(f"| {reporting.policy_label(p, p in oracles)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+PAIRS = (("FTSMC", "LSMC"), ("FTSMC", "RLS"), ("FTSMC", "LKF"), ("LSMC", "RLS"), ("LSMC", "LKF"), ("RLS", "LKF"))
+
+
+def pairwise_table(rows: list[dict[str, Any]], controllers: list[str], seed: int = 0) -> str:
+    """Paired differences A - B (mean [95% CI] (pairs)) of held, IAE, t_d, t_s for the paper's pairs."""
+    lines = [
+        "| A - B | held rate | IAE | t_d (s) | t_s (s) |",
+        "|---|---|---|---|---|",
+    ]
+    for a, b in PAIRS:
+        if a not in controllers or b not in controllers:
+            continue
+        cells = []
+        for m in statistics.COMPARED_METRICS:
+            d = statistics.compare_policies(rows, a, b, m, seed=seed)
+            cells.append(d.text("{:+.0%}" if m == "held" else "{:+.3f}"))
+        lines.append(f"| {a} - {b} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def claims_section(rows: list[dict[str, Any]], difficulty: str, controllers: list[str]) -> list[str]:
+    """The claims table of one difficulty (paper's features), then the pairwise differences."""
+    sel = [r for r in rows if r["difficulty"] == difficulty and r["features"] == "moments"
+           and r["policy"] in controllers]
+    if not sel:
+        return []
+    verdicts = statistics.claim_verdicts(sel)
+    n_tasks = len({(r["env_id"], r["seed"]) for r in sel})
     parts = [
-        "# Results: reference controllers on the six objects",
+        f"### {difficulty} goals",
         "",
-        f"Generated by `python scripts/evaluate.py --seeds {meta['n_seeds']} --out {out} --report {path}` "
-        f"on {meta['machine']}, {meta['n_seeds']} task seeds per object (seeds {meta['seeds'][0]}-"
-        f"{meta['seeds'][-1]}), wall time {meta['wall_s']:.0f} s with {meta['workers']} workers. "
-        "Do not edit by hand: rerun the command.",
+        f"Pooled over {len({r['env_id'] for r in sel})} objects, {n_tasks} tasks.",
         "",
-        "Each cell is mean ± std over seeds; t_d and t_s are averaged over the episodes that reach them "
-        "(count in brackets when not all). The Jacobian error is the median over the episode of "
-        "||J_hat - J_true||_F / ||J_true||_F against the environment's finite-difference oracle.",
+        "| claim (paper) | verdict | evidence: paired difference, mean [95% CI] (pairs) |",
+        "|---|---|---|",
+    ]
+    for v in verdicts:
+        ev = "; ".join(f"{k} {d.text('{:+.3f}')}" for k, d in v.evidence.items())
+        parts.append(f"| {v.claim} | **{v.verdict}** | {ev} |")
+    parts += ["", pairwise_table(sel, controllers), ""]
+    return parts
+
+
+def _best_controller(rows: list[dict[str, Any]], controllers: list[str]) -> str | None:
+    """The controller with the highest held rate, ties by the lower median final contour distance."""
+    def key(p: str) -> tuple[float, float]:
+        g = [r for r in rows if r["policy"] == p]
+        held = reporting.column_stats([r.get("held") for r in g]).mean
+        dist = reporting.column_stats([r.get("final_contour_distance") for r in g]).median
+        return (-held if np.isfinite(held) else 0.0, dist if np.isfinite(dist) else math.inf)
+
+    present = [p for p in controllers if any(r["policy"] == p for r in rows)]
+    return min(present, key=key) if present else None
+
+
+def oracle_section(rows: list[dict[str, Any]], conditions: list[Condition], names: list[str],
+                   controllers: list[str], oracles: list[str], seeds: list[int]) -> list[str]:
+    """Per condition with oracles: the best controller per object against Oracle-J and Oracle-pose.
+
+    On the oracles' tasks only (``seeds``), so that every number of a row comes from the same tasks.
+    """
+    parts: list[str] = []
+    for cond in conditions:
+        sel = [r for r in rows if r["condition"] == cond.name and r["seed"] in seeds]
+        present = [o for o in oracles if any(r["policy"] == o for r in sel)]
+        if not cond.oracles or not present:
+            continue
+        head = " | ".join(f"{o}{reporting.ORACLE_MARK}: held, median dist." for o in present)
+        parts += [f"### {cond.name} ({cond.description})", "",
+                  f"| object | best controller: held, median dist. (px) | {head} |",
+                  "|---|---|" + "---|" * len(present)]
+        for name in names + ["all"]:
+            obj_rows = sel if name == "all" else [r for r in sel if r["object"] == name]
+            best = _best_controller(obj_rows, controllers)
+            cells = []
+            for p in ([best] if best else []) + present:
+                g = [r for r in obj_rows if r["policy"] == p]
+                held = reporting.column_stats([r.get("held") for r in g]).mean
+                dist = reporting.column_stats([r.get("final_contour_distance") for r in g]).median
+                cells.append(f"{held:.0%}, {dist:.1f}")
+            if best:
+                cells[0] = f"{best}: {cells[0]}"
+            else:
+                cells.insert(0, "—")
+            parts.append(f"| {name} | " + " | ".join(cells) + " |")
+        parts.append("")
+        summary = []
+        for p in present:
+            g = [r for r in sel if r["policy"] == p]
+            rate = reporting.column_stats([r["held"] for r in g]).mean
+            summary.append(f"{p}{reporting.ORACLE_MARK} holds {rate:.0%}")
+        ctrl = {p: reporting.column_stats([r["held"] for r in sel if r["policy"] == p]).mean
+                for p in controllers if any(r["policy"] == p for r in sel)}
+        if ctrl:
+            lo, hi = min(ctrl, key=ctrl.get), max(ctrl, key=ctrl.get)
+            summary.insert(0, f"the controllers hold {ctrl[lo]:.0%} ({lo}) to {ctrl[hi]:.0%} ({hi}) of the tasks"
+                           if ctrl[lo] != ctrl[hi] else f"every controller holds {ctrl[lo]:.0%} of the tasks")
+        parts += [f"Over all objects, {', '.join(summary)}.", ""]
+        ends = {}
+        for p in controllers + present:
+            g = [r for r in sel if r["policy"] == p]
+            if g:
+                ends[p] = (reporting.column_stats([r["final_error"] for r in g]).median,
+                           reporting.column_stats([r["final_contour_distance"] for r in g]).median)
+        if any(p in ends for p in controllers) and "Oracle-J" in ends:
+            ce = [ends[p] for p in controllers if p in ends]
+            parts += [
+                f"Median final ||e1|| (contour distance): Oracle-J{reporting.ORACLE_MARK} {ends['Oracle-J'][0]:.4f} "
+                f"({ends['Oracle-J'][1]:.1f} px); the controllers {min(e for e, _ in ce):.4f}-"
+                f"{max(e for e, _ in ce):.4f} ({min(d for _, d in ce):.1f}-{max(d for _, d in ce):.1f} px). "
+                "The controllers stop in their hold band (below 0.4 x the tolerance); Oracle-J servos on to the "
+                "noise floor.",
+                "",
+            ]
+    return parts
+
+
+#: Issue #11's targets on the reporting tasks: (condition, policies, column, statistic, bound, kind, text).
+TARGETS = (
+    ("default", ("FTSMC",), "held", "mean", 0.95, ">=", "FTSMC holds >= 95% of the tasks of every object"),
+    ("default", None, "held", "mean", 0.85, ">=", "every controller holds >= 85% of the tasks of every object"),
+    ("default", None, "saturation_share", "median", 0.05, "<=",
+     "<= 5% saturated steps after the first reach (median over episodes), every controller and object"),
+    ("reflection", None, "final_contour_distance", "median", 3.0, "<=",
+     "reflection-aware features: final contour distance median <= 3 px, every controller and object"),
+    ("reflection", None, "final_contour_distance", "p90", 6.0, "<=",
+     "reflection-aware features: final contour distance p90 <= 6 px, every controller and object"),
+    ("hard", ("FTSMC",), "held", "mean", 0.85, ">=", "hard goals: FTSMC holds >= 85% of the tasks of every object"),
+)
+
+
+def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: list[str]) -> list[str]:
+    """Each target of :data:`TARGETS`: met or not, the worst (object, policy) cell and how many cells meet it."""
+    lines = ["| target | met | worst cell | cells meeting it |", "|---|---|---|---|"]
+    for cond, pols, col, stat, bound, kind, text in TARGETS:
+        cells = []
+        for name in names:
+            for p in pols or controllers:
+                g = [r[col] for r in rows if r["condition"] == cond and r["object"] == name and r["policy"] == p]
+                value = getattr(reporting.column_stats(g), stat)
+                if g and np.isfinite(value):
+                    cells.append((value, name, p))
+        if not cells:
+            continue
+        ok = [(v >= bound) if kind == ">=" else (v <= bound) for v, _, _ in cells]
+        worst = min(cells) if kind == ">=" else max(cells)
+        fmt = "{:.0%}" if col in ("held", "saturation_share") else "{:.1f} px"
+        lines.append(f"| {text} | {'yes' if all(ok) else '**no**'} | {worst[2]} on {worst[1]}: "
+                     f"{fmt.format(worst[0])} | {sum(ok)} of {len(ok)} |")
+    return ["## Targets (issue #11)", "", "Measured on the reporting tasks above; a cell is one (object, policy).",
+            "", *lines, ""]
+
+
+def mirror_section(rows: list[dict[str, Any]], names: list[str], controllers: list[str]) -> list[str]:
+    """Mirror-end rates per object and controller for both feature variants (default goals), paired CIs."""
+    sel = [r for r in rows if r["difficulty"] == "default" and r["policy"] in controllers]
+    variants = [f for f in FEATURE_SETS if any(r["features"] == f for r in sel)]
+    if not variants:
+        return []
+    parts = [
+        "A final contour is a *mirror end* when its distance to the goal's mirror image "
+        f"(`shapeservo_gym.features.mirror_contour`) is below {metrics.MIRROR_RATIO:g} times its distance to the "
+        f"goal and the latter is at least {metrics.MIRROR_MIN_PX:g} px: the policy converged to the twin shape "
+        "that the paper's features cannot tell from the goal. Default goals; cells: mirror-end rate (count).",
         "",
-        "## Ranking against the paper",
+        "| object | " + " | ".join(f"{p} ({v})" for v in variants for p in controllers) + " |",
+        "|---|" + "---|" * (len(variants) * len(controllers)),
+    ]
+    for name in names + ["all"]:
+        cells = []
+        for v in variants:
+            for p in controllers:
+                g = [r for r in sel
+                     if r["features"] == v and r["policy"] == p and (name == "all" or r["object"] == name)]
+                cells.append(_rate_cell(g, "mirror_end"))
+        parts.append(f"| {name} | " + " | ".join(cells) + " |")
+    parts.append("")
+    if len(variants) == 2:
+        a_v, b_v = variants[1], variants[0]
+        parts += [
+            f"Paired over the same tasks (object, seed), {a_v} - {b_v}, mean [95% CI] (pairs):",
+            "",
+            "| controller | mirror-end rate | held rate | final contour distance (px) |",
+            "|---|---|---|---|",
+        ]
+        for p in controllers:
+            cells = []
+            for m, fmt in (("mirror_end", "{:+.0%}"), ("held", "{:+.0%}"), ("final_contour_distance", "{:+.2f}")):
+                vals = {}
+                for v in (a_v, b_v):
+                    vals[v] = {(r["env_id"], r["seed"]): r.get(m)
+                               for r in sel if r["features"] == v and r["policy"] == p}
+                common = sorted(set(vals[a_v]) & set(vals[b_v]))
+                d = statistics.paired_difference([vals[a_v][t] for t in common], [vals[b_v][t] for t in common])
+                cells.append(d.text(fmt))
+            parts.append(f"| {p} | " + " | ".join(cells) + " |")
+        parts.append("")
+    return parts
+
+
+def _seed_range(seeds: list[int]) -> str:
+    return f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
+
+
+def timing_table(meta: dict[str, Any]) -> str:
+    """Per condition and policy: episodes, median wall and CPU seconds per episode, total CPU."""
+    lines = ["| condition | policy | episodes | median wall / episode (s) | median CPU / episode (s) | total CPU (s) |",
+             "|---|---|---|---|---|---|"]
+    for cond, per in meta["timing"].items():
+        for p, t in per.items():
+            lines.append(f"| {cond} | {p} | {t['episodes']} | {t['median_wall_s']:.2f} | {t['median_cpu_s']:.2f} | "
+                         f"{t['total_cpu_s']:.0f} |")
+    return "\n".join(lines)
+
+
+def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta) -> list[str]:
+    """Title, command, machine, seeds and the conditions table of the report."""
+    seeds = meta["seeds"]
+    command = meta.get("command") or f"python scripts/evaluate.py --seeds {meta['n_seeds']} --out {out} --report {path}"
+    parts = [
+        "# Results: reference controllers and oracles on the six objects",
         "",
-        ranking_text(stats, objects, controllers),
+        f"Generated by `{command}` on {meta['machine']}, {meta['date_utc']}: {meta['episodes']} episodes in "
+        f"{meta['wall_s']:.0f} s wall time with {meta['workers']} workers. Do not edit by hand: rerun the command.",
         "",
-        discussion(stats, objects, controllers),
+        f"**Seeds.** Every number here comes from the reporting seeds {_seed_range(seeds)} ({len(seeds)} "
+        f"task{'s' if len(seeds) > 1 else ''} per "
+        "object and condition; every policy of a condition runs on the same tasks). The defaults of the "
+        f"controllers and of the protocol were chosen on the tuning seeds {meta['tuning_seed_base']} and up "
+        "(`baselines.evaluation.tuning_seeds`) only, never on a reporting task.",
+        "",
+        "**Protocol.** Episodes run the full horizon (`terminate_on_success=False`). Conditions:",
+        "",
+        "| condition | goal difficulty | features | policies | Jacobian error |",
+        "|---|---|---|---|---|",
+    ]
+    for c in conditions:
+        pols = ", ".join(controllers + ([f"{o}{reporting.ORACLE_MARK}" for o in oracles] if c.oracles else []))
+        jac = (f"every {meta['oracle_every']} steps, seeds {_seed_range(meta['oracle_seeds'])}"
+               if c.jacobian_error and meta["oracle_every"] else "—")
+        parts.append(f"| {c.name} | `{c.difficulty}` | `{c.features}` | {pols} | {jac} |")
+    if oracles and any(c.oracles for c in conditions):
+        opts = "; ".join(f"{o}: {', '.join(f'{k}={v}' for k, v in kw.items())}"
+                         for o, kw in meta["oracle_kwargs"].items() if kw)
+        parts += ["", f"The oracles run on the first {len(meta['oracle_seeds'])} reporting seeds of each object "
+                  f"({_seed_range(meta['oracle_seeds'])}, the controllers' tasks)"
+                  + (f"; options {opts}" if opts else "") + "."]
+    if meta.get("max_steps"):
+        parts += ["", f"**Episodes cut at {meta['max_steps']} steps** (a smoke run): held, t_s and IAE mean little."]
+    return parts
+
+
+def write_report(path: Path, out: Path, objects, controllers, oracles, conditions, rows, stats, tables, meta) -> None:
+    """``results.md``: seeds and protocol, the held rates, the claims, the oracles, mirror ends, the tables."""
+    rel = os.path.relpath(out, path.parent)
+    names = [object_name(e) for e in objects]
+    tol = sorted({r.get("tolerance") for r in rows if r.get("tolerance") is not None})
+    parts = _report_header(path, out, controllers, oracles, conditions, meta)
+    parts += [
+        "",
+        "**Words** (`shapeservo_gym.metrics`, one definition each; tolerance "
+        + (", ".join(f"{t:g}" for t in tol) if tol else "the env's `success_tolerance`")
+        + " on ||e1||): *held* = inside the tolerance at the last step and on at least "
+        f"{metrics.HOLD_FRACTION:.0%} of the steps of the last {metrics.HOLD_WINDOW_S:g} s, without a failure (the "
+        "headline); *reached* = inside at some step; *last entry* = time of the last step at which ||e1|| enters "
+        "the tolerance; *saturated after reach* = share of the steps after the first reach with a velocity component "
+        f"at >= {metrics.SATURATION_LEVEL:.1%} of its limit; *contour dist.* = final mean symmetric nearest-point "
+        "distance to the goal contour (px); *mirror end*: see below. Then the paper's indices T_max, t_d, t_s, IAE "
+        "(Fig. 13/17) and the Jacobian error (median over the episode of ||J_hat - J||_F / ||J||_F against the "
+        "quasi-static oracle `deformation_jacobian(method=\"quasi_static\")`). "
+        f"{reporting.ORACLE_MARK} marks an oracle: it reads the simulator, is listed after the controllers and is "
+        "left out of every ranking and verdict.",
         "",
     ]
-    for env_id in objects:
-        name = object_name(env_id)
+    parts += targets_section(rows, names, controllers)
+    parts += ["## Held rate", ""]
+    for c in conditions:
+        sel = [r for r in rows if r["condition"] == c.name]
+        pols = controllers + (oracles if c.oracles else [])
+        parts += [f"### {c.name} ({c.description})", "", held_overview(sel, names, pols), "",
+                  f"![held and final contour distance]({rel}/held_{c.name}.png)", ""]
+    parts += ["## The paper's claims", "", "Verdicts from paired bootstrap 95% confidence intervals over the tasks "
+              "(`baselines.statistics`, 10,000 resamples, seed 0), controllers only; t_d and t_s are paired over the "
+              "tasks where both policies have them. Rules:", ""]
+    parts += [f"- *{k}*: {v}" for k, v in statistics.CLAIM_RULES.items()]
+    parts.append("")
+    for difficulty in dict.fromkeys(c.difficulty for c in conditions if c.features == "moments"):
+        parts += claims_section(rows, difficulty, controllers)
+    if any(c.oracles for c in conditions) and oracles:
         parts += [
-            f"## {name}",
+            "## Oracles",
             "",
-            tables[env_id],
-            "",
-            f"![errors]({rel}/errors_{name}.png)",
-            "",
-            f"![contours]({rel}/contours_{name}.png)",
+            "Privileged upper bounds, not controllers (`baselines.controllers.oracles`): *Oracle-J* servos on the "
+            "simulator's true quasi-static Jacobian, *Oracle-pose* drives the grippers straight to the goal's "
+            "gripper poses. The gap of a controller to Oracle-J is what its estimator and law lose; the gap "
+            "of Oracle-J to Oracle-pose is the limit of the features (shapes they cannot tell apart, local minima of "
+            "||e1||). Best controller: highest held rate, ties by the lower median final contour distance. "
+            f"On the oracles' tasks only (seeds {_seed_range(meta['oracle_seeds'])}).",
             "",
         ]
-    parts += ["## Feature profiles", "", f"![features]({rel}/feature_profiles.png)", ""]
+        parts += oracle_section(rows, conditions, names, controllers, oracles, meta["oracle_seeds"])
+    mirror = mirror_section(rows, names, controllers)
+    if mirror:
+        parts += ["## Mirror ends: the paper's features against the reflection-aware ones", ""] + mirror
+        for c in conditions:
+            if c.difficulty == "default":
+                parts += [f"![final contours, {c.name}]({rel}/final_contours_{c.name}.png)", ""]
+    parts += ["## Per object", "", "Each cell: rate (count when not every episode has a value), median or p90 over "
+              "the episodes, or mean ± std over the episodes that have the value (count when not all).", ""]
+    for env_id, name in zip(objects, names):
+        parts += [f"### {name}", ""]
+        for c in conditions:
+            parts += [f"{c.name} ({c.description}):", "", tables[c.name][env_id], ""]
+        parts += [f"![errors]({rel}/errors_{name}.png)", "", f"![contours]({rel}/contours_{name}.png)", ""]
+    others = [c for c in conditions if c.difficulty != "default"]
+    if others:
+        parts += ["## Final contours, other conditions", ""]
+        parts += [f"![final contours, {c.name}]({rel}/final_contours_{c.name}.png)" for c in others] + [""]
+    parts += [
+        "## Time",
+        "",
+        f"{meta['episodes']} episodes in {meta['wall_s']:.0f} s with {meta['workers']} workers on {meta['machine']}. "
+        "Per episode (one worker; reset, episode and metrics):",
+        "",
+        timing_table(meta),
+        "",
+        "## Feature profiles",
+        "",
+        f"![features]({rel}/feature_profiles.png)",
+        "",
+    ]
     path.write_text("\n".join(parts))

@@ -7,8 +7,19 @@ import numpy as np
 import pytest
 
 from baselines.controllers import CONTROLLERS
-from baselines.evaluation import EVAL_ENV_KWARGS, evaluate, run_episode, task_seeds
-from baselines.suite import run_evaluation
+from baselines.controllers.oracles import ORACLES
+from baselines.evaluation import (
+    EVAL_ENV_KWARGS,
+    REPORTING_SEED_BASE,
+    TUNING_SEED_BASE,
+    evaluate,
+    is_oracle,
+    run_episode,
+    task_seeds,
+    tuning_seeds,
+)
+from baselines.suite import CONDITIONS, run_evaluation, select_conditions
+from shapeservo_gym import metrics
 
 
 class ZeroPolicy:
@@ -22,24 +33,66 @@ def test_task_seeds_are_fixed():
         task_seeds(0)
 
 
+def test_reporting_and_tuning_seeds_never_overlap():
+    assert REPORTING_SEED_BASE == 1000 and TUNING_SEED_BASE == 2000
+    assert tuning_seeds(2) == [2000, 2001]
+    assert not set(task_seeds(1000)) & set(tuning_seeds(1000))
+    with pytest.raises(ValueError):
+        task_seeds(1001)  # would run into the tuning seeds
+
+
 def test_run_episode_records_everything():
-    env = gym.make("ShapeServo/ElasticCable-v0", **EVAL_ENV_KWARGS)
+    env = gym.make("ShapeServo/ElasticCable-v1", **EVAL_ENV_KWARGS)
     rec = run_episode(env, ZeroPolicy(), seed=1000, max_steps=12, contour_every=5)
     assert rec.steps == 12
     assert rec.errors.shape == (13,) and rec.features.shape == (13, 10) and rec.velocities.shape == (12, 6)
     assert len(rec.contours) == 4  # k = 0, 5, 10 and the last
     np.testing.assert_allclose(rec.velocities, 0.0)
-    assert not rec.success and rec.jacobians is None
+    assert not rec.success and rec.jacobians is None and not rec.oracle
     row = rec.summary()
-    for key in ("T_max", "t_d", "t_s", "IAE", "success", "final_contour_distance", "seed", "policy"):
-        assert key in row
+    for key in ("held", "reached", "last_entry_time", "saturation_share", "final_contour_distance",
+                "mirror_distance", "mirror_end", "T_max", "t_d", "t_s", "IAE", "success", "steps", "seed",
+                "policy", "oracle", "failure", "jacobian_error"):
+        assert key in row, key
     assert row["T_max"] == 13  # never converged: the episode length
+    assert row["steps"] == rec.steps == 12  # control steps, not overwritten with another meaning
+    assert row["success"] is row["reached"] is False and row["held"] is False
+    assert row["last_entry_time"] is None and row["saturation_share"] is None
     assert row["IAE"] == pytest.approx(rec.errors.sum() * rec.dt)
+    assert row["final_contour_distance"] == pytest.approx(rec.contour_distance[-1])
+    env.close()
+
+
+def test_held_and_reached_agree_with_the_errors():
+    env = gym.make("ShapeServo/RigidBox-v1", **EVAL_ENV_KWARGS)
+    rec = run_episode(env, ORACLES["Oracle-pose"].from_env(env), seed=1000, max_steps=150)
+    row = rec.summary()
+    inside = rec.errors <= rec.tolerance
+    assert row["reached"] is rec.reached is bool(inside.any())
+    m = round(metrics.HOLD_WINDOW_S / rec.dt)
+    assert row["held"] is rec.held is bool(inside[-1] and inside[-m:].sum() >= 0.9 * m)
+    assert row["held"], "the goal's gripper poses reproduce the goal: the episode must hold it"
+    entries = np.flatnonzero(inside & np.r_[True, ~inside[:-1]])
+    assert row["last_entry_time"] == pytest.approx(entries[-1] * rec.dt)
+    assert row["mirror_end"] is False and row["final_contour_distance"] < 3.0
+    # the env's own flag is the same predicate
+    obs, info = env.reset(seed=1000)
+    assert info["is_success"] is metrics.within_tolerance(info["shape_error"], rec.tolerance)
+    env.close()
+
+
+@pytest.mark.parametrize("name", sorted(ORACLES))
+def test_oracles_are_marked(name):
+    env = gym.make("ShapeServo/RigidBox-v1", **EVAL_ENV_KWARGS)
+    policy = ORACLES[name].from_env(env)
+    rec = run_episode(env, policy, seed=1000, policy_name=name, max_steps=3)
+    assert rec.oracle and rec.summary()["oracle"] is True and rec.curves()["oracle"] is True
+    assert is_oracle(name=name) and not is_oracle(CONTROLLERS["FTSMC"].from_env(env), "FTSMC")
     env.close()
 
 
 def test_controller_records_jacobian_and_oracle_error():
-    env = gym.make("ShapeServo/RigidBox-v0", **EVAL_ENV_KWARGS)
+    env = gym.make("ShapeServo/RigidBox-v1", **EVAL_ENV_KWARGS)
     policy = CONTROLLERS["FTSMC"].from_env(env)
     rec = run_episode(env, policy, seed=1000, max_steps=60, oracle_every=30)
     assert rec.jacobians.shape == (60, 10, 6)
@@ -49,26 +102,66 @@ def test_controller_records_jacobian_and_oracle_error():
 
 
 def test_evaluate_same_tasks_for_every_policy():
-    a = evaluate("ShapeServo/PlasticFolder-v0", ZeroPolicy(), seeds=[1000, 1001], max_steps=3)
-    b = evaluate("ShapeServo/PlasticFolder-v0", ZeroPolicy(), seeds=[1000, 1001], max_steps=3)
+    a = evaluate("ShapeServo/PlasticFolder-v1", ZeroPolicy(), seeds=[1000, 1001], max_steps=3)
+    b = evaluate("ShapeServo/PlasticFolder-v1", ZeroPolicy(), seeds=[1000, 1001], max_steps=3)
     for ra, rb in zip(a, b):
         np.testing.assert_array_equal(ra.goal_features, rb.goal_features)
         np.testing.assert_array_equal(ra.errors, rb.errors)
 
 
+def test_conditions_are_selected_by_difficulty_and_features():
+    assert [c.name for c in CONDITIONS] == ["default", "hard", "reflection"]
+    assert [c.name for c in select_conditions(["default"], None)] == ["default", "reflection"]
+    assert [c.name for c in select_conditions(None, ["moments"])] == ["default", "hard"]
+    with pytest.raises(ValueError, match="difficulty"):
+        select_conditions(["easy"], None)
+    with pytest.raises(ValueError, match="no condition"):
+        select_conditions(["hard"], ["moments_reflection"])
+
+
 def test_run_evaluation_writes_the_folder(tmp_path):
     out = tmp_path / "results"
     report = tmp_path / "results.md"
-    result = run_evaluation(out, objects=["ShapeServo/RigidBox-v0"], controllers=["FTSMC", "RLS"], n_seeds=1,
-                            workers=1, oracle_every=0, report=report, progress=False)
-    assert len(result["rows"]) == 2
+    result = run_evaluation(out, objects=["ShapeServo/RigidBox-v1"], controllers=["FTSMC", "RLS"], n_seeds=1,
+                            workers=1, oracle_every=0, report=report, progress=False, oracles=["Oracle-pose"],
+                            difficulties=["default"], features=["moments"], max_steps=20)
+    assert len(result["rows"]) == 3 and result["conditions"] == ["default"]
     for name in ("metrics.csv", "table_RigidBox.md", "errors_RigidBox.png", "contours_RigidBox.png",
-                 "feature_profiles.png", "run.json"):
+                 "held_default.png", "final_contours_default.png", "feature_profiles.png", "run.json"):
         assert (out / name).stat().st_size > 0, name
     with (out / "metrics.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert {r["policy"] for r in rows} == {"FTSMC", "RLS"}
+    assert {r["policy"] for r in rows} == {"FTSMC", "RLS", "Oracle-pose"}
+    assert {(r["policy"], r["oracle"]) for r in rows} == {("FTSMC", "False"), ("RLS", "False"),
+                                                          ("Oracle-pose", "True")}
+    assert {(r["difficulty"], r["features"], r["condition"]) for r in rows} == {("default", "moments", "default")}
+    table = (out / "table_RigidBox.md").read_text()
+    lines = [line for line in table.splitlines() if line.startswith("| ")]
+    assert lines[0].startswith("| policy | held | reached |")
+    assert lines[-1].startswith("| Oracle-pose† |")  # oracles last, marked
     text = report.read_text()
-    assert "## RigidBox" in text and "| FTSMC |" in text and "Ranking against the paper" in text
+    for part in ("## Held rate", "## The paper's claims", "## Oracles", "## Per object", "| FTSMC |",
+                 "reporting seeds 1000 (1 task", "tuning seeds 2000"):
+        assert part in text, part
     with pytest.raises(ValueError, match="unknown controller"):
         run_evaluation(out, controllers=["PID"], progress=False)
+    with pytest.raises(ValueError, match="unknown oracle"):
+        run_evaluation(out, oracles=["Oracle-X"], progress=False)
+
+
+def test_targets_section_reports_worst_cell_and_misses():
+    from baselines.suite import targets_section
+
+    def row(cond, obj, pol, held, sat=0.0, dist=1.0):
+        return {"condition": cond, "object": obj, "policy": pol, "held": held, "saturation_share": sat,
+                "final_contour_distance": dist}
+
+    rows = [row("default", "A", "FTSMC", True) for _ in range(19)] + [row("default", "A", "FTSMC", False)]
+    rows += [row("default", "B", "FTSMC", h, sat=0.2) for h in (True, False)]
+    text = "\n".join(targets_section(rows, ["A", "B"], ["FTSMC"]))
+    lines = {line.split(" | ")[0].lstrip("| "): line for line in text.splitlines() if line.startswith("| ")}
+    ftsmc = lines["FTSMC holds >= 95% of the tasks of every object"]
+    assert "**no**" in ftsmc and "FTSMC on B: 50%" in ftsmc and "1 of 2" in ftsmc  # A: 95% meets it
+    sat = lines["<= 5% saturated steps after the first reach (median over episodes), every controller and object"]
+    assert "**no**" in sat and "FTSMC on B: 20%" in sat
+    assert not any(k.startswith("reflection") for k in lines)  # no rows of that condition: no line
