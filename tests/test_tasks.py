@@ -86,3 +86,45 @@ def test_compute_reward_variants():
     np.testing.assert_array_equal(compute_reward(a, d, "sparse", 0.1), [0.0, -1.0])
     with pytest.raises(ValueError, match="reward_type"):
         compute_reward(a, d, "shaped", 0.1)
+
+
+@pytest.mark.parametrize("name", ["ElasticCable", "NHBeam"])
+def test_start_is_at_rest(name):
+    """v1: the start (settled like every goal) does not creep: with the grippers still for 5 s the contour moves
+    by less than 0.5 px (v0's fixed 0.5 s settle left the cable creeping by 11 px, median)."""
+    import gymnasium as gym
+
+    import shapeservo_gym  # noqa: F401
+    from shapeservo_gym.metrics import contour_distance
+
+    env = gym.make(f"ShapeServo/{name}-v1", contour_source="geometric", terminate_on_success=False)
+    for seed in (2000, 2003):
+        _, info = env.reset(seed=seed)
+        start = info["contour"]
+        assert env.unwrapped.scene.object_speed() < 2e-4
+        for _ in range(150):
+            _, _, _, _, info = env.step(np.zeros(6, np.float32))
+        assert contour_distance(info["contour"], start) < 0.5, seed
+    env.close()
+
+
+def test_settle_waits_for_rest_and_is_bounded():
+    from shapeservo_gym.tasks import GoalConfig, settle
+
+    preset = make_preset("ElasticCable")
+    scene = Scene(preset, pose=(0.4, 0.3, 0.0))
+    limits = velocity_limits(GripperConfig())
+    v = np.array([1.0, 0.5, 0.0, -1.0, 0.0, 0.0]) * limits
+    for _ in range(20):  # push the cable: it moves
+        scene.step(v)
+    assert scene.object_speed() > 1e-3
+    steps = settle(scene, GoalConfig())
+    assert 15 < steps <= 400 and scene.object_speed() < 2e-4
+    moving = scene.copy()
+    for _ in range(5):
+        moving.step(v)
+    assert settle(moving, GoalConfig(settle_steps=15, max_settle_steps=20)) == 20  # the cap
+    with pytest.raises(ValueError, match="max_settle_steps"):
+        GoalConfig(settle_steps=30, max_settle_steps=20)
+    with pytest.raises(ValueError, match="rest_speed"):
+        GoalConfig(rest_speed=0.0)
