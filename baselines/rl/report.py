@@ -3,10 +3,10 @@
 Every trained run found under the runs folder (its ``final_model.zip``: the model after its whole budget,
 never one picked on the task seeds) and every reference controller is scored through
 :func:`baselines.evaluation.run_episode` on the *default* env of each object and the same task seeds
-(:func:`baselines.evaluation.task_seeds`), so the table columns are the controllers' (T_max, t_d, t_s, IAE,
-success, final ||e1||, contour distance). An agent's cell is the mean ± std over all (training seed, task
-seed) episodes. Learning curves come from the runs' ``eval.csv``: per training seed the mean over the task
-seeds, then mean ± std over training seeds.
+(:func:`baselines.evaluation.task_seeds`), so the table columns are the controllers' (held first, then
+reached, contour distance, T_max, t_d, t_s, IAE, ...), and the verdict compares held rates. An agent's cell
+is the mean ± std over all (training seed, task seed) episodes. Learning curves come from the runs'
+``eval.csv``: per training seed the mean over the task seeds, then mean ± std over training seeds.
 """
 
 from __future__ import annotations
@@ -299,22 +299,23 @@ def _key_hyperparams(hp: dict[str, Any]) -> dict[str, Any]:
 
 
 def _best(stats: dict, env_id: str, policies: list[str]) -> str | None:
-    """The policy with the highest success rate on ``env_id``, ties broken by the lower mean IAE."""
+    """The policy with the highest held rate on ``env_id``, ties broken by the lower mean IAE."""
     present = [p for p in policies if (env_id, p) in stats]
     if not present:
         return None
-    return min(present, key=lambda p: (-stats[(env_id, p)]["success"][0], stats[(env_id, p)]["IAE"][0]))
+    return min(present, key=lambda p: (-stats[(env_id, p)]["held"][0], stats[(env_id, p)]["IAE"][0]))
 
 
 #: How :func:`compare` decides, quoted in the report.
 VERDICT_RULE = (
-    "an agent matches a controller when their success rates are within 10 points and their mean IAEs within "
-    "10% of each other; otherwise the higher success rate wins, and at equal success the lower mean IAE."
+    "an agent matches a controller when their held rates (inside the tolerance at the end and on 90% of the last "
+    "2 s) are within 10 points and their mean IAEs within 10% of each other; otherwise the higher held rate wins, "
+    "and at an equal held rate the lower mean IAE."
 )
 
 
 def compare(agent: tuple[float, float], controller: tuple[float, float]) -> str:
-    """``"beats"``, ``"matches"`` or ``"trails"`` for (success rate, mean IAE) pairs (:data:`VERDICT_RULE`)."""
+    """``"beats"``, ``"matches"`` or ``"trails"`` for (held rate, mean IAE) pairs (:data:`VERDICT_RULE`)."""
     (sa, ia), (sc, ic) = agent, controller
     if abs(sa - sc) <= 0.1 and abs(ia - ic) <= 0.1 * max(abs(ic), 1e-12):
         return "matches"
@@ -339,7 +340,7 @@ def verdict_text(
     if not controllers or not agents:
         return "No verdict: it needs both controllers and agents."
     lines = [
-        "| object | best controller: success, IAE, final ‖e1‖ | best agent: success, IAE, final ‖e1‖ "
+        "| object | best controller: held, IAE, final ‖e1‖ | best agent: held, IAE, final ‖e1‖ "
         "| the best agent |",
         "|---|---|---|---|",
     ]
@@ -349,14 +350,14 @@ def verdict_text(
         if c is None or a is None:
             continue
         cs, as_ = stats[(env_id, c)], stats[(env_id, a)]
-        v = compare((as_["success"][0], as_["IAE"][0]), (cs["success"][0], cs["IAE"][0]))
+        v = compare((as_["held"][0], as_["IAE"][0]), (cs["held"][0], cs["IAE"][0]))
         verdicts.append(v)
         drifts = cs["final_error"][0] <= tolerance < as_["final_error"][0]  # the controller holds, the agent not
         if drifts:
             loose.append(f"{a} on {object_name(env_id)} ({as_['final_error'][0] / cs['final_error'][0]:.1f}x {c}'s)")
         lines.append(
-            f"| {object_name(env_id)} | {c}: {cs['success'][0]:.0%}, {cs['IAE'][0]:.3f}, "
-            f"{cs['final_error'][0]:.4f} | {a}: {as_['success'][0]:.0%}, {as_['IAE'][0]:.3f}, "
+            f"| {object_name(env_id)} | {c}: {cs['held'][0]:.0%}, {cs['IAE'][0]:.3f}, "
+            f"{cs['final_error'][0]:.4f} | {a}: {as_['held'][0]:.0%}, {as_['IAE'][0]:.3f}, "
             f"{as_['final_error'][0]:.4f} | {v} the controllers"
             f"{'; reaches the target but does not hold it' if drifts else ''} |"
         )

@@ -297,7 +297,7 @@ def test_subproc_vec_env_with_normalisation():
     [
         ((1.0, 1.0), (1.0, 1.05), "matches"),
         ((0.95, 1.0), (1.0, 1.0), "matches"),
-        ((0.6, 0.5), (1.0, 1.0), "trails"),  # fewer successes, whatever the IAE
+        ((0.6, 0.5), (1.0, 1.0), "trails"),  # fewer holds, whatever the IAE
         ((1.0, 2.0), (0.8, 1.0), "beats"),
         ((1.0, 0.5), (1.0, 1.0), "beats"),
         ((1.0, 1.5), (1.0, 1.0), "trails"),
@@ -312,8 +312,8 @@ def test_compare_agent_and_controller(agent, controller, verdict):
 def test_verdict_names_the_best_of_each_side():
     from baselines.rl.report import verdict_text
 
-    def cell(success, iae, final=0.01):
-        return {"success": (success, 0.0, 3), "IAE": (iae, 0.0, 3), "final_error": (final, 0.0, 3)}
+    def cell(held, iae, final=0.01):
+        return {"held": (held, 0.0, 3), "IAE": (iae, 0.0, 3), "final_error": (final, 0.0, 3)}
 
     stats = {(ENV, "FTSMC"): cell(1.0, 0.5), (ENV, "RLS"): cell(0.5, 0.4), (ENV, "SAC"): cell(0.6, 0.9),
              (ENV, "PPO"): cell(0.0, 3.0)}
@@ -323,7 +323,7 @@ def test_verdict_names_the_best_of_each_side():
     assert "1 trails the best controller" in text and "SAC: 1 runs of 200,000 env steps (444 episodes)" in text
     assert "Reaching is not holding" not in text
     assert verdict_text(stats, [ENV], [], ["SAC"], runs).startswith("No verdict")
-    # an agent as successful as the controller but ending far from the target: reached, not held
+    # an agent holding as often as the controller but ending, on average, far from the target
     stats[(ENV, "SAC")] = cell(1.0, 0.5, final=0.08)
     text = verdict_text(stats, [ENV], ["FTSMC"], ["SAC"], runs, tolerance=0.03)
     assert "matches the controllers; reaches the target but does not hold it" in text
