@@ -112,7 +112,6 @@ class EpisodeRecord:
     features: np.ndarray  #: s, (T+1, 10)
     goal_features: np.ndarray  #: s_d, (10,)
     velocities: np.ndarray  #: applied velocity (SI), (T, 6)
-    contour_distance: np.ndarray  #: px, (T+1,)
     contours: list[np.ndarray]  #: every ``contour_every``-th contour (px), first and last always
     goal_contour: np.ndarray
     failure: str | None
@@ -131,6 +130,11 @@ class EpisodeRecord:
     def held(self) -> bool:
         """:func:`shapeservo_gym.metrics.held`: inside at the end and on 90% of the last 2 s, no failure."""
         return metrics.held(self.errors, self.tolerance, self.dt, failure=self.failure)
+
+    @property
+    def final_contour_distance(self) -> float:
+        """:func:`shapeservo_gym.metrics.contour_distance` of the last contour to the goal contour (px)."""
+        return metrics.contour_distance(self.contours[-1], self.goal_contour)
 
     @property
     def success(self) -> bool:
@@ -153,7 +157,7 @@ class EpisodeRecord:
             "oracle": self.oracle,
             "failure": self.failure,
             "steps": self.steps,
-            "final_contour_distance": float(self.contour_distance[-1]),
+            "final_contour_distance": self.final_contour_distance,
         }
 
     def summary(self) -> dict[str, Any]:
@@ -214,7 +218,8 @@ def run_episode(
     if hasattr(policy, "reset"):
         policy.reset()
     obs, info = env.reset(seed=seed)
-    errors, feats, dists = [info["shape_error"]], [info["features"]], [info["contour_distance"]]
+    errors, feats = [info["shape_error"]], [info["features"]]
+    goal_features, goal_contour = np.array(info["goal_features"]), np.array(info["goal_contour"])  # once per episode
     contours, velocities, jacobians, jac_err = [info["contour"]], [], [], {}
     has_jacobian = hasattr(policy, "jacobian")
     state, episode_start = None, np.array([True])
@@ -227,7 +232,6 @@ def run_episode(
         k += 1
         errors.append(info["shape_error"])
         feats.append(info["features"])
-        dists.append(info["contour_distance"])
         velocities.append(info["velocity"])
         if k % contour_every == 0:
             contours.append(info["contour"])
@@ -253,11 +257,10 @@ def run_episode(
         tolerance=unwrapped.success_tolerance,
         errors=np.array(errors),
         features=np.array(feats),
-        goal_features=np.array(info["goal_features"]),
+        goal_features=goal_features,
         velocities=np.array(velocities).reshape(-1, 6),
-        contour_distance=np.array(dists),
         contours=contours,
-        goal_contour=info["goal_contour"],
+        goal_contour=goal_contour,
         failure=info["failure"],
         steps=k,
         velocity_limits=None if limits is None else np.asarray(limits, dtype=np.float64),

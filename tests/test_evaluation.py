@@ -59,7 +59,8 @@ def test_run_episode_records_everything():
     assert row["success"] is row["reached"] is False and row["held"] is False
     assert row["last_entry_time"] is None and row["saturation_share"] is None
     assert row["IAE"] == pytest.approx(rec.errors.sum() * rec.dt)
-    assert row["final_contour_distance"] == pytest.approx(rec.contour_distance[-1])
+    assert row["final_contour_distance"] == pytest.approx(rec.final_contour_distance)
+    assert rec.final_contour_distance == pytest.approx(env.unwrapped.contour_distance())  # the env's, on demand
     env.close()
 
 

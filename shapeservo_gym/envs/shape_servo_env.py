@@ -80,6 +80,15 @@ class ShapeServoEnv(gym.Env):
     ``reset(options={"goal_gripper_poses": poses})`` drives to the given (2, 3) poses for the goal
     instead; ``options={"start_gripper_poses": poses}`` fixes the start deformation the same way.
 
+    ## Info
+    Every ``info``: ``features`` (s, float64), ``shape_error`` (``||e1||``, from the float32 observation, as
+    the reward), ``contour`` (N x 2 px), ``gripper_poses`` (2 x 3, SI), ``velocity`` (the applied 6-D
+    velocity after clipping and the workspace clamp, SI), ``grasp_strain`` (2, m), ``grasp_slip`` (2, bool),
+    ``is_success`` (inside the tolerance, no failure), ``failure`` (None or a reason string). The reset
+    ``info`` also has ``goal_features`` and ``goal_contour``, constant per episode (also
+    ``env.unwrapped.goal``). The contour distance to the goal is computed on demand:
+    :meth:`contour_distance`.
+
     ## Episode End
     ``terminated`` on success (``||s - s_d|| <= success_tolerance``; switched off by
     ``terminate_on_success=False``, which the paper-style evaluation uses to measure settling over a fixed
@@ -109,8 +118,10 @@ class ShapeServoEnv(gym.Env):
       ``rest_steps``, ``max_settle_steps``), where v0 waited a fixed 15 steps (0.5 s). The drag-dominated
       cable was still moving at 20-45 mm/s then, and its v0 goals crept by 0.07 in the features (11 px)
       over the next 5 s, so a policy that reached them could not hold them. The task distribution
-      changes on the cable and the beam (and slightly elsewhere); observations, reward and info keys are
-      as in v0. New option ``features="moments_reflection"`` (the default ``"moments"`` is v0's).
+      changes on the cable and the beam (and slightly elsewhere); observations and reward are computed as
+      in v0. The step ``info`` is leaner: ``goal_features`` and ``goal_contour`` come with the reset info
+      only, and ``contour_distance`` is a method (:meth:`contour_distance`) instead of a per-step key. New
+      option ``features="moments_reflection"`` (the default ``"moments"`` is v0's).
     * v0: initial release.
 
     Example:
@@ -244,6 +255,15 @@ class ShapeServoEnv(gym.Env):
         """Gripper velocity (6,) in m/s and rad/s -> normalised float32 action (saturated)."""
         return velocity_to_action(velocity, self.velocity_limits)
 
+    def contour_distance(self) -> float:
+        """Mean symmetric nearest-point distance (px) of the current contour to the goal contour.
+
+        :func:`shapeservo_gym.metrics.contour_distance`, computed on demand (an exact 300 x 300 search, about a
+        fifth of a step: no longer part of every step's ``info`` since v1).
+        """
+        self._require_scene()
+        return float(contour_distance(self._contour, self.goal.contour))
+
     def object_keypoints(self) -> np.ndarray:
         """Ordered world positions (m) of the object's bodies along its length, (n, 2)."""
         return self._require_scene().keypoints()
@@ -321,7 +341,10 @@ class ShapeServoEnv(gym.Env):
             self.render()
         poses = scene.gripper_poses()
         obs = self._obs(poses)
-        return obs, self._info(obs, poses)
+        info = self._info(obs, poses)
+        info["goal_features"] = self.goal.features.copy()  # constant per episode: in the reset info only
+        info["goal_contour"] = self.goal.contour.copy()
+        return obs, info
 
     def step(self, action: Any):
         """Validate and scale the action; substeps; observe; reward; terminated; info."""
@@ -588,11 +611,8 @@ class ShapeServoEnv(gym.Env):
         strain = scene.grasp_strain()
         return {
             "features": self._features.copy(),
-            "goal_features": self.goal.features.copy(),
             "shape_error": err,
             "contour": self._contour.copy(),
-            "goal_contour": self.goal.contour.copy(),
-            "contour_distance": float(contour_distance(self._contour, self.goal.contour)),
             "gripper_poses": poses,
             "velocity": self._velocity.copy(),
             "grasp_strain": strain,

@@ -29,7 +29,7 @@ def rollout_digest(env_id: str, seed: int = 123, steps: int = 100) -> str:
         for key in sorted(obs):
             h.update(np.ascontiguousarray(obs[key]).tobytes())
         h.update(np.ascontiguousarray(info["contour"]).tobytes())
-        h.update(np.float64(info["contour_distance"]).tobytes())
+        h.update(np.float64(env.unwrapped.contour_distance()).tobytes())  # a per-step info key in v0
         obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 6).astype(np.float32))
         h.update(np.float64(reward).tobytes())
         if terminated or truncated:

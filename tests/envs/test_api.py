@@ -9,14 +9,12 @@ from gymnasium.utils.env_checker import check_env
 
 import shapeservo_gym
 from shapeservo_gym.envs import ShapeServoEnv
+from shapeservo_gym.metrics import contour_distance
 
 INFO_KEYS = {
     "features",
-    "goal_features",
     "shape_error",
     "contour",
-    "goal_contour",
-    "contour_distance",
     "gripper_poses",
     "velocity",
     "grasp_strain",
@@ -24,6 +22,8 @@ INFO_KEYS = {
     "is_success",
     "failure",
 }
+#: The reset info adds what is constant per episode.
+RESET_INFO_KEYS = INFO_KEYS | {"goal_features", "goal_contour"}
 
 
 def test_ids_registered():
@@ -54,16 +54,20 @@ def test_sb3_check_env(env_id):
 def test_info_keys_and_types(env_id):
     env = gym.make(env_id)
     obs, info = env.reset(seed=3)
-    assert set(info) == INFO_KEYS
+    assert set(info) == RESET_INFO_KEYS
+    assert info["goal_contour"].shape == (300, 2)
+    np.testing.assert_array_equal(info["goal_features"], env.unwrapped.goal.features)
     assert env.observation_space.contains(obs)
     for _ in range(3):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert set(info) == INFO_KEYS
         assert env.observation_space.contains(obs)
-        assert info["contour"].shape == (300, 2) and info["goal_contour"].shape == (300, 2)
+        assert info["contour"].shape == (300, 2)
         assert info["gripper_poses"].shape == (2, 3)
         assert info["velocity"].shape == (6,)
-        assert np.isfinite(info["contour_distance"]) and info["contour_distance"] >= 0
+        distance = env.unwrapped.contour_distance()  # on demand, the same function as the metrics
+        assert np.isfinite(distance) and distance >= 0
+        assert distance == contour_distance(info["contour"], env.unwrapped.goal.contour)
         assert reward == pytest.approx(-info["shape_error"], abs=1e-6)
         assert info["failure"] is None
         assert np.all(np.isfinite(obs["observation"]))

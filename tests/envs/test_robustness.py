@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 
-def _check_finite(obs, info):
+def _check_finite(env, obs, info):
     for value in obs.values():
         assert np.all(np.isfinite(value))
     for key in ("features", "contour", "gripper_poses", "velocity", "grasp_strain"):
         assert np.all(np.isfinite(info[key])), key
-    assert np.isfinite(info["shape_error"]) and np.isfinite(info["contour_distance"])
+    assert np.isfinite(info["shape_error"]) and np.isfinite(env.unwrapped.contour_distance())
 
 
 def _object_in_one_piece(env):
@@ -37,7 +37,7 @@ def test_bang_bang_and_pull_apart(env_id):
         else:  # push together and twist
             action = np.array([1.0, 0.3, 1.0, -1.0, -0.3, -1.0])
         obs, reward, terminated, truncated, info = env.step(action)
-        _check_finite(obs, info)
+        _check_finite(env, obs, info)
         assert np.isfinite(reward)
         if info["failure"] is not None:
             failures.add(info["failure"])

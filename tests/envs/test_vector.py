@@ -31,7 +31,7 @@ def rollout(worker, steps=40, max_episode_steps=None):
     out = [obs["observation"].copy()]
     for _ in range(steps):
         obs, rew, term, trunc, info = vec.step(rng.uniform(-1, 1, size=(2, 6)).astype(np.float32))
-        out += [obs["observation"].copy(), rew.copy(), term.copy(), trunc.copy(), info["contour_distance"].copy()]
+        out += [obs["observation"].copy(), rew.copy(), term.copy(), trunc.copy(), info["shape_error"].copy()]
     vec.close()
     return out
 
