@@ -612,8 +612,9 @@ def markdown(results: dict[str, Any]) -> str:
         stages = ("physics", "outline", "contour+features", "features", "contour_distance", "step")
         lines += [
             "",
-            "Step profile, us per call (median); `contour+features` includes `features`; `step` is the whole "
-            "`env.step` through the registered wrappers, the rest of it is validation and assembling obs and info:",
+            "Step profile, us per call (median); `contour+features` includes `features`; `contour_distance` is "
+            "not part of a step (on demand, `env.contour_distance()`, since v1); `step` is the whole `env.step` "
+            "through the registered wrappers, the rest of it is validation and assembling obs and info:",
             "",
             *_columns_table("env id", stages, results["breakdown_us"]),
         ]
@@ -621,7 +622,7 @@ def markdown(results: dict[str, Any]) -> str:
         e = results["evaluation_s"]
         lines += [
             "",
-            f"Default evaluation (6 objects x 4 controllers x 10 seeds, all cores): "
+            f"Default evaluation (`python scripts/evaluate.py` with its defaults, all cores): "
             f"{e['median']:.0f} s (range {e['min']:.0f}-{e['max']:.0f}, n={e['n']}).",
         ]
     return "\n".join(lines)
