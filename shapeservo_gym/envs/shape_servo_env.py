@@ -121,7 +121,8 @@ class ShapeServoEnv(gym.Env):
       changes on the cable and the beam (and slightly elsewhere); observations and reward are computed as
       in v0. The step ``info`` is leaner: ``goal_features`` and ``goal_contour`` come with the reset info
       only, and ``contour_distance`` is a method (:meth:`contour_distance`) instead of a per-step key. New
-      option ``features="moments_reflection"`` (the default ``"moments"`` is v0's).
+      option ``features="moments_reflection"`` (the default ``"moments"`` is v0's). The env pickles and
+      deep-copies mid-episode (the copy continues bit for bit; v0 raised ``TypeError``).
     * v0: initial release.
 
     Example:

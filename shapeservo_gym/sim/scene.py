@@ -448,3 +448,18 @@ class Scene:
         twin = Scene(self.preset, self.scene_config, self.gripper_config, self.camera_config, self.pose)
         twin.set_state(self.get_state())
         return twin
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        """Pickle (and ``copy.deepcopy``) as the constructor's arguments plus :meth:`get_state`.
+
+        The live Pymunk space and its cffi handles do not pickle; the scene is rebuilt from its preset and the
+        snapshot restored, which, like :meth:`copy`, continues bit for bit.
+        """
+        args = (self.preset, self.scene_config, self.gripper_config, self.camera_config, self.pose)
+        return _restore_scene, (args, self.get_state())
+
+
+def _restore_scene(args: tuple[Any, ...], state: dict[str, Any]) -> Scene:
+    scene = Scene(*args)
+    scene.set_state(state)
+    return scene
