@@ -20,8 +20,20 @@ def velocity_limits(gripper: GripperConfig) -> np.ndarray:
     return np.array([v, v, w, v, v, w], dtype=np.float64)
 
 
+def as_real_array(x: object, name: str) -> np.ndarray:
+    """``x`` as a float64 array; ``TypeError`` naming ``name`` unless its values are real numbers.
+
+    Integers and floats are accepted; complex (whose imaginary part a cast would drop silently), bool,
+    string and object values are rejected before anything uses them.
+    """
+    arr = np.asarray(x)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be real numbers (int or float), got dtype {arr.dtype}")
+    return arr.astype(np.float64, copy=False)
+
+
 def _as_vector(x: object, name: str) -> np.ndarray:
-    arr = np.asarray(x, dtype=np.float64)
+    arr = as_real_array(x, name)
     if arr.shape != (ACTION_DIM,):
         raise ValueError(f"{name} must have shape ({ACTION_DIM},), got {arr.shape}")
     if not np.all(np.isfinite(arr)):

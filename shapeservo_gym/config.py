@@ -9,7 +9,7 @@ reject unknown keys (a ``TypeError`` from the dataclass constructor) and validat
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Any
 
 
@@ -27,17 +27,6 @@ def check_nonnegative(obj: Any, *names: str) -> None:
         value = getattr(obj, name)
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
             raise ValueError(f"{type(obj).__name__}.{name} must be a finite number >= 0, got {value!r}")
-
-
-def updated(config: Any, **changes: Any) -> Any:
-    """Return a copy of a frozen config with ``changes``; unknown field names raise ``TypeError``."""
-    known = {f.name for f in fields(config)}
-    unknown = sorted(set(changes) - known)
-    if unknown:
-        raise TypeError(
-            f"{type(config).__name__} got unexpected field(s) {unknown}; known fields: {sorted(known)}"
-        )
-    return replace(config, **changes)
 
 
 @dataclass(frozen=True)

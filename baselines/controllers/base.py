@@ -319,7 +319,6 @@ class ShapeServoController:
         self._s_prev: np.ndarray | None = None
         self._r = np.zeros(N_INPUTS)  # commanded displacement since the episode start
         self._u1 = np.zeros(N_INPUTS)  # u_{k-1}
-        self._u2 = np.zeros(N_INPUTS)  # u_{k-2}
         # derivative filter states for x = [s, r] (16): last sample, first and second derivative
         self._x_last: np.ndarray | None = None
         self._d1 = np.zeros(N_FEATURES + N_INPUTS)
@@ -519,7 +518,6 @@ class ShapeServoController:
             u = self._u1 + np.clip(u - self._u1, -step, step)
         action = velocity_to_action(u, self.velocity_limits)
         applied = action.astype(np.float64) * self.velocity_limits
-        self._u2 = self._u1
         self._u1 = applied
         self._r = self._r + applied * self.control_dt
         return action

@@ -16,8 +16,7 @@ class HumanRenderer:
                 'render_mode="human" needs pygame: pip install "shapeservo-gym[render]"'
             ) from exc
         self._pygame = pygame
-        pygame.init()
-        pygame.display.init()
+        pygame.display.init()  # the display only: no mixer (ALSA errors on headless machines)
         self._screen = pygame.display.set_mode(size)
         pygame.display.set_caption("shapeservo-gym")
         self._clock = pygame.time.Clock()
@@ -35,4 +34,3 @@ class HumanRenderer:
     def close(self) -> None:
         """Close the window."""
         self._pygame.display.quit()
-        self._pygame.quit()

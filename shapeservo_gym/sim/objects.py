@@ -62,8 +62,6 @@ class ObjectHandle:
     ``rest_spacing`` (largest distance between neighbouring keypoints at rest, m).
     """
 
-    kind: str = ""
-
     def __init__(
         self,
         preset: ObjectPreset,
@@ -130,8 +128,6 @@ class ObjectHandle:
 
 class ChainHandle(ObjectHandle):
     """A chain of rigid links of lengths ``l_i`` and width ``w`` (cable, folder, NH beam, wallet, box)."""
-
-    kind = "chain"
 
     def __init__(
         self,
@@ -213,8 +209,6 @@ class ChainHandle(ObjectHandle):
 
 class LadderHandle(ObjectHandle):
     """A ladder of rigid rungs of length ``w`` across the strip (sponge)."""
-
-    kind = "ladder"
 
     def __init__(
         self,

@@ -226,7 +226,6 @@ class Scene:
             self._grasp_geometry.append((n_obj + i, end.body_index, end.point, half_span))
         self.space.add(*grippers)
         self.space.add(*grasps)
-        self.grasp_joints = tuple(grasps)
         return grippers[0], grippers[1]
 
     # ------------------------------------------------------------------ batched body I/O

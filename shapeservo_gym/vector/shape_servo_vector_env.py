@@ -36,7 +36,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from shapeservo_gym import MAX_EPISODE_STEPS, resolve_env_id
-from shapeservo_gym.actions import ACTION_DIM
+from shapeservo_gym.actions import ACTION_DIM, as_real_array
 from shapeservo_gym.vector.shared_info import InfoLayout, buffer_size, carve
 from shapeservo_gym.vector.workers import SPIN_S, PipeWaiter, pin_to_core
 
@@ -324,10 +324,7 @@ class ShapeServoVectorEnv(VectorEnv):
         self._check_idle("step")
         if not self._reset_done:
             raise RuntimeError("call reset() before step()")
-        try:
-            arr = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions must be a numeric ({self.num_envs}, 6) array: {exc}") from None
+        arr = as_real_array(actions, "actions")
         if arr.shape != (self.num_envs, 6):
             raise ValueError(f"actions must have shape ({self.num_envs}, 6), got {arr.shape}")
         if not np.isfinite(arr).all():

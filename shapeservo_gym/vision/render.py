@@ -52,21 +52,3 @@ def draw_frame(
             frame, c, tuple(int(v) for v in np.round(tip * (1 << _SHIFT))), (90, 0, 0), 2, cv2.LINE_AA, _SHIFT
         )
     return frame
-
-
-def draw_contour_sequence(
-    image_size: tuple[int, int],
-    contours: list[np.ndarray],
-    goal_contour: np.ndarray,
-    every: int = 5,
-) -> np.ndarray:
-    """Contour trajectory (paper Fig. 6/10): initial black, intermediate green, target red; RGB uint8."""
-    width, height = image_size
-    frame = np.full((height, width, 3), 255, dtype=np.uint8)
-    for contour in contours[1:-1:every]:
-        cv2.polylines(frame, [_fixed(contour)], True, (60, 180, 60), 1, cv2.LINE_AA, _SHIFT)
-    if contours:
-        cv2.polylines(frame, [_fixed(contours[-1])], True, (0, 120, 0), 2, cv2.LINE_AA, _SHIFT)
-        cv2.polylines(frame, [_fixed(contours[0])], True, (0, 0, 0), 2, cv2.LINE_AA, _SHIFT)
-    cv2.polylines(frame, [_fixed(goal_contour)], True, (220, 0, 0), 2, cv2.LINE_AA, _SHIFT)
-    return frame

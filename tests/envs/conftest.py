@@ -1,4 +1,3 @@
-import gymnasium as gym
 import pytest
 
 import shapeservo_gym
@@ -7,7 +6,3 @@ import shapeservo_gym
 @pytest.fixture(params=shapeservo_gym.ENV_IDS, ids=[i.split("/")[1] for i in shapeservo_gym.ENV_IDS])
 def env_id(request):
     return request.param
-
-
-def make(env_id, **kwargs):
-    return gym.make(env_id, **kwargs)

@@ -75,6 +75,25 @@ def test_bad_actions_raise_and_leave_state(action):
     env.close()
 
 
+@pytest.mark.parametrize(
+    "action",
+    [np.zeros(6, np.complex64), np.array([0.1] * 5 + [0.1j]), np.array(["0"] * 6), np.zeros(6, bool),
+     np.array([0.0] * 5 + [None], dtype=object)],
+    ids=["complex64", "complex-valued", "str", "bool", "object"],
+)
+def test_non_real_actions_raise_type_error_and_leave_state(action):
+    env = gym.make("ShapeServo/ElasticCable-v1")
+    env.reset(seed=0)
+    env.step(np.zeros(6))
+    before = env.unwrapped.get_state()
+    with pytest.raises(TypeError, match="action must be real numbers"):
+        env.step(action)
+    after = env.unwrapped.get_state()
+    for key in before["scene"]:
+        np.testing.assert_array_equal(np.asarray(before["scene"][key]), np.asarray(after["scene"][key]))
+    env.close()
+
+
 def test_out_of_range_actions_equal_clipped():
     outs = []
     rng = np.random.default_rng(3)

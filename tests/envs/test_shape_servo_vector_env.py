@@ -105,8 +105,11 @@ def test_bad_actions_raise_and_lose_nothing():
     nan = np.zeros((2, 6))
     nan[1, 4] = np.nan
     for bad, match in [(np.zeros((2, 5)), r"shape \(2, 6\)"), (np.zeros(6), r"shape \(2, 6\)"),
-                       (nan, r"finite.*\[1\]"), ([["a"] * 6] * 2, "numeric")]:
+                       (nan, r"finite.*\[1\]")]:
         with pytest.raises(ValueError, match=match):
+            vec.step(bad)
+    for bad in ([["a"] * 6] * 2, np.zeros((2, 6), np.complex64), np.zeros((2, 6), bool)):
+        with pytest.raises(TypeError, match="actions must be real numbers"):
             vec.step(bad)
     action = np.full((2, 6), 0.3)
     assert_same(vec.step(action), ref.step(action))  # the rejected actions reached no env
