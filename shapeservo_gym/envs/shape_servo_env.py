@@ -17,19 +17,16 @@ from shapeservo_gym.actions import (
     velocity_limits,
     velocity_to_action,
 )
-from shapeservo_gym.config import CameraConfig, CameraNoiseConfig, GripperConfig, SceneConfig, check_positive
-from shapeservo_gym.envs.observation import FEATURE_SETS, ContourObserver, feature_noise_floor, subpixel_grid
-from shapeservo_gym.metrics import contour_distance, within_tolerance
+from shapeservo_gym.config import CameraConfig, CameraNoiseConfig, GripperConfig, SceneConfig
+from shapeservo_gym.envs.observation import FEATURE_SETS, ContourObserver
+from shapeservo_gym.envs.task import ShapeServoTask
+from shapeservo_gym.metrics import contour_distance
 from shapeservo_gym.presets import make_preset
 from shapeservo_gym.sim import Scene
 from shapeservo_gym.tasks import (
     GOAL_DIFFICULTIES,
-    REWARD_TYPES,
     Goal,
     GoalConfig,
-    compute_reward,
-    drive_to,
-    sample_goal,
     shape_error,
 )
 
@@ -37,6 +34,46 @@ N_FEATURES = 10
 #: Lower / upper bounds of the 10-D feature vector: s1..s9 in [-1, 1], s10 in [-0.5, 0.5].
 FEATURE_LOW = np.array([-1.0] * 9 + [-0.5], dtype=np.float32)
 FEATURE_HIGH = np.array([1.0] * 9 + [0.5], dtype=np.float32)
+
+
+def _check_choices(object_name: Any, render_mode: Any, render_modes: list[str], features: Any, difficulty: Any) -> None:
+    if object_name not in OBJECT_NAMES:
+        raise ValueError(f"object_name must be one of {OBJECT_NAMES}, got {object_name!r}")
+    if render_mode is not None and render_mode not in render_modes:
+        raise ValueError(f"render_mode must be one of {render_modes}, got {render_mode!r}")
+    if not isinstance(features, str) or features not in FEATURE_SETS:
+        raise ValueError(f"features must be one of {tuple(FEATURE_SETS)}, got {features!r}")
+    if difficulty not in GOAL_DIFFICULTIES:
+        raise ValueError(f"goal_difficulty must be one of {tuple(GOAL_DIFFICULTIES)}, got {difficulty!r}")
+
+
+def _check_nonnegative(value: Any, name: str) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v >= 0.0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return v
+
+
+def _observation_space() -> spaces.Dict:
+    """Features (10) + normalised gripper poses (6), and the achieved / desired goals (10 each); float32."""
+    pose_low, pose_high = -np.ones(6, dtype=np.float32), np.ones(6, dtype=np.float32)
+    return spaces.Dict(
+        {
+            "observation": spaces.Box(
+                np.concatenate([FEATURE_LOW, pose_low]), np.concatenate([FEATURE_HIGH, pose_high]), dtype=np.float32
+            ),
+            "achieved_goal": spaces.Box(FEATURE_LOW, FEATURE_HIGH, dtype=np.float32),
+            "desired_goal": spaces.Box(FEATURE_LOW, FEATURE_HIGH, dtype=np.float32),
+        }
+    )
+
+
+def _check_tolerance(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ValueError(f"success_tolerance must be a finite number > 0, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"success_tolerance must be a finite number > 0, got {value!r}")
+    return float(value)
 
 
 class ShapeServoEnv(gym.Env):
@@ -163,28 +200,9 @@ class ShapeServoEnv(gym.Env):
         start_deformation: bool = True,
         terminate_on_success: bool = True,
     ) -> None:
-        if object_name not in OBJECT_NAMES:
-            raise ValueError(f"object_name must be one of {OBJECT_NAMES}, got {object_name!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        if reward_type not in REWARD_TYPES:
-            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
-        if not isinstance(features, str) or features not in FEATURE_SETS:
-            raise ValueError(f"features must be one of {tuple(FEATURE_SETS)}, got {features!r}")
-        if goal_difficulty not in GOAL_DIFFICULTIES:
-            raise ValueError(
-                f"goal_difficulty must be one of {tuple(GOAL_DIFFICULTIES)}, got {goal_difficulty!r}"
-            )
-        self.success_tolerance = float(success_tolerance)
-        self.start_offset = float(start_offset)
-        self.start_rotation = float(start_rotation)
-        check_positive(self, "success_tolerance")
-        if not (math.isfinite(self.start_offset) and self.start_offset >= 0.0):
-            raise ValueError(f"start_offset must be a finite number >= 0, got {start_offset!r}")
-        if not (math.isfinite(self.start_rotation) and self.start_rotation >= 0.0):
-            raise ValueError(f"start_rotation must be a finite number >= 0, got {start_rotation!r}")
+        _check_choices(object_name, render_mode, self.metadata["render_modes"], features, goal_difficulty)
+        self.start_offset = _check_nonnegative(start_offset, "start_offset")
+        self.start_rotation = _check_nonnegative(start_rotation, "start_rotation")
         for name, value, kind in (
             ("goal_config", goal_config, GoalConfig),
             ("camera_noise", camera_noise, CameraNoiseConfig),
@@ -197,11 +215,8 @@ class ShapeServoEnv(gym.Env):
 
         self.object_name = object_name
         self.render_mode = render_mode
-        self.reward_type = reward_type
         self.start_deformation = bool(start_deformation)
-        self.terminate_on_success = bool(terminate_on_success)
         self.preset = make_preset(object_name, **(object_overrides or {}))
-        self.goal_config = goal_config if goal_config is not None else GOAL_DIFFICULTIES[goal_difficulty]
         self.scene_config = scene_config if scene_config is not None else SceneConfig()
         self.gripper_config = gripper_config if gripper_config is not None else GripperConfig()
         self.camera_config = camera_config if camera_config is not None else CameraConfig()
@@ -209,28 +224,24 @@ class ShapeServoEnv(gym.Env):
         self.observer = ContourObserver(
             self.camera_config, contour_source, n_contour_points, camera_noise, features=features
         )
-        self._floor_observer = ContourObserver(self.camera_config, "image", n_contour_points, features=features)
         self.velocity_limits = velocity_limits(self.gripper_config)
         cam = self.camera_config
         self._pose_scale = np.array([2.0 / cam.width_m, 2.0 / cam.height_m, 1.0 / np.pi])
         self._pose_offset = np.array([-1.0, -1.0, 0.0])
-        self._rigid = bool(getattr(self.preset, "rigid", False))
+        self.task = ShapeServoTask(
+            goal_config if goal_config is not None else GOAL_DIFFICULTIES[goal_difficulty],
+            self.observer,
+            ContourObserver(self.camera_config, "image", n_contour_points, features=features),
+            self.velocity_limits,
+            bool(getattr(self.preset, "rigid", False)),
+            _check_tolerance(success_tolerance),
+            reward_type,
+            bool(terminate_on_success),
+        )
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
-        pose_low, pose_high = -np.ones(6, dtype=np.float32), np.ones(6, dtype=np.float32)
-        self.observation_space = spaces.Dict(
-            {
-                "observation": spaces.Box(
-                    np.concatenate([FEATURE_LOW, pose_low]),
-                    np.concatenate([FEATURE_HIGH, pose_high]),
-                    dtype=np.float32,
-                ),
-                "achieved_goal": spaces.Box(FEATURE_LOW, FEATURE_HIGH, dtype=np.float32),
-                "desired_goal": spaces.Box(FEATURE_LOW, FEATURE_HIGH, dtype=np.float32),
-            }
-        )
+        self.observation_space = _observation_space()
         self.scene: Scene | None = None
-        self.goal: Goal | None = None
         self._contour: np.ndarray | None = None
         self._features: np.ndarray | None = None
         self._velocity = np.zeros(ACTION_DIM)
@@ -270,8 +281,49 @@ class ShapeServoEnv(gym.Env):
         return self._require_scene().keypoints()
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray | float:
-        """Reward for (batches of) achieved / desired goals; ``info`` is unused."""
-        return compute_reward(achieved_goal, desired_goal, self.reward_type, self.success_tolerance)
+        """Reward for (batches of) achieved / desired goals (:meth:`ShapeServoTask.compute_reward`)."""
+        return self.task.compute_reward(achieved_goal, desired_goal, info)
+
+    def compute_terminated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> bool | np.ndarray:
+        """Termination for (batches of) goals and infos (:meth:`ShapeServoTask.compute_terminated`)."""
+        return self.task.compute_terminated(achieved_goal, desired_goal, info)
+
+    def compute_truncated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> bool | np.ndarray:
+        """Always False: truncation is the registered ``TimeLimit`` (:meth:`ShapeServoTask.compute_truncated`)."""
+        return self.task.compute_truncated(achieved_goal, desired_goal, info)
+
+    @property
+    def goal(self) -> Goal | None:
+        """The episode's goal (gripper poses, contour, features), held by the task."""
+        return self.task.goal
+
+    @property
+    def success_tolerance(self) -> float:
+        """Success tolerance on ``||s - s_d||`` (the task's; settable, > 0)."""
+        return self.task.tolerance
+
+    @success_tolerance.setter
+    def success_tolerance(self, value: float) -> None:
+        self.task.tolerance = _check_tolerance(value)
+
+    @property
+    def reward_type(self) -> str:
+        """``"dense"`` or ``"sparse"`` (the task's)."""
+        return self.task.reward_type
+
+    @property
+    def terminate_on_success(self) -> bool:
+        """Whether success ends an episode (the task's; settable)."""
+        return self.task.terminate_on_success
+
+    @terminate_on_success.setter
+    def terminate_on_success(self, value: bool) -> None:
+        self.task.terminate_on_success = bool(value)
+
+    @property
+    def goal_config(self) -> GoalConfig:
+        """How starts and goals are drawn (the task's)."""
+        return self.task.config
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -291,51 +343,16 @@ class ShapeServoEnv(gym.Env):
         centre = np.array([self.camera_config.width_m, self.camera_config.height_m]) / 2.0
         offset = rng.uniform(-1.0, 1.0, size=2) * self.start_offset
         angle = float(rng.uniform(-1.0, 1.0) * self.start_rotation)
-        scene = Scene(
-            self.preset,
-            self.scene_config,
-            self.gripper_config,
-            self.camera_config,
-            pose=(float(centre[0] + offset[0]), float(centre[1] + offset[1]), angle),
-        )
-        if "start_gripper_poses" in options:
-            targets = self._check_poses(options["start_gripper_poses"], "start_gripper_poses")
-            if not drive_to(scene, targets, self.velocity_limits, self.goal_config):
-                raise ValueError("start_gripper_poses is not reachable (clamped, slipped or failed)")
-        elif self.start_deformation:
-            _, scene = sample_goal(
-                scene, rng, self.goal_config, self.velocity_limits, self._observe_exact, self._rigid,
-                noise_floor=self._noise_floor,
-            )
+        pose = (float(centre[0] + offset[0]), float(centre[1] + offset[1]), angle)
+        scene = Scene(self.preset, self.scene_config, self.gripper_config, self.camera_config, pose=pose)
+        start_poses = self._poses_option(options, "start_gripper_poses")
+        if start_poses is not None or self.start_deformation:
+            scene = self.task.deform_start(scene, rng, start_poses)
         self.scene = scene
-
-        observed = self._observe_exact(scene)
+        observed = self.task.observe(scene)
         if observed is None:
             raise RuntimeError("the start configuration is not in view; reduce start_offset")
-        if "goal_gripper_poses" in options:
-            targets = self._check_poses(options["goal_gripper_poses"], "goal_gripper_poses")
-            candidate = scene.copy()
-            goal_obs = (
-                self._observe_exact(candidate)
-                if drive_to(candidate, targets, self.velocity_limits, self.goal_config)
-                else None
-            )
-            if goal_obs is None:
-                raise ValueError(
-                    "goal_gripper_poses is not reachable (clamped, slipped, failed or out of view)"
-                )
-            self.goal = Goal(candidate.gripper_poses(), goal_obs[0], goal_obs[1])
-        else:
-            self.goal, _ = sample_goal(
-                scene,
-                rng,
-                self.goal_config,
-                self.velocity_limits,
-                self._observe_exact,
-                self._rigid,
-                start_features=observed[1],
-                noise_floor=self._noise_floor,
-            )
+        self.task.reset_goal(scene, rng, observed[1], self._poses_option(options, "goal_gripper_poses"))
         self._goal_obs = np.clip(self.goal.features, FEATURE_LOW, FEATURE_HIGH).astype(np.float32)
         self._contour, self._features = self._observe(scene)
         if self.render_mode == "human":
@@ -367,11 +384,9 @@ class ShapeServoEnv(gym.Env):
         poses = scene.gripper_poses()
         obs = self._obs(poses)
         info = self._info(obs, poses)
-        if self.reward_type == "dense":  # the same float64 norm as compute_reward, computed once
-            reward = float(np.float32(-info["shape_error"]))
-        else:
-            reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
-        terminated = bool((info["is_success"] and self.terminate_on_success) or self._failure is not None)
+        achieved, desired = obs["achieved_goal"], obs["desired_goal"]
+        reward = float(self.task.compute_reward(achieved, desired, info))
+        terminated = bool(self.task.compute_terminated(achieved, desired, info))
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, False, info
@@ -557,7 +572,7 @@ class ShapeServoEnv(gym.Env):
         """Restore a state returned by :meth:`get_state`."""
         scene = self._require_scene()
         scene.set_state(state["scene"])
-        self.goal = Goal(*(np.array(x) for x in state["goal"]))
+        self.task.goal = Goal(*(np.array(x) for x in state["goal"]))
         self._goal_obs = np.clip(self.goal.features, FEATURE_LOW, FEATURE_HIGH).astype(np.float32)
         self._contour = np.array(state["contour"])
         self._features = np.array(state["features"])
@@ -576,13 +591,8 @@ class ShapeServoEnv(gym.Env):
             raise ValueError(f"{name} must be a finite (2, 3) array of [x, y, theta], got shape {arr.shape}")
         return arr
 
-    def _observe_exact(self, scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
-        """Noise-free observation through the env's contour source (used for starts and goals)."""
-        return self.observer.observe(scene.outline())
-
-    def _noise_floor(self, scene: Scene) -> float:
-        """Feature noise floor of a settled scene on the image path (3 x 3 sub-pixel shifts)."""
-        return feature_noise_floor(self._floor_observer, scene.outline(), subpixel_grid(3))
+    def _poses_option(self, options: dict[str, Any], name: str) -> np.ndarray | None:
+        return self._check_poses(options[name], name) if name in options else None
 
     def _observe(self, scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
         return self.observer.observe(scene.outline(), self.np_random)
@@ -618,6 +628,8 @@ class ShapeServoEnv(gym.Env):
             "velocity": self._velocity.copy(),
             "grasp_strain": strain,
             "grasp_slip": strain > self.gripper_config.slip_distance,
-            "is_success": bool(within_tolerance(err, self.success_tolerance) and self._failure is None),
+            "is_success": self.task.is_success(
+                obs["achieved_goal"], obs["desired_goal"], {"failure": self._failure}
+            ),
             "failure": self._failure,
         }

@@ -11,7 +11,7 @@ from shapeservo_gym.tasks import drive_to
 
 def _rigid_motion_features(env, moves):
     scene = env.scene
-    feats = [env._observe_exact(scene)[1]]
+    feats = [env.task.observe(scene)[1]]
     for dx, dy, dth in moves:
         poses = scene.gripper_poses()
         centre = poses[:, :2].mean(axis=0)
@@ -19,7 +19,7 @@ def _rigid_motion_features(env, moves):
         xy = (poses[:, :2] - centre) @ np.array([[c, -s], [s, c]]).T + centre + [dx, dy]
         target = np.column_stack([xy, poses[:, 2] + dth])
         assert drive_to(scene, target, env.velocity_limits, env.goal_config)
-        feats.append(env._observe_exact(scene)[1])
+        feats.append(env.task.observe(scene)[1])
     return np.array(feats)
 
 
