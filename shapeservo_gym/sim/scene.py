@@ -28,37 +28,35 @@ Snapshots. Pymunk keeps hidden solver state between steps: the accumulated impul
 constraint (pivots, slide joints), used to warm-start the next step. A copy that lacks it diverges (by
 centimetres after a few seconds of bang-bang motion). :meth:`Scene.get_state` therefore stores, next to
 every body's position, angle, velocity and angular velocity, these impulses, read from the constraint
-structs through Pymunk's cffi handle at offsets that are verified against Pymunk's public getters on first
-use (:func:`solver_cache_layout`). With them, ``set_state`` / ``copy`` replay a rollout **bit for bit**.
-Every space is stepped once while empty, so the previous-step length used by warm starting is always
-``substep_dt``. There are no contacts (no shapes), hence no contact caches.
+structs at offsets that are verified against Pymunk's public getters on first use (:func:`solver_cache_layout`).
+With them, ``set_state`` / ``copy`` replay a rollout **bit for bit**. Every space is stepped once while
+empty, so the previous-step length used by warm starting is always ``substep_dt``. There are no contacts
+(no shapes), hence no contact caches.
+
+Pymunk's private API (the direct Chipmunk step, batched body I/O, the impulses) is used only through
+:mod:`shapeservo_gym.sim.pymunk_fast`; with its public fallback (``SHAPESERVO_PYMUNK_FALLBACK=1``, or a
+Pymunk without those internals) stepping is unchanged bit for bit but the impulses cannot be snapshotted:
+:attr:`Scene.exact_replay` is then False and ``set_state`` / ``copy`` replay only approximately.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any
 
 import numpy as np
 import pymunk
-import pymunk.batch as pbatch
 
 from shapeservo_gym.config import CameraConfig, GripperConfig, SceneConfig
 from shapeservo_gym.presets import ObjectPreset, check_stability
+from shapeservo_gym.sim import pymunk_fast
 from shapeservo_gym.sim.objects import ObjectHandle, build_object
+from shapeservo_gym.sim.pymunk_fast import solver_cache_layout
 
-#: Chipmunk's cpSpaceStep (Pymunk's cffi library handle, ``pymunk.cp``).
-_cp_space_step = pymunk.cp.cpSpaceStep
+__all__ = ["STATE_KEYS", "Scene", "solver_cache_layout"]
 
-_FIELDS = (
-    pbatch.BodyFields.ANGLE
-    | pbatch.BodyFields.POSITION
-    | pbatch.BodyFields.VELOCITY
-    | pbatch.BodyFields.ANGULAR_VELOCITY
-)
-# One record per body in the batched buffer: [angle, x, y, vx, vy, w].
-_A, _X, _Y, _VX, _VY, _W = range(6)
+# One record per body (pymunk_fast.RECORD_FIELDS): [angle, x, y, vx, vy, w].
+_A, _X, _Y, _VX, _VY, _W = pymunk_fast.A, pymunk_fast.X, pymunk_fast.Y, pymunk_fast.VX, pymunk_fast.VY, pymunk_fast.W
 
 #: Keys of :meth:`Scene.get_state`.
 STATE_KEYS = (
@@ -72,45 +70,6 @@ STATE_KEYS = (
     "failure",
     "applied_velocity",
 )
-
-
-@functools.cache
-def solver_cache_layout() -> dict[type, tuple[int, int]] | None:
-    """Where each hard constraint keeps its warm-start impulse: ``{type: (cpFloat index, size)}``.
-
-    Chipmunk's structs are opaque to cffi, so the offsets follow ``chipmunk_structs.h`` (a 13-word
-    ``cpConstraint`` header; ``cpPivotJoint.jAcc`` at word 25, ``cpSlideJoint.jnAcc`` at word 26). They are
-    verified here against the public getters (``max_force``, ``error_bias``, ``max_bias``, the anchors, the
-    limits and ``impulse`` after a step, and a write read back through ``impulse``). Returns None if any
-    check fails (then snapshots omit the impulses and replay is only approximately exact).
-    """
-    ffi = pymunk.ffi
-    if ffi.sizeof("cpFloat") != 8 or ffi.sizeof("void *") != 8:
-        return None
-    space = pymunk.Space()
-    a, b = pymunk.Body(1.0, 1.0), pymunk.Body(2.0, 3.0)
-    a.position, b.position = (0.0, 0.0), (1.0, 0.25)
-    a.velocity, b.velocity, b.angular_velocity = (1.0, -2.0), (-0.5, 1.5), 0.75
-    pivot = pymunk.PivotJoint(a, b, (0.125, -0.25), (0.375, 0.5))
-    pivot.max_force, pivot.error_bias, pivot.max_bias = 12.5, 0.0625, 3.25
-    slide = pymunk.SlideJoint(a, b, (0.0, 0.0), (0.0, 0.0), 0.1, 0.2)
-    gear = pymunk.GearJoint(a, b, 0.375, 1.5)
-    space.add(a, b, pivot, slide, gear)
-    p = ffi.cast("cpFloat *", pivot._constraint)
-    s = ffi.cast("cpFloat *", slide._constraint)
-    g = ffi.cast("cpFloat *", gear._constraint)
-    header_ok = (p[6], p[7], p[8]) == (12.5, 0.0625, 3.25)
-    fields_ok = (p[13], p[14], p[15], p[16]) == (0.125, -0.25, 0.375, 0.5) and (s[17], s[18]) == (0.1, 0.2)
-    fields_ok = fields_ok and (g[13], g[14]) == (0.375, 1.5)
-    if not (header_ok and fields_ok):
-        return None
-    space.step(0.01)
-    ok = pivot.impulse > 0 and slide.impulse > 0 and gear.impulse > 0
-    ok = ok and math.hypot(p[25], p[26]) == pivot.impulse and abs(s[26]) == slide.impulse
-    ok = ok and abs(g[18]) == gear.impulse
-    p[25], p[26], s[26], g[18] = 3.0, 4.0, -0.5, -0.25
-    ok = ok and pivot.impulse == 5.0 and slide.impulse == 0.5 and gear.impulse == 0.25
-    return {pymunk.PivotJoint: (25, 2), pymunk.SlideJoint: (26, 1), pymunk.GearJoint: (18, 1)} if ok else None
 
 
 def _as_pose(pose: Any, camera: CameraConfig) -> tuple[float, float, float]:
@@ -174,15 +133,9 @@ class Scene:
         self._bodies = [*self.object.bodies, *self.grippers]
         self._n_object = self.object.body_count
 
-        # Solver caches to snapshot: every hard constraint, in space order.
-        self._layout = solver_cache_layout()
-        self._cache_slots: list[tuple[Any, int, int]] = []
-        if self._layout is not None:
-            for c in space.constraints:
-                slot = self._layout.get(type(c))
-                if slot is not None:
-                    self._cache_slots.append((pymunk.ffi.cast("cpFloat *", c._constraint), *slot))
-        self._n_impulses = sum(size for _, _, size in self._cache_slots)
+        # Stepping, body records and the solver caches to snapshot (every hard constraint, in space order).
+        self._io = pymunk_fast.bind(space, self._bodies, space.constraints)
+        self._n_impulses = self._io.n_impulses
 
         margin = cfg.workspace_margin
         self._low = np.array([margin, margin])
@@ -190,13 +143,7 @@ class Scene:
         self._max_speed_sq = float(cfg.max_speed) ** 2
         self._max_w = float(cfg.max_angular_speed)
 
-        self._buffer = pbatch.Buffer()
-        self._set_buffer = pbatch.Buffer()
-        ids = pbatch.Buffer()
-        pbatch.get_space_bodies(space, pbatch.BodyFields.BODY_ID, ids)
-        if list(memoryview(ids.int_buf()).cast("P")) != [b.id for b in self._bodies]:
-            raise RuntimeError("Pymunk's body iteration order differs from the insertion order")
-        self._records = self._read_bodies()
+        self._records = self._io.read_bodies()
 
         self.failure: str | None = None
         self._steps = 0
@@ -228,34 +175,6 @@ class Scene:
         self.space.add(*grasps)
         return grippers[0], grippers[1]
 
-    # ------------------------------------------------------------------ batched body I/O
-    def _read_bodies(self) -> np.ndarray:
-        buf = self._buffer
-        buf.clear()
-        pbatch.get_space_bodies(self.space, _FIELDS, buf)
-        return np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6).copy()
-
-    def _write_bodies(self, records: np.ndarray) -> None:
-        data = np.ascontiguousarray(records, dtype=np.float64).ravel().copy()
-        self._set_buffer.set_float_buf(data)
-        pbatch.set_space_bodies(self.space, _FIELDS, self._set_buffer)
-
-    def _read_impulses(self) -> np.ndarray:
-        out = np.empty(self._n_impulses)
-        k = 0
-        for ptr, index, size in self._cache_slots:
-            for j in range(size):
-                out[k] = ptr[index + j]
-                k += 1
-        return out
-
-    def _write_impulses(self, values: np.ndarray | None) -> None:
-        k = 0
-        for ptr, index, size in self._cache_slots:
-            for j in range(size):
-                ptr[index + j] = 0.0 if values is None else float(values[k])
-                k += 1
-
     # ------------------------------------------------------------------ stepping
     @property
     def control_dt(self) -> float:
@@ -279,8 +198,12 @@ class Scene:
 
     @property
     def exact_replay(self) -> bool:
-        """True when snapshots include the solver's warm-start impulses (bit-exact replay)."""
-        return self._layout is not None
+        """True when snapshots include the solver's warm-start impulses (bit-exact replay).
+
+        False on :mod:`~shapeservo_gym.sim.pymunk_fast`'s public fallback: ``impulses`` is then empty and a
+        restored snapshot replays only approximately.
+        """
+        return self._io.exact
 
     def step(self, velocity: Any) -> None:
         """Advance one control period with gripper velocities ``[vx1, vy1, w1, vx2, vy2, w2]`` (m/s, rad/s).
@@ -306,19 +229,10 @@ class Scene:
         g1.angular_velocity = v[2]
         g2.velocity = (v[3], v[4])
         g2.angular_velocity = v[5]
-        space, dt = self.space, self._dt
-        if space._bodies_to_check:  # Pymunk's checks of bodies added since the last step, once
-            space.step(dt)
-            substeps = self._substeps - 1
-        else:
-            substeps = self._substeps
-        # Chipmunk's step itself: Space.step only adds bookkeeping for add/remove during callbacks, which
-        # this scene never uses (~1 us a call, 10 calls a control step).
-        handle = space._space
-        for _ in range(substeps):
-            _cp_space_step(handle, dt)
+        io = self._io
+        io.step(self._dt, self._substeps)
 
-        records = self._read_bodies()
+        records = io.read_bodies()
         speed_sq = records[:, _VX] ** 2 + records[:, _VY] ** 2
         healthy = (
             np.isfinite(records).all()
@@ -331,8 +245,8 @@ class Scene:
         else:
             self.failure = "physics"
             self._applied = np.zeros(6)
-            self._write_bodies(self._records)
-            self._write_impulses(None)
+            io.write_bodies(self._records)
+            io.write_impulses(None)
 
     # ------------------------------------------------------------------ observation
     def gripper_poses(self) -> np.ndarray:
@@ -400,7 +314,7 @@ class Scene:
             "angles": rec[:, _A].copy(),
             "velocities": rec[:, _VX : _VY + 1].copy(),
             "angular_velocities": rec[:, _W].copy(),
-            "impulses": self._read_impulses(),
+            "impulses": self._io.read_impulses(),
             "steps": np.array(self._steps, dtype=np.int64),
             "time": np.array(self.time, dtype=np.float64),
             "failure": np.array(self.failure or "", dtype=str),
@@ -435,9 +349,9 @@ class Scene:
         records[:, _W] = arrays["angular_velocities"]
         if not np.isfinite(records).all() or not np.isfinite(arrays["impulses"]).all():
             raise ValueError("state must be finite")
-        self._write_bodies(records)
-        self._write_impulses(arrays["impulses"].astype(np.float64))
-        self._records = self._read_bodies()
+        self._io.write_bodies(records)
+        self._io.write_impulses(arrays["impulses"].astype(np.float64))
+        self._records = self._io.read_bodies()
         self._steps = int(arrays["steps"])
         self.failure = failure or None
         self._applied = arrays["applied_velocity"].astype(np.float64).copy()
