@@ -40,7 +40,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from gymnasium.vector.async_vector_env import _async_worker
+from gymnasium.vector.async_vector_env import _async_worker  # private: the minor version is pinned in pyproject
+
+#: The Gymnasium minor version whose private ``_async_worker`` (its signature and pipe protocol) this wraps.
+GYMNASIUM_MINOR = "1.4"
 
 __all__ = ["SPIN_S", "PipeWaiter", "make_worker", "pin_to_core", "pinned_async_worker"]
 

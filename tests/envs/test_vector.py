@@ -113,3 +113,21 @@ def test_pipe_waiter_sees_data_times_out_and_sees_a_closed_peer():
     assert waiter.wait(timeout=5.0)  # a closed peer is readable: the recv raises instead of hanging
     with pytest.raises(EOFError):
         ours.recv_bytes()
+
+
+def test_private_gymnasium_api_is_the_pinned_one():
+    """workers.py wraps Gymnasium's private _async_worker: fail loudly on another minor version or signature."""
+    import inspect
+
+    import gymnasium
+    from gymnasium.vector.async_vector_env import _async_worker
+
+    from shapeservo_gym.vector import workers
+
+    assert gymnasium.__version__.startswith(workers.GYMNASIUM_MINOR + "."), (
+        f"Gymnasium {gymnasium.__version__} is not the pinned {workers.GYMNASIUM_MINOR}.x that "
+        "shapeservo_gym.vector.workers was written against: check _async_worker and update the pin"
+    )
+    params = list(inspect.signature(_async_worker).parameters)
+    assert params == ["index", "env_fn", "pipe", "parent_pipe", "shared_memory", "error_queue", "autoreset_mode",
+                      "semaphore"], params
