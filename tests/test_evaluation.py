@@ -12,6 +12,7 @@ from baselines.evaluation import (
     EVAL_ENV_KWARGS,
     REPORTING_SEED_BASE,
     TUNING_SEED_BASE,
+    EpisodeRecord,
     evaluate,
     is_oracle,
     run_episode,
@@ -80,6 +81,40 @@ def test_held_and_reached_agree_with_the_errors():
     obs, info = env.reset(seed=1000)
     assert info["is_success"] is metrics.within_tolerance(info["shape_error"], rec.tolerance)
     env.close()
+
+
+def _record(errors, failure=None):
+    """An EpisodeRecord with the given ``||e1||`` per step (30 Hz, tolerance 0.03) and a fixed contour."""
+    from shapeservo_gym.features import resample_contour
+
+    errors = np.asarray(errors, dtype=float)
+    steps = errors.size - 1
+    outline = np.array([[0, 0], [120, 0], [120, 30], [30, 30], [30, 80], [0, 80]], dtype=float) + 260.0
+    contour = resample_contour(outline, 300)
+    return EpisodeRecord(
+        env_id="ShapeServo/RigidBox-v1", policy="synthetic", seed=2000, dt=1 / 30, tolerance=0.03,
+        errors=errors, features=np.zeros((steps + 1, 10)), goal_features=np.zeros(10),
+        velocities=np.zeros((steps, 6)), contours=[contour, contour], goal_contour=contour, failure=failure,
+        steps=steps, velocity_limits=np.array([0.06, 0.06, 0.2, 0.06, 0.06, 0.2]),
+    )
+
+
+def test_record_held_is_not_judged_on_the_last_step():
+    # Inside at the last step AND on >= 90 % of the last 2 s (54 of the last 60 samples), no failure.
+    inside, outside = 0.01, 0.1
+    last_only = np.full(200, outside)
+    last_only[-1] = inside
+    misses = np.full(200, inside)
+    misses[[-2, -10, -20, -30, -40, -50, -60]] = outside  # 53 / 60 inside, inside at the end
+    enough = misses.copy()
+    enough[-50] = inside  # 54 / 60
+    for errors, expected in ((last_only, False), (misses, False), (enough, True)):
+        rec = _record(errors)
+        assert rec.reached is True
+        assert rec.held is expected is metrics.held(errors, 0.03, 1 / 30)
+        assert rec.summary()["held"] is expected and rec.curves()["held"] is expected
+    failed = _record(enough, failure="out_of_view")
+    assert failed.held is False and failed.summary()["held"] is False and failed.reached is True
 
 
 @pytest.mark.parametrize("name", sorted(ORACLES))

@@ -134,6 +134,29 @@ def test_features_match_literal_algorithm():
         np.testing.assert_allclose(contour_features(c), reference_features(c), rtol=1e-9, atol=1e-12)
 
 
+def test_floored_logs_of_a_thin_rectangle_take_the_absolute_value():
+    # A 200 x 30 px rectangle (perimeter 460 px): phi_3..phi_7 vanish and hit the floors, whose logs in
+    # pixel units are negative for phi_3, phi_4 (log(1e-24) + 8 log 460 = -6.2) and phi_5, phi_7
+    # (log(1e-48) + 16 log 460 = -12.4), while phi_1, phi_2 and phi_6's floor (+12.2) give positive logs.
+    # So sbar_k = |log max(|phi_k|, floor_k)| really needs the outer abs
+    # (the asymmetric shapes above have only positive logs; dropping it moves s1..s7 here by 0.33).
+    c = rectangle_outline(200.0, 30.0, 1.0)
+    m = contour_moments(c)
+    assert m.h00 == pytest.approx(460.0, rel=1e-12)
+    phi = hu_invariants(*m[3:])
+    logs = np.array(
+        [math.log(max(abs(f), f0 * m.h00**p)) for f, f0, p in zip(phi, PHI_FLOORS, PHI_SCALE_POWERS, strict=True)]
+    )
+    assert np.all(logs[[2, 3, 4, 6]] < -6.0) and np.all(logs[[0, 1, 5]] > 12.0)  # the case the test is about
+    sbar = np.abs(logs)
+    expected = (sbar - sbar.mean()) / (sbar.max() - sbar.min())
+    s = contour_features(c)
+    np.testing.assert_allclose(s[:7], expected, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(s, reference_features(c), rtol=1e-9, atol=1e-12)
+    signed = (logs - logs.mean()) / (logs.max() - logs.min())  # what the log without its abs would give
+    assert np.abs(s[:7] - signed).max() > 0.3
+
+
 def test_hu_invariants_match_opencv():
     # cv2.HuMoments applies Hu's standard formulas to the nu's it is given.
     names = ("nu20", "nu11", "nu02", "nu30", "nu21", "nu12", "nu03")

@@ -310,6 +310,19 @@ def test_summarize_episode_success_words():
         summarize_episode(e, DT, TOL, final_contour=circle(10.0))
 
 
+def test_summarize_episode_held_needs_more_than_the_last_step():
+    # The row's "held" is metrics.held, not "inside at the last step": these all end inside the tolerance.
+    last_only = np.full(100, OUT)
+    last_only[-1] = IN
+    six = [-2, -10, -20, -30, -40, -60]
+    for e, expected in ((last_only, False), (hold_errors(six + [-50]), False), (hold_errors(six), True)):
+        assert e[-1] <= TOL
+        out = summarize_episode(e, DT, TOL)
+        assert out["held"] is expected is held(e, TOL, DT)
+        assert out["reached"] is True
+    assert summarize_episode(hold_errors([-1]), DT, TOL)["held"] is False  # 59 / 60, but out at the end
+
+
 def l_shape(scale=2.0, center=(320.0, 240.0)):
     """An asymmetric closed outline (an L), resampled densely: its mirror image is a different shape."""
     from shapeservo_gym.features import resample_contour

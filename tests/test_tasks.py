@@ -128,3 +128,45 @@ def test_settle_waits_for_rest_and_is_bounded():
         GoalConfig(settle_steps=30, max_settle_steps=20)
     with pytest.raises(ValueError, match="rest_speed"):
         GoalConfig(rest_speed=0.0)
+
+
+#: Per observed candidate: (distance to the start as a multiple of ``1e6``, noise floor) and the index of
+#: the candidate with the best margin ``min(distance / (1e6 * scale), 0.01 / floor)``, where the shrinking
+#: ``scale`` (0.85^j, j <= 4, so in [0.52, 1]) cannot change the order. No candidate passes both soft tests
+#: (a distance below 0.52e6 always fails, one above 1e6 always passes).
+FALLBACK_CASES = {
+    # every candidate too close to the start (min_feature_distance = 1e6): the farthest wins
+    "distance": ([(0.01, 0.0), (0.5, 0.0), (0.05, 0.0), (0.02, 0.0), (0.005, 0.0)], 1),
+    # every candidate too noisy (max_noise_floor = 0.01): the quietest wins
+    "noise_floor": ([(1e7, 0.5), (1e7, 0.02), (1e7, 0.9), (1e7, 0.03), (1e7, 0.2)], 1),
+    # the margin is that of the worse test: far but very noisy (0) and quiet but close (2) lose to 1
+    "both": ([(10.0, 1.0), (0.3, 0.02), (0.05, 0.001), (5.0, 0.1), (0.01, 0.011)], 1),
+}
+
+
+@pytest.mark.parametrize("case", sorted(FALLBACK_CASES))
+def test_sample_goal_falls_back_to_the_best_margin(case):
+    """When no candidate passes the soft tests (distance to the start, noise floor), the one with the
+    best margin is returned, with its own settled scene; not the first, last or worst one."""
+    values, best = FALLBACK_CASES[case]
+    scene = Scene(make_preset("RigidBox"))  # every candidate drive of the box is physically valid
+    start = np.zeros(10)
+    seen = []
+
+    def observe(candidate):
+        distance = values[len(seen)][0] * 1e6
+        seen.append(candidate.gripper_poses())
+        return np.zeros((4, 2)), start + distance * np.eye(10)[0]
+
+    def noise_floor(candidate):
+        np.testing.assert_array_equal(candidate.gripper_poses(), seen[-1])  # the candidate just observed
+        return values[len(seen) - 1][1]
+
+    config = GoalConfig(max_tries=len(values), min_feature_distance=1e6 if case != "noise_floor" else 0.0)
+    goal, settled = sample_goal(
+        scene, np.random.default_rng(3), config, LIMITS, observe, True, start_features=start, noise_floor=noise_floor
+    )
+    assert len(seen) == len(values)  # all candidates were tried: none passed
+    assert goal.features[0] == values[best][0] * 1e6
+    np.testing.assert_array_equal(goal.gripper_poses, seen[best])
+    np.testing.assert_array_equal(settled.gripper_poses(), seen[best])

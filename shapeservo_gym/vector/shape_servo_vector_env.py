@@ -4,10 +4,11 @@
 Its episodes are exactly those of Gymnasium's ``SyncVectorEnv`` / ``AsyncVectorEnv`` on the same seeds
 (same sub-env wrappers, next-step autoreset); what differs is how a step's data moves:
 
-* everything a step returns (observations, rewards, dones, and every info entry that keeps the first
-  reset's layout) is written by the worker into shared arrays, so the pipe carries one byte each way
-  (plus the pickled ``None``/string values such as ``info["failure"]``); Gymnasium's async env pickles and
-  merges the whole 12-key info dict in the calling process on every step;
+* everything a step returns (observations, rewards, dones, and every info with the keys and shapes of a
+  step info, learned from a probe env's first step) is written by the worker into shared arrays, so the pipe
+  carries one byte each way (plus the pickled ``None``/string values such as ``info["failure"]``); a reset
+  info, which also carries the episode's goal, is sent whole; Gymnasium's async env pickles and merges the
+  whole info dict in the calling process on every step;
 * env 0 steps in the calling process while the workers step the others, so ``num_envs`` envs need
   ``num_envs - 1`` worker processes and no core waits on a process that only forwards data
   (``main_process_env=False`` puts every env in a worker, like Gymnasium's async env);
@@ -247,13 +248,15 @@ class ShapeServoVectorEnv(VectorEnv):
         self._broken: str | None = None
 
         # a probe env checks the kwargs here (unknown ones raise before any process starts) and gives the
-        # spaces and the template info of the shared layout (reset with seed 0; then closed)
+        # spaces and the template info of the shared layout: a *step* info (reset with seed 0, one zero step;
+        # then closed), since the reset info also carries the episode's goal and is sent whole
         probe = _make_env(*self._make_args)
-        _, template = probe.reset(seed=0)
+        probe.reset(seed=0)
         self.single_observation_space = probe.observation_space
         self.single_action_space = probe.action_space
         if self.single_action_space.shape != (6,):
             raise TypeError(f"expected a (6,) action space, got {self.single_action_space}")
+        template = probe.step(np.zeros(self.single_action_space.shape, self.single_action_space.dtype))[4]
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.metadata = {**probe.metadata, "autoreset_mode": AutoresetMode.NEXT_STEP}

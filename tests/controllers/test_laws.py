@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import types
 
 import numpy as np
@@ -15,6 +16,7 @@ from baselines.controllers import (
     RLS,
     ShapeServoController,
     damped_pinv_solve,
+    sig,
 )
 
 DT = 1 / 30
@@ -279,6 +281,28 @@ def test_dimension_errors_name_the_argument(cls):
 def test_ftsmc_parameter_ranges(kwargs, name):
     with pytest.raises(ValueError, match=name):
         FTSMC(**kwargs)
+
+
+@pytest.mark.parametrize("k", [2.0, 1.5, 1.0, 0.5, 1.3, 5.0 / 3.0])  # the fast paths and the general power
+def test_sig_closed_form_and_odd(k):
+    """``sig^k(x) = |x|^k sign(x)`` (Definition 1): odd, so the sliding surfaces keep the sign of the error."""
+    x = np.array([-2.5, -1.0, -0.3, -1e-6, 0.0, 1e-6, 0.3, 1.0, 2.5])
+    expected = np.array([math.copysign(abs(v) ** k, v) if v else 0.0 for v in x])
+    np.testing.assert_allclose(sig(x, k), expected, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(sig(-x, k), -sig(x, k), rtol=1e-12, atol=0.0)
+    assert np.all(np.sign(sig(x, k)) == np.sign(x))
+    assert sig(np.array([-4.0]), k)[0] == pytest.approx(-(4.0**k))
+
+
+def test_ftsmc_sliding_surface_keeps_the_sign_of_the_error():
+    """eq23a, ``sigma1 = e1 + a1 sig^p1(e1dot) + b1 sig^q1(e1)``, with negative errors and rates."""
+    policy = FTSMC()
+    e1 = np.linspace(-0.5, 0.4, 10)
+    sdot = np.linspace(0.3, -0.6, 10)
+    policy.e1, policy.sdot = e1, sdot
+    a1, p1, b1, q1 = policy.a1, policy.p1, policy.b1, policy.q1
+    expected = e1 + a1 * np.abs(sdot) ** p1 * np.sign(sdot) + b1 * np.abs(e1) ** q1 * np.sign(e1)
+    np.testing.assert_allclose(policy._sigma1(), expected, rtol=1e-12, atol=1e-15)
 
 
 def test_lsmc_gain_shapes():

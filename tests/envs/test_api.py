@@ -138,7 +138,7 @@ def test_reflection_aware_feature_set():
     env = gym.make("ShapeServo/ElasticCable-v1", features="moments_reflection")
     base = env.unwrapped
     assert base.features == "moments_reflection"
-    assert {base.observer.features, base._floor_observer.features} == {"moments_reflection"}
+    assert {base.observer.features, base.task.floor_observer.features} == {"moments_reflection"}
     obs, info = env.reset(seed=2001)
     assert env.observation_space.contains(obs)
     goal = contour_features(info["goal_contour"], variant="reflection_aware")
@@ -226,3 +226,87 @@ def test_vector_sync_equals_async():
         vec.close()
         out.append(np.array(traj))
     np.testing.assert_array_equal(out[0], out[1])
+
+
+# ---------------------------------------------------------------------------------------------- episode end
+
+
+def _push_out_of_view(env, direction=(1.0, 0.0, 0.0, 1.0, 0.0, 0.0), max_steps=400):
+    """Step full speed along ``direction`` until the episode ends; return the last step's results."""
+    action = np.asarray(direction, dtype=np.float32)
+    for _ in range(max_steps):
+        obs, reward, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            return obs, reward, terminated, truncated, info
+    raise AssertionError(f"the episode did not end within {max_steps} steps")
+
+
+def test_a_failed_episode_is_never_a_success():
+    # A tolerance above any feature error (features are clipped to [-1, 1]): every step is "within the
+    # tolerance", so only the failure can make is_success False. RigidBox pushed right leaves the view in
+    # about 150 steps.
+    env = gym.make("ShapeServo/RigidBox-v1", terminate_on_success=False, success_tolerance=10.0)
+    _, info = env.reset(seed=2000)
+    assert info["is_success"] is True and info["failure"] is None
+    *_, terminated, truncated, info = _push_out_of_view(env)
+    assert info["failure"] == "out_of_view" and terminated and not truncated  # a failure ends the episode
+    assert info["shape_error"] <= env.unwrapped.success_tolerance
+    assert info["is_success"] is False
+    for _ in range(2):  # later steps of the failed episode (no-ops) stay failed, not successful
+        *_, terminated, _, info = env.step(np.zeros(6, dtype=np.float32))
+        assert terminated and info["failure"] == "out_of_view" and info["is_success"] is False
+    env.close()
+
+
+def test_info_velocity_is_the_clamped_velocity():
+    # Both grippers of the cable driven up at full speed: gripper 1 reaches the workspace edge first
+    # (about step 110) and the clamp zeroes its vy, while gripper 2 keeps moving (the object stays in view).
+    env = gym.make("ShapeServo/ElasticCable-v1", terminate_on_success=False)
+    env.reset(seed=2000)
+    base = env.unwrapped
+    action = np.array([0.0, 1.0, 0.0, 0.0, 1.0, 0.0], dtype=np.float32)
+    commanded = base.action_to_velocity(action)
+    clamped = 0
+    for _ in range(200):
+        *_, terminated, truncated, info = env.step(action)
+        assert not (terminated or truncated) and info["failure"] is None
+        applied = base.scene.applied_velocity
+        np.testing.assert_array_equal(info["velocity"], applied)
+        if not np.array_equal(applied, commanded):
+            clamped += 1
+            assert not np.array_equal(info["velocity"], commanded)
+            cut = applied != commanded
+            assert np.all(applied[cut] == 0.0) and np.all(commanded[cut] != 0.0)  # zeroed, not scaled
+            high = base.camera_config.height_m - base.scene_config.workspace_margin
+            assert np.all(info["gripper_poses"][:, 1] <= high + 1e-9)
+        if clamped >= 3:
+            break
+    assert clamped >= 3, "the grippers never reached the workspace boundary"
+    env.close()
+
+
+def _start_at_the_goal(env, seed):
+    """Reset so that the goal is the start itself (the goal poses are the start's gripper poses)."""
+    _, info = env.reset(seed=seed)
+    _, info = env.reset(seed=seed, options={"goal_gripper_poses": info["gripper_poses"]})
+    assert info["shape_error"] <= env.unwrapped.success_tolerance / 3
+    return info
+
+
+def test_success_ends_the_episode_only_with_terminate_on_success():
+    zero = np.zeros(6, dtype=np.float32)
+    env = gym.make("ShapeServo/RigidBox-v1")  # terminate_on_success=True, the default
+    _start_at_the_goal(env, 2000)
+    *_, terminated, truncated, info = env.step(zero)
+    assert info["is_success"] and terminated and not truncated  # the setup really is a success
+    env.close()
+
+    env = gym.make("ShapeServo/RigidBox-v1", terminate_on_success=False)
+    _start_at_the_goal(env, 2000)
+    for _ in range(10):
+        *_, terminated, truncated, info = env.step(zero)
+        assert info["is_success"] is True and info["failure"] is None
+        assert not terminated and not truncated
+    *_, terminated, _, info = _push_out_of_view(env)  # but a failure still ends it
+    assert terminated and info["failure"] == "out_of_view"
+    env.close()

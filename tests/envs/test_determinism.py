@@ -76,3 +76,24 @@ def test_get_set_state_replay():
     env.set_state(state)
     second = [env.step(a)[0]["observation"] for a in actions]
     np.testing.assert_array_equal(np.array(first), np.array(second))
+
+
+def test_goal_is_drawn_from_env_np_random():
+    # A start that uses no randomness (flat, centred, not deformed): the goal is all that differs between
+    # seeds. It must come from env.np_random: different seeds, different goals; the same seed, the same
+    # goal; and a generator installed as env.np_random (reset without a seed keeps it) draws that goal too.
+    env = gym.make("ShapeServo/ElasticCable-v1", start_offset=0.0, start_rotation=0.0, start_deformation=False)
+    infos = {seed: env.reset(seed=seed)[1] for seed in (2000, 2001, 2002)}
+    for info in infos.values():
+        np.testing.assert_array_equal(info["gripper_poses"], infos[2000]["gripper_poses"])  # the same start
+        np.testing.assert_array_equal(info["features"], infos[2000]["features"])
+    goals = [info["goal_features"] for info in infos.values()]
+    for i in range(3):
+        for j in range(i):
+            assert not np.array_equal(goals[i], goals[j])
+    _, again = env.reset(seed=2001)
+    np.testing.assert_array_equal(again["goal_features"], infos[2001]["goal_features"])
+    env.unwrapped.np_random = np.random.default_rng(2002)  # what reset(seed=2002) seeds it with
+    _, installed = env.reset()
+    np.testing.assert_array_equal(installed["goal_features"], infos[2002]["goal_features"])
+    env.close()

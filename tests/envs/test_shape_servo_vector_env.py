@@ -67,6 +67,63 @@ def test_same_episodes_and_batches_as_sync_vector_env(num_envs, kwargs):
     assert dones.sum(axis=0).min() >= 2  # the autoresets really happened in every env
 
 
+def test_explicit_reset_after_an_episode_end_clears_the_pending_autoreset():
+    # Both envs truncate at step 4 (an autoreset is then pending); an explicit reset() must cancel it, so
+    # the next step is a real step from the new episode, as in Gymnasium's SyncVectorEnv (not a reset).
+    def run(vec):
+        try:
+            out = [vec.reset(seed=3)]
+            action = np.full((2, 6), 0.2, dtype=np.float32)
+            for _ in range(4):
+                out.append(vec.step(action))
+            assert out[-1][3].all() and not out[-2][3].any()  # just ended: both truncated at step 4
+            out.append(vec.reset(seed=11))
+            out.append(vec.step(-action))
+        finally:
+            vec.close()
+        return out
+
+    expected = run(gym.make_vec(ENV, 2, vectorization_mode="sync", max_episode_steps=4))
+    got = run(ShapeServoVectorEnv(2, max_episode_steps=4))
+    for k, (a, b) in enumerate(zip(expected, got, strict=True)):
+        assert_same(a, b, f"call {k}")
+    assert np.all(got[-1][1] != 0.0)  # a step's reward, not the 0 of an autoreset
+
+
+def test_info_masks_and_values_are_fresh_arrays_per_key_and_call():
+    # The reset infos have the template's layout and are batched from the shared slots (InfoLayout.batch);
+    # the step infos (no goal_* keys) are merged like Gymnasium's. Either way a caller may edit a batch in
+    # place: one key's mask ("_key") or values must not be another key's, nor those of another call.
+    vec = ShapeServoVectorEnv(2)
+    try:
+        batches = [vec.reset(seed=4)[1]]
+        batches.append(vec.step(np.zeros((2, 6)))[-1])
+        kept = [{key: value.copy() for key, value in batch.items()} for batch in batches]
+        for batch in batches:
+            masks = [key for key in batch if key.startswith("_")]
+            assert len(masks) == len(batch) // 2
+            assert all(batch[key].dtype == np.bool_ and batch[key].all() for key in masks)
+            batch["_features"][0] = False  # edit one mask and one value in place ...
+            batch["features"][1] = 7.0
+            assert all(batch[key].all() for key in masks if key != "_features")  # ... no other key's mask
+        batches.append(vec.reset(seed=5)[1])  # ... nor those of the next calls
+        batches.append(vec.step(np.full((2, 6), 0.5))[-1])
+        for batch in batches[2:]:
+            assert all(batch[key].all() for key in batch if key.startswith("_"))
+            assert not np.any(batch["features"] == 7.0)
+        for batch, before in zip(batches[:2], kept, strict=True):  # later calls overwrite no earlier batch
+            for key in before:
+                if key not in ("_features", "features"):
+                    assert_same(batch[key], before[key], key)
+            assert batch["_features"].tolist() == [False, True]
+        assert not np.array_equal(batches[2]["goal_features"], batches[0]["goal_features"])  # really new values
+        arrays = [v for batch in batches for v in batch.values() if isinstance(v, np.ndarray)]
+        for i, x in enumerate(arrays):  # no two arrays of one call, or of two calls, share memory
+            assert not any(np.shares_memory(x, y) for y in arrays[i + 1 :])
+    finally:
+        vec.close()  # also on a failure: the vector env pins this process to one core
+
+
 def test_make_vec_builds_it_with_the_registered_kwargs():
     vec = gym.make_vec("ShapeServo/RigidBox-v1", num_envs=2, reward_type="sparse", max_episode_steps=7)
     assert isinstance(vec, ShapeServoVectorEnv)
@@ -260,3 +317,16 @@ def test_carve_lays_arrays_out_without_overlap():
 def test_every_registered_id_has_the_vector_entry_point():
     for env_id in shapeservo_gym.ENV_IDS:
         assert gym.spec(env_id).vector_entry_point == "shapeservo_gym.vector:ShapeServoVectorEnv"
+
+
+def test_step_infos_use_the_shared_layout_and_reset_infos_are_sent_whole():
+    """The layout is learned from a step info: every plain step's info fits it (no pickling of the info)."""
+    vec = ShapeServoVectorEnv(2, pin=False)
+    single = gym.make(ENV)
+    _, reset_info = single.reset(seed=0)
+    *_, step_info = single.step(np.zeros(6, np.float32))
+    layout = vec._slots.layout
+    assert layout.fits(step_info) and not layout.fits(reset_info)
+    assert "goal_contour" not in {key for key, _, _ in layout.specs()}
+    vec.close()
+    single.close()
