@@ -58,35 +58,27 @@ def test_pull_apart_reports_strain():
 
 
 @pytest.mark.parametrize(
-    "action",
-    [np.full(6, np.nan), np.array([0, 0, np.inf, 0, 0, 0]), np.zeros(5), np.zeros((2, 3)), np.zeros(7)],
-    ids=["nan", "inf", "short", "2x3", "long"],
+    "action, error, match",
+    [
+        (np.full(6, np.nan), ValueError, "action"),
+        (np.array([0, 0, np.inf, 0, 0, 0]), ValueError, "action"),
+        (np.zeros(5), ValueError, "action"),
+        (np.zeros((2, 3)), ValueError, "action"),
+        (np.zeros(7), ValueError, "action"),
+        (np.zeros(6, np.complex64), TypeError, "action must be real numbers"),
+        (np.array([0.1] * 5 + [0.1j]), TypeError, "action must be real numbers"),
+        (np.array(["0"] * 6), TypeError, "action must be real numbers"),
+        (np.zeros(6, bool), TypeError, "action must be real numbers"),
+        (np.array([0.0] * 5 + [None], dtype=object), TypeError, "action must be real numbers"),
+    ],
+    ids=["nan", "inf", "short", "2x3", "long", "complex64", "complex-valued", "str", "bool", "object"],
 )
-def test_bad_actions_raise_and_leave_state(action):
+def test_bad_actions_raise_and_leave_state(action, error, match):
     env = gym.make("ShapeServo/ElasticCable-v1")
     env.reset(seed=0)
     env.step(np.zeros(6))
     before = env.unwrapped.get_state()
-    with pytest.raises(ValueError, match="action"):
-        env.step(action)
-    after = env.unwrapped.get_state()
-    for key in before["scene"]:
-        np.testing.assert_array_equal(np.asarray(before["scene"][key]), np.asarray(after["scene"][key]))
-    env.close()
-
-
-@pytest.mark.parametrize(
-    "action",
-    [np.zeros(6, np.complex64), np.array([0.1] * 5 + [0.1j]), np.array(["0"] * 6), np.zeros(6, bool),
-     np.array([0.0] * 5 + [None], dtype=object)],
-    ids=["complex64", "complex-valued", "str", "bool", "object"],
-)
-def test_non_real_actions_raise_type_error_and_leave_state(action):
-    env = gym.make("ShapeServo/ElasticCable-v1")
-    env.reset(seed=0)
-    env.step(np.zeros(6))
-    before = env.unwrapped.get_state()
-    with pytest.raises(TypeError, match="action must be real numbers"):
+    with pytest.raises(error, match=match):
         env.step(action)
     after = env.unwrapped.get_state()
     for key in before["scene"]:
