@@ -27,7 +27,6 @@ from shapeservo_gym.tasks import (
     GOAL_DIFFICULTIES,
     Goal,
     GoalConfig,
-    shape_error,
 )
 
 N_FEATURES = 10
@@ -359,7 +358,8 @@ class ShapeServoEnv(gym.Env):
             self.render()
         poses = scene.gripper_poses()
         obs = self._obs(poses)
-        info = self._info(obs, poses)
+        error, success, _, _ = self.task.outcome(obs["achieved_goal"], obs["desired_goal"], self._failure)
+        info = self._info(poses, error, success)
         info["goal_features"] = self.goal.features.copy()  # constant per episode: in the reset info only
         info["goal_contour"] = self.goal.contour.copy()
         return obs, info
@@ -383,10 +383,8 @@ class ShapeServoEnv(gym.Env):
             self._velocity = np.zeros(ACTION_DIM)
         poses = scene.gripper_poses()
         obs = self._obs(poses)
-        info = self._info(obs, poses)
-        achieved, desired = obs["achieved_goal"], obs["desired_goal"]
-        reward = float(self.task.compute_reward(achieved, desired, info))
-        terminated = bool(self.task.compute_terminated(achieved, desired, info))
+        error, success, reward, terminated = self.task.outcome(obs["achieved_goal"], obs["desired_goal"], self._failure)
+        info = self._info(poses, error, success)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, False, info
@@ -615,21 +613,17 @@ class ShapeServoEnv(gym.Env):
             "desired_goal": self._goal_obs.copy(),
         }
 
-    def _info(self, obs: dict[str, np.ndarray], poses: np.ndarray) -> dict[str, Any]:
-        """SPEC section 6 info; ``shape_error`` is computed from the float32 observation, like the reward."""
-        scene = self.scene
-        err = float(shape_error(obs["achieved_goal"], obs["desired_goal"]))
-        strain = scene.grasp_strain()
+    def _info(self, poses: np.ndarray, error: float, success: bool) -> dict[str, Any]:
+        """SPEC section 6 info; ``error`` and ``success`` from :meth:`ShapeServoTask.outcome` (float32 obs)."""
+        strain = self.scene.grasp_strain()
         return {
             "features": self._features.copy(),
-            "shape_error": err,
+            "shape_error": error,
             "contour": self._contour.copy(),
             "gripper_poses": poses,
             "velocity": self._velocity.copy(),
             "grasp_strain": strain,
             "grasp_slip": strain > self.gripper_config.slip_distance,
-            "is_success": self.task.is_success(
-                obs["achieved_goal"], obs["desired_goal"], {"failure": self._failure}
-            ),
+            "is_success": success,
             "failure": self._failure,
         }

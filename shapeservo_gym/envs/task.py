@@ -107,11 +107,20 @@ class ShapeServoTask:
         return self.goal
 
     # ------------------------------------------------------------------ the GoalEnv contract
+    def outcome(self, achieved_goal: Any, desired_goal: Any, failure: str | None) -> tuple[float, bool, float, bool]:
+        """One transition, the norm computed once: ``(||s - s_d||, is_success, reward, terminated)``.
+
+        What ``step()`` uses; the same helpers as the vectorised methods below, so the values are theirs.
+        """
+        error = shape_error(achieved_goal, desired_goal)
+        failed = failure is not None
+        success = self._success(error, failed)
+        return float(error), bool(success), float(self._reward(error)), bool(self._terminated(success, failed))
+
     def is_success(self, achieved_goal: Any, desired_goal: Any, info: Any = None) -> bool | np.ndarray:
         """``||s - s_d|| <= tolerance`` and no failure in ``info``; a bool, or a bool array for a batch."""
-        inside = np.asarray(within_tolerance(shape_error(achieved_goal, desired_goal), self.tolerance))
-        ok = np.logical_and(inside, ~_failed(info, inside.shape))
-        return bool(ok) if np.ndim(ok) == 0 else ok
+        error = shape_error(achieved_goal, desired_goal)
+        return _scalar_or_array(self._success(error, _failed(info, np.shape(error))))
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray | float:
         """Dense ``-||s - s_d||`` or sparse ``0 / -1`` (HER convention); float32 values, vectorised.
@@ -119,24 +128,34 @@ class ShapeServoTask:
         A batch gives a float32 array, a single pair a Python float of the same float32 value. ``info`` is
         not used (a failure does not change the reward), as in Gymnasium-Robotics.
         """
-        error = shape_error(achieved_goal, desired_goal)
-        sparse = self.reward_type == "sparse"
-        reward = np.where(within_tolerance(error, self.tolerance), 0.0, -1.0) if sparse else -error
-        return reward.astype(np.float32) if np.ndim(reward) else float(np.float32(reward))
+        reward = self._reward(shape_error(achieved_goal, desired_goal))
+        return reward if np.ndim(reward) else float(reward)
 
     def compute_terminated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> bool | np.ndarray:
         """Success (when ``terminate_on_success``) or a failure (``info["failure"]`` not None); vectorised."""
-        failed = _failed(info, np.shape(shape_error(achieved_goal, desired_goal)))
-        if self.terminate_on_success:
-            done = np.logical_or(self.is_success(achieved_goal, desired_goal, info), failed)
-        else:
-            done = failed
-        return bool(done) if np.ndim(done) == 0 else done
+        error = shape_error(achieved_goal, desired_goal)
+        failed = _failed(info, np.shape(error))
+        return _scalar_or_array(self._terminated(self._success(error, failed), failed))
 
     def compute_truncated(self, achieved_goal: Any, desired_goal: Any, info: Any) -> bool | np.ndarray:
         """Always False: the time limit is Gymnasium's ``TimeLimit`` wrapper (450 steps at registration)."""
         shape = np.shape(shape_error(achieved_goal, desired_goal))
         return False if not shape else np.zeros(shape, dtype=bool)
+
+    def _success(self, error: Any, failed: Any) -> np.ndarray:
+        return np.logical_and(within_tolerance(error, self.tolerance), np.logical_not(failed))
+
+    def _reward(self, error: Any) -> np.ndarray:
+        if self.reward_type == "sparse":
+            return np.where(within_tolerance(error, self.tolerance), 0.0, -1.0).astype(np.float32)
+        return np.negative(error).astype(np.float32)
+
+    def _terminated(self, success: Any, failed: Any) -> np.ndarray:
+        return np.logical_or(success, failed) if self.terminate_on_success else np.asarray(failed)
+
+
+def _scalar_or_array(x: np.ndarray) -> bool | np.ndarray:
+    return bool(x) if np.ndim(x) == 0 else x
 
 
 def _failed(info: Any, shape: tuple[int, ...]) -> np.ndarray:

@@ -244,8 +244,8 @@ def test_pinning_is_undone_at_close():
     unpinned.close()
 
 
-def _info_with_extra_key(self, obs, poses):
-    info = _ORIGINAL_INFO(self, obs, poses)
+def _info_with_extra_key(self, poses, error, success):
+    info = _ORIGINAL_INFO(self, poses, error, success)
     if int(info["shape_error"] * 1e5) % 3 == 0:  # about one step in three, differing between envs
         info["note"] = {"large_error": True}  # another key set and a nested dict: sent whole
     return info
