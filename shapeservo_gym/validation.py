@@ -109,7 +109,9 @@ def check_choice(value: Any, name: str, choices: Iterable[str]) -> str:
     return value
 
 
-def real_array(value: Any, name: str, *, shape: tuple[int | None, ...] | None = None, finite: bool = True) -> np.ndarray:
+def real_array(
+    value: Any, name: str, *, shape: tuple[int | None, ...] | None = None, finite: bool = True
+) -> np.ndarray:
     """``value`` as a float64 array of real numbers.
 
     ``TypeError`` unless its dtype is ``int``, ``uint`` or ``float`` (complex, bool, string and object
