@@ -31,6 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 from shapeservo_gym import metrics
+from shapeservo_gym.validation import check_int
 
 #: Reporting seeds: task i of every object in a report is ``reset(seed=REPORTING_SEED_BASE + i)``.
 REPORTING_SEED_BASE = 1000
@@ -46,13 +47,16 @@ EVAL_ENV_KWARGS: dict[str, Any] = {"terminate_on_success": False}
 
 
 def _seeds(base: int, n: int) -> list[int]:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= _MAX_SEEDS:
-        raise ValueError(f"n must be an int in [1, {_MAX_SEEDS}], got {n!r}")
-    return [base + i for i in range(int(n))]
+    return [base + i for i in range(check_int(n, "n", low=1, high=_MAX_SEEDS))]
 
 
 def task_seeds(n: int = DEFAULT_N_SEEDS) -> list[int]:
-    """The first ``n`` reporting seeds ``1000, 1001, ...``: the tasks every report is computed on."""
+    """The first ``n`` reporting seeds ``1000, 1001, ...``: the tasks every report is computed on.
+
+    Raises:
+        TypeError: if ``n`` is not an int (a bool or a float included).
+        ValueError: unless ``1 <= n <= 1000`` (beyond, the seeds would run into the tuning seeds).
+    """
     return _seeds(REPORTING_SEED_BASE, n)
 
 
@@ -65,6 +69,10 @@ def tuning_seeds(n: int = DEFAULT_N_SEEDS) -> list[int]:
 
     Disjoint from :func:`task_seeds` for any ``n`` (both are capped at 1000 seeds). Tune a controller or
     a protocol option on these, then report on :func:`task_seeds`.
+
+    Raises:
+        TypeError: if ``n`` is not an int (a bool or a float included).
+        ValueError: unless ``1 <= n <= 1000``.
     """
     return _seeds(TUNING_SEED_BASE, n)
 
@@ -209,11 +217,28 @@ def run_episode(
     ``oracle_every`` > 0: every that many steps, a policy with a ``jacobian`` estimate is compared with
     ``env.unwrapped.deformation_jacobian(method="quasi_static")`` (12 settled probe copies of the scene,
     about 35 ms, so keep it sparse). The record is marked ``oracle`` when :func:`is_oracle` says so.
+
+    Args:
+        env: The env (its ``unwrapped`` gives ``control_dt``, ``success_tolerance`` and the oracle).
+        policy: Anything with SB3's ``predict``.
+        seed: The task seed of ``env.reset(seed=seed)``.
+        policy_name: The policy's name in the record.
+        contour_every: Keep every that many contours (an int >= 1; the first and the last always).
+        oracle_every: Compare the Jacobian estimate with the oracle every that many steps (an int >= 0;
+            0: never).
+        max_steps: Cut the episode after that many control steps (an int >= 1), or None: the env's horizon.
+
+    Returns:
+        The :class:`EpisodeRecord` of the episode.
+
+    Raises:
+        TypeError: if ``contour_every``, ``oracle_every`` or ``max_steps`` is not an int.
+        ValueError: if it is out of range.
     """
-    if contour_every < 1:
-        raise ValueError(f"contour_every must be >= 1, got {contour_every}")
-    if oracle_every < 0:
-        raise ValueError(f"oracle_every must be >= 0, got {oracle_every}")
+    contour_every = check_int(contour_every, "contour_every", low=1)
+    oracle_every = check_int(oracle_every, "oracle_every", low=0)
+    if max_steps is not None:
+        max_steps = check_int(max_steps, "max_steps", low=1)
     unwrapped = env.unwrapped
     if hasattr(policy, "reset"):
         policy.reset()

@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 from baselines.controllers import CONTROLLERS  # noqa: E402
 from baselines.reporting import POLICY_COLORS  # noqa: E402
 from shapeservo_gym import metrics  # noqa: E402
+from shapeservo_gym.validation import check_choice, check_int, check_real  # noqa: E402
 
 
 def prescribed_velocity(t: float, limits: np.ndarray) -> np.ndarray:
@@ -50,9 +51,27 @@ def run_study(
 
     ``oracle_method`` is passed to ``deformation_jacobian(method=...)`` (its other arguments at their
     defaults) for the relative Jacobian error.
+
+    Args:
+        env_id: The env.
+        seed: The task seed of ``env.reset``.
+        duration: Length (s, > 0) of the prescribed motion after the initialisation.
+        oracle_every: Steps (an int >= 1) between two comparisons with the oracle.
+        controllers: Names of :data:`baselines.controllers.CONTROLLERS` (None or empty: all four).
+        oracle_method: The oracle's ``method``.
+
+    Returns:
+        Controller name -> ``{"t", "T1", "e2", "oracle_t", "rel_error"}`` curves.
+
+    Raises:
+        TypeError: if ``duration`` is not a real number, ``oracle_every`` not an int or a name not a str.
+        ValueError: if ``duration`` or ``oracle_every`` is out of range or a name unknown.
     """
+    duration = check_real(duration, "duration", low=0.0, low_open=True)
+    oracle_every = check_int(oracle_every, "oracle_every", low=1)
+    names = [check_choice(name, "controllers", CONTROLLERS) for name in controllers or list(CONTROLLERS)]
     out = {}
-    for name in controllers or list(CONTROLLERS):
+    for name in names:
         env = gym.make(env_id, max_episode_steps=1_000_000)
         unwrapped = env.unwrapped
         policy = CONTROLLERS[name].from_env(env)
@@ -157,7 +176,12 @@ def oracle_repeatability(
 
     Returns ``{"states": n, "skipped": m, key: array of n values}``; a state whose probe leaves the view
     or fails (``RuntimeError``) is skipped and counted.
+
+    Raises:
+        TypeError: if ``moving_steps`` is not an int.
+        ValueError: if ``moving_steps < 0``.
     """
+    moving_steps = check_int(moving_steps, "moving_steps", low=0)
     env = gym.make(env_id)
     unwrapped = env.unwrapped
     rows: dict[str, list[float]] = {key: [] for key, _ in REPEATABILITY_COLUMNS}

@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from shapeservo_gym.validation import check_int, check_real, real_array
+
 __all__ = [
     "CLAIM_RULES",
     "COMPARED_METRICS",
@@ -107,11 +109,15 @@ class PairedDifference:
         return f"{fmt.format(self.mean)} [{fmt.format(self.low)}, {fmt.format(self.high)}] ({n})"
 
 
-def _as_float_array(values: Any, name: str) -> np.ndarray:
-    arr = np.array([np.nan if v is None else float(v) for v in np.ravel(np.asarray(values, dtype=object))])
-    if arr.ndim != 1:
-        raise ValueError(f"{name} must be one-dimensional")
-    return arr
+def _undefined_as_nan(values: Any) -> list[Any]:
+    """The per-task values with None as NaN and a bool (a 0/1 rate such as ``held``) as 0.0 / 1.0.
+
+    Everything else is left for :func:`~shapeservo_gym.validation.real_array` to check.
+    """
+    return [
+        math.nan if v is None else float(v) if isinstance(v, (bool, np.bool_)) else v
+        for v in np.ravel(np.asarray(values, dtype=object))
+    ]
 
 
 def bootstrap_mean_ci(
@@ -123,22 +129,34 @@ def bootstrap_mean_ci(
     the CI is the ``(1 - confidence) / 2`` and ``(1 + confidence) / 2`` quantiles of the resampled means.
     Constant ``d`` gives the degenerate interval at that constant; for a large sample it approaches
     ``mean +- z sd / sqrt(n)`` (z = 1.96 at 95%).
+
+    Args:
+        d: The values (real numbers, finite, at least one; flattened).
+        n_boot: Resamples, an int >= 1.
+        confidence: The interval's level, in (0, 1).
+        seed: Seed of ``np.random.default_rng``.
+
+    Returns:
+        ``(low, high)``.
+
+    Raises:
+        TypeError: if ``d`` is not real numbers (bools included), ``n_boot`` not an int or ``confidence``
+            not a real number.
+        ValueError: if ``d`` is empty or not finite, or ``n_boot`` or ``confidence`` is out of range.
     """
-    x = np.asarray(d, dtype=np.float64).reshape(-1)
-    if x.size == 0 or not np.isfinite(x).all():
+    x = real_array(d, "d").reshape(-1)
+    if x.size == 0:
         raise ValueError("d must be a non-empty array of finite values")
-    if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)) or n_boot < 1:
-        raise ValueError(f"n_boot must be an int >= 1, got {n_boot!r}")
-    if not (0.0 < float(confidence) < 1.0):
-        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    n_boot = check_int(n_boot, "n_boot", low=1)
+    confidence = check_real(confidence, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)
     rng = np.random.default_rng(seed)
-    means = np.empty(int(n_boot))
+    means = np.empty(n_boot)
     chunk = max(1, 2_000_000 // x.size)  # bound the (chunk, n) index matrix to ~16 MB
-    for start in range(0, int(n_boot), chunk):
-        stop = min(int(n_boot), start + chunk)
+    for start in range(0, n_boot, chunk):
+        stop = min(n_boot, start + chunk)
         idx = rng.integers(0, x.size, size=(stop - start, x.size))
         means[start:stop] = x[idx].mean(axis=1)
-    alpha = (1.0 - float(confidence)) / 2.0
+    alpha = (1.0 - confidence) / 2.0
     low, high = np.quantile(means, [alpha, 1.0 - alpha])
     return float(low), float(high)
 
@@ -150,8 +168,23 @@ def paired_difference(
 
     ``a`` and ``b`` are aligned per task (same length). Booleans count as 0/1, so for ``held`` the mean
     difference is the difference of the rates. Without any pair the result is NaN with ``n = 0``.
+
+    Args:
+        a: Per-task values of the first policy: real numbers, bools (a rate) or None / NaN (undefined).
+        b: Those of the second policy, aligned with ``a``.
+        n_boot: Bootstrap resamples, an int >= 1.
+        confidence: The interval's level, in (0, 1).
+        seed: Seed of the bootstrap.
+
+    Raises:
+        TypeError: if a value of ``a`` or ``b`` is not a real number, a bool or None (a string, say),
+            ``n_boot`` is not an int or ``confidence`` not a real number.
+        ValueError: if ``a`` and ``b`` differ in length, or ``n_boot`` or ``confidence`` is out of range.
     """
-    xa, xb = _as_float_array(a, "a"), _as_float_array(b, "b")
+    n_boot = check_int(n_boot, "n_boot", low=1)
+    confidence = check_real(confidence, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)
+    xa = real_array(_undefined_as_nan(a), "a", finite=False)
+    xb = real_array(_undefined_as_nan(b), "b", finite=False)
     if xa.shape != xb.shape:
         raise ValueError(f"a and b must be aligned per task, got lengths {xa.size} and {xb.size}")
     both = np.isfinite(xa) & np.isfinite(xb)

@@ -58,8 +58,9 @@ import shapeservo_gym
 from baselines import reporting, statistics
 from baselines.controllers import CONTROLLERS
 from baselines.controllers.oracles import ORACLES
-from baselines.evaluation import EVAL_ENV_KWARGS, TUNING_SEED_BASE, run_episode, task_seeds
+from baselines.evaluation import EVAL_ENV_KWARGS, REPORTING_SEED_BASE, TUNING_SEED_BASE, run_episode, task_seeds
 from shapeservo_gym import metrics, object_name
+from shapeservo_gym.validation import check_bool, check_choice, check_int
 
 #: Reporting tasks per object in the main job (seeds 1000-1029).
 DEFAULT_N_SEEDS = 30
@@ -95,7 +96,11 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition("default", "default", "moments", True, True, "default goals, the paper's features"),
     Condition("hard", "hard", "moments", True, False, "hard goals (larger displacements), the paper's features"),
     Condition(
-        "reflection", "default", "moments_reflection", False, False,
+        "reflection",
+        "default",
+        "moments_reflection",
+        False,
+        False,
         "default goals, reflection-aware features (signed phi_7)",
     ),
 )
@@ -104,13 +109,19 @@ FEATURE_SETS = tuple(dict.fromkeys(c.features for c in CONDITIONS))
 
 
 def select_conditions(difficulties: list[str] | None = None, features: list[str] | None = None) -> list[Condition]:
-    """The conditions whose difficulty is in ``difficulties`` and feature set in ``features`` (None: all)."""
-    for given, known, what in ((difficulties, DIFFICULTIES, "difficulty"), (features, FEATURE_SETS, "feature set")):
-        unknown = sorted(set(given or ()) - set(known))
-        if unknown:
-            raise ValueError(f"unknown {what}(s) {unknown}; known: {list(known)}")
+    """The conditions whose difficulty is in ``difficulties`` and feature set in ``features`` (None: all).
+
+    Raises:
+        TypeError: if a name is not a str.
+        ValueError: if a name is not one of :data:`DIFFICULTIES` / :data:`FEATURE_SETS`, or no condition has
+            both.
+    """
+    for given, known, what in ((difficulties, DIFFICULTIES, "difficulties"), (features, FEATURE_SETS, "features")):
+        for name in given or ():
+            check_choice(name, what, known)
     out = [
-        c for c in CONDITIONS
+        c
+        for c in CONDITIONS
         if (difficulties is None or c.difficulty in difficulties) and (features is None or c.features in features)
     ]
     if not out:
@@ -119,12 +130,16 @@ def select_conditions(difficulties: list[str] | None = None, features: list[str]
 
 
 def make_policy(name: str, env: gym.Env) -> Any:
-    """A controller (:data:`CONTROLLERS`) or an oracle (:data:`ORACLES`) built on ``env``."""
+    """A controller (:data:`CONTROLLERS`) or an oracle (:data:`ORACLES`) built on ``env``.
+
+    Raises:
+        TypeError: if ``name`` is not a str.
+        ValueError: if it names neither a controller nor an oracle.
+    """
+    check_choice(name, "name", (*CONTROLLERS, *ORACLES))
     if name in CONTROLLERS:
         return CONTROLLERS[name].from_env(env)
-    if name in ORACLES:
-        return ORACLES[name].from_env(env, **ORACLE_KWARGS.get(name, {}))
-    raise ValueError(f"unknown policy {name!r}; known: {sorted(CONTROLLERS) + sorted(ORACLES)}")
+    return ORACLES[name].from_env(env, **ORACLE_KWARGS.get(name, {}))
 
 
 def _episode_job(job: tuple) -> dict[str, Any]:
@@ -211,26 +226,43 @@ def run_evaluation(
     the conditions that measure it, on the oracles' seeds (0: never); ``max_steps``: cut episodes short
     (smoke tests only: held, t_s and the IAE then mean little); ``oracle_seeds``: the oracles run on the
     first that many of the ``n_seeds`` reporting seeds. ``stats`` maps a condition name to :func:`reporting.aggregate`.
+    ``workers``: processes (None or 0: one per core).
+
+    Raises:
+        TypeError: if an argument has the wrong type (a name that is not a str, a bool or a float for a count).
+        ValueError: if a name is unknown, a count is out of range, or there is nothing to run.
     """
     objects = objects or list(shapeservo_gym.ENV_IDS)
     controllers = list(CONTROLLERS) if controllers is None else list(controllers)
     oracles = list(ORACLES) if oracles is None else list(oracles)
-    for names, known, what in ((controllers, CONTROLLERS, "controller"), (oracles, ORACLES, "oracle")):
-        unknown = sorted(set(names) - set(known))
-        if unknown:
-            raise ValueError(f"unknown {what}(s) {unknown}; known: {sorted(known)}")
+    for names, known, what in ((controllers, CONTROLLERS, "controllers"), (oracles, ORACLES, "oracles")):
+        for name in names:
+            check_choice(name, what, known)
     if not controllers and not oracles:
         raise ValueError("nothing to run: no controller and no oracle")
+    n_seeds = check_int(n_seeds, "n_seeds", low=1, high=TUNING_SEED_BASE - REPORTING_SEED_BASE)
+    oracle_every = check_int(oracle_every, "oracle_every", low=0)
+    oracle_seeds = check_int(oracle_seeds, "oracle_seeds", low=1)
+    if workers is not None:
+        workers = check_int(workers, "workers", low=0)
+    if max_steps is not None:
+        max_steps = check_int(max_steps, "max_steps", low=1)
+    progress = check_bool(progress, "progress")
     for env_id in objects:
         gym.spec(env_id)
     conditions = select_conditions(difficulties, features)
     seeds = task_seeds(n_seeds)
-    if isinstance(oracle_seeds, bool) or not isinstance(oracle_seeds, int) or oracle_seeds < 1:
-        raise ValueError(f"oracle_seeds must be an int >= 1, got {oracle_seeds!r}")
     oracle_seed_set = set(seeds[:oracle_seeds])
     jobs = [
-        (cond, env_id, name, seed, oracle_every if cond.jacobian_error and seed in oracle_seed_set else 0,
-         seed == seeds[0], max_steps)
+        (
+            cond,
+            env_id,
+            name,
+            seed,
+            oracle_every if cond.jacobian_error and seed in oracle_seed_set else 0,
+            seed == seeds[0],
+            max_steps,
+        )
         for cond in conditions
         for env_id in objects
         for name in controllers + (oracles if cond.oracles else [])
@@ -246,8 +278,14 @@ def run_evaluation(
         results = list(tqdm(iterator, total=len(jobs), desc="episodes", disable=not progress))
     wall = time.perf_counter() - t0
     rank = {x: i for i, x in enumerate([c.name for c in conditions] + objects + controllers + oracles)}
-    results.sort(key=lambda r: (rank[r["row"]["condition"]], rank[r["row"]["env_id"]], rank[r["row"]["policy"]],
-                                r["row"]["seed"]))
+    results.sort(
+        key=lambda r: (
+            rank[r["row"]["condition"]],
+            rank[r["row"]["env_id"]],
+            rank[r["row"]["policy"]],
+            r["row"]["seed"],
+        )
+    )
     rows = [r["row"] for r in results]
     reporting.write_csv(rows, out / "metrics.csv")
     stats, tables = _write_figures_and_tables(out, results, objects, controllers, oracles, conditions)
@@ -380,8 +418,9 @@ def pairwise_table(rows: list[dict[str, Any]], controllers: list[str], seed: int
 
 def claims_section(rows: list[dict[str, Any]], difficulty: str, controllers: list[str]) -> list[str]:
     """The claims table of one difficulty (paper's features), then the pairwise differences."""
-    sel = [r for r in rows if r["difficulty"] == difficulty and r["features"] == "moments"
-           and r["policy"] in controllers]
+    sel = [
+        r for r in rows if r["difficulty"] == difficulty and r["features"] == "moments" and r["policy"] in controllers
+    ]
     if not sel:
         return []
     verdicts = statistics.claim_verdicts(sel)
@@ -403,6 +442,7 @@ def claims_section(rows: list[dict[str, Any]], difficulty: str, controllers: lis
 
 def _best_controller(rows: list[dict[str, Any]], controllers: list[str]) -> str | None:
     """The controller with the highest held rate, ties by the lower median final contour distance."""
+
     def key(p: str) -> tuple[float, float]:
         g = [r for r in rows if r["policy"] == p]
         held = reporting.column_stats([r.get("held") for r in g]).mean
@@ -413,8 +453,14 @@ def _best_controller(rows: list[dict[str, Any]], controllers: list[str]) -> str 
     return min(present, key=key) if present else None
 
 
-def oracle_section(rows: list[dict[str, Any]], conditions: list[Condition], names: list[str],
-                   controllers: list[str], oracles: list[str], seeds: list[int]) -> list[str]:
+def oracle_section(
+    rows: list[dict[str, Any]],
+    conditions: list[Condition],
+    names: list[str],
+    controllers: list[str],
+    oracles: list[str],
+    seeds: list[int],
+) -> list[str]:
     """Per condition with oracles: the best controller per object against Oracle-J and Oracle-pose.
 
     On the oracles' tasks only (``seeds``), so that every number of a row comes from the same tasks.
@@ -426,9 +472,12 @@ def oracle_section(rows: list[dict[str, Any]], conditions: list[Condition], name
         if not cond.oracles or not present:
             continue
         head = " | ".join(f"{o}{reporting.ORACLE_MARK}: held, median dist." for o in present)
-        parts += [f"### {cond.name} ({cond.description})", "",
-                  f"| object | best controller: held, median dist. (px) | {head} |",
-                  "|---|---|" + "---|" * len(present)]
+        parts += [
+            f"### {cond.name} ({cond.description})",
+            "",
+            f"| object | best controller: held, median dist. (px) | {head} |",
+            "|---|---|" + "---|" * len(present),
+        ]
         for name in names + ["all"]:
             obj_rows = sel if name == "all" else [r for r in sel if r["object"] == name]
             best = _best_controller(obj_rows, controllers)
@@ -449,19 +498,28 @@ def oracle_section(rows: list[dict[str, Any]], conditions: list[Condition], name
             g = [r for r in sel if r["policy"] == p]
             rate = reporting.column_stats([r["held"] for r in g]).mean
             summary.append(f"{p}{reporting.ORACLE_MARK} holds {rate:.0%}")
-        ctrl = {p: reporting.column_stats([r["held"] for r in sel if r["policy"] == p]).mean
-                for p in controllers if any(r["policy"] == p for r in sel)}
+        ctrl = {
+            p: reporting.column_stats([r["held"] for r in sel if r["policy"] == p]).mean
+            for p in controllers
+            if any(r["policy"] == p for r in sel)
+        }
         if ctrl:
             lo, hi = min(ctrl, key=ctrl.get), max(ctrl, key=ctrl.get)
-            summary.insert(0, f"the controllers hold {ctrl[lo]:.0%} ({lo}) to {ctrl[hi]:.0%} ({hi}) of the tasks"
-                           if ctrl[lo] != ctrl[hi] else f"every controller holds {ctrl[lo]:.0%} of the tasks")
+            summary.insert(
+                0,
+                f"the controllers hold {ctrl[lo]:.0%} ({lo}) to {ctrl[hi]:.0%} ({hi}) of the tasks"
+                if ctrl[lo] != ctrl[hi]
+                else f"every controller holds {ctrl[lo]:.0%} of the tasks",
+            )
         parts += [f"Over all objects, {', '.join(summary)}.", ""]
         ends = {}
         for p in controllers + present:
             g = [r for r in sel if r["policy"] == p]
             if g:
-                ends[p] = (reporting.column_stats([r["final_error"] for r in g]).median,
-                           reporting.column_stats([r["final_contour_distance"] for r in g]).median)
+                ends[p] = (
+                    reporting.column_stats([r["final_error"] for r in g]).median,
+                    reporting.column_stats([r["final_contour_distance"] for r in g]).median,
+                )
         if any(p in ends for p in controllers) and "Oracle-J" in ends:
             ce = [ends[p] for p in controllers if p in ends]
             parts += [
@@ -479,12 +537,33 @@ def oracle_section(rows: list[dict[str, Any]], conditions: list[Condition], name
 TARGETS = (
     ("default", ("FTSMC",), "held", "mean", 0.95, ">=", "FTSMC holds >= 95% of the tasks of every object"),
     ("default", None, "held", "mean", 0.85, ">=", "every controller holds >= 85% of the tasks of every object"),
-    ("default", None, "saturation_share", "median", 0.05, "<=",
-     "<= 5% saturated steps after the first reach (median over episodes), every controller and object"),
-    ("reflection", None, "final_contour_distance", "median", 3.0, "<=",
-     "reflection-aware features: final contour distance median <= 3 px, every controller and object"),
-    ("reflection", None, "final_contour_distance", "p90", 6.0, "<=",
-     "reflection-aware features: final contour distance p90 <= 6 px, every controller and object"),
+    (
+        "default",
+        None,
+        "saturation_share",
+        "median",
+        0.05,
+        "<=",
+        "<= 5% saturated steps after the first reach (median over episodes), every controller and object",
+    ),
+    (
+        "reflection",
+        None,
+        "final_contour_distance",
+        "median",
+        3.0,
+        "<=",
+        "reflection-aware features: final contour distance median <= 3 px, every controller and object",
+    ),
+    (
+        "reflection",
+        None,
+        "final_contour_distance",
+        "p90",
+        6.0,
+        "<=",
+        "reflection-aware features: final contour distance p90 <= 6 px, every controller and object",
+    ),
     ("hard", ("FTSMC",), "held", "mean", 0.85, ">=", "hard goals: FTSMC holds >= 85% of the tasks of every object"),
 )
 
@@ -505,10 +584,18 @@ def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: l
         ok = [(v >= bound) if kind == ">=" else (v <= bound) for v, _, _ in cells]
         worst = min(cells) if kind == ">=" else max(cells)
         fmt = "{:.0%}" if col in ("held", "saturation_share") else "{:.1f} px"
-        lines.append(f"| {text} | {'yes' if all(ok) else '**no**'} | {worst[2]} on {worst[1]}: "
-                     f"{fmt.format(worst[0])} | {sum(ok)} of {len(ok)} |")
-    return ["## Targets (issue #11)", "", "Measured on the reporting tasks above; a cell is one (object, policy).",
-            "", *lines, ""]
+        lines.append(
+            f"| {text} | {'yes' if all(ok) else '**no**'} | {worst[2]} on {worst[1]}: "
+            f"{fmt.format(worst[0])} | {sum(ok)} of {len(ok)} |"
+        )
+    return [
+        "## Targets (issue #11)",
+        "",
+        "Measured on the reporting tasks above; a cell is one (object, policy).",
+        "",
+        *lines,
+        "",
+    ]
 
 
 def mirror_section(rows: list[dict[str, Any]], names: list[str], controllers: list[str]) -> list[str]:
@@ -530,8 +617,9 @@ def mirror_section(rows: list[dict[str, Any]], names: list[str], controllers: li
         cells = []
         for v in variants:
             for p in controllers:
-                g = [r for r in sel
-                     if r["features"] == v and r["policy"] == p and (name == "all" or r["object"] == name)]
+                g = [
+                    r for r in sel if r["features"] == v and r["policy"] == p and (name == "all" or r["object"] == name)
+                ]
                 cells.append(_rate_cell(g, "mirror_end"))
         parts.append(f"| {name} | " + " | ".join(cells) + " |")
     parts.append("")
@@ -548,8 +636,9 @@ def mirror_section(rows: list[dict[str, Any]], names: list[str], controllers: li
             for m, fmt in (("mirror_end", "{:+.0%}"), ("held", "{:+.0%}"), ("final_contour_distance", "{:+.2f}")):
                 vals = {}
                 for v in (a_v, b_v):
-                    vals[v] = {(r["env_id"], r["seed"]): r.get(m)
-                               for r in sel if r["features"] == v and r["policy"] == p}
+                    vals[v] = {
+                        (r["env_id"], r["seed"]): r.get(m) for r in sel if r["features"] == v and r["policy"] == p
+                    }
                 common = sorted(set(vals[a_v]) & set(vals[b_v]))
                 d = statistics.paired_difference([vals[a_v][t] for t in common], [vals[b_v][t] for t in common])
                 cells.append(d.text(fmt))
@@ -564,12 +653,16 @@ def _seed_range(seeds: list[int]) -> str:
 
 def timing_table(meta: dict[str, Any]) -> str:
     """Per condition and policy: episodes, median wall and CPU seconds per episode, total CPU."""
-    lines = ["| condition | policy | episodes | median wall / episode (s) | median CPU / episode (s) | total CPU (s) |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| condition | policy | episodes | median wall / episode (s) | median CPU / episode (s) | total CPU (s) |",
+        "|---|---|---|---|---|---|",
+    ]
     for cond, per in meta["timing"].items():
         for p, t in per.items():
-            lines.append(f"| {cond} | {p} | {t['episodes']} | {t['median_wall_s']:.2f} | {t['median_cpu_s']:.2f} | "
-                         f"{t['total_cpu_s']:.0f} |")
+            lines.append(
+                f"| {cond} | {p} | {t['episodes']} | {t['median_wall_s']:.2f} | {t['median_cpu_s']:.2f} | "
+                f"{t['total_cpu_s']:.0f} |"
+            )
     return "\n".join(lines)
 
 
@@ -596,15 +689,23 @@ def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta
     ]
     for c in conditions:
         pols = ", ".join(controllers + ([f"{o}{reporting.ORACLE_MARK}" for o in oracles] if c.oracles else []))
-        jac = (f"every {meta['oracle_every']} steps, seeds {_seed_range(meta['oracle_seeds'])}"
-               if c.jacobian_error and meta["oracle_every"] else "—")
+        jac = (
+            f"every {meta['oracle_every']} steps, seeds {_seed_range(meta['oracle_seeds'])}"
+            if c.jacobian_error and meta["oracle_every"]
+            else "—"
+        )
         parts.append(f"| {c.name} | `{c.difficulty}` | `{c.features}` | {pols} | {jac} |")
     if oracles and any(c.oracles for c in conditions):
-        opts = "; ".join(f"{o}: {', '.join(f'{k}={v}' for k, v in kw.items())}"
-                         for o, kw in meta["oracle_kwargs"].items() if kw)
-        parts += ["", f"The oracles run on the first {len(meta['oracle_seeds'])} reporting seeds of each object "
-                  f"({_seed_range(meta['oracle_seeds'])}, the controllers' tasks)"
-                  + (f"; options {opts}" if opts else "") + "."]
+        opts = "; ".join(
+            f"{o}: {', '.join(f'{k}={v}' for k, v in kw.items())}" for o, kw in meta["oracle_kwargs"].items() if kw
+        )
+        parts += [
+            "",
+            f"The oracles run on the first {len(meta['oracle_seeds'])} reporting seeds of each object "
+            f"({_seed_range(meta['oracle_seeds'])}, the controllers' tasks)"
+            + (f"; options {opts}" if opts else "")
+            + ".",
+        ]
     if meta.get("max_steps"):
         parts += ["", f"**Episodes cut at {meta['max_steps']} steps** (a smoke run): held, t_s and IAE mean little."]
     return parts
@@ -627,7 +728,7 @@ def write_report(path: Path, out: Path, objects, controllers, oracles, condition
         f"at >= {metrics.SATURATION_LEVEL:.1%} of its limit; *contour dist.* = final mean symmetric nearest-point "
         "distance to the goal contour (px); *mirror end*: see below. Then the paper's indices T_max, t_d, t_s, IAE "
         "(Fig. 13/17) and the Jacobian error (median over the episode of ||J_hat - J||_F / ||J||_F against the "
-        "quasi-static oracle `deformation_jacobian(method=\"quasi_static\")`). "
+        'quasi-static oracle `deformation_jacobian(method="quasi_static")`). '
         f"{reporting.ORACLE_MARK} marks an oracle: it reads the simulator, is listed after the controllers and is "
         "left out of every ranking and verdict.",
         "",
@@ -637,11 +738,22 @@ def write_report(path: Path, out: Path, objects, controllers, oracles, condition
     for c in conditions:
         sel = [r for r in rows if r["condition"] == c.name]
         pols = controllers + (oracles if c.oracles else [])
-        parts += [f"### {c.name} ({c.description})", "", held_overview(sel, names, pols), "",
-                  f"![held and final contour distance]({rel}/held_{c.name}.png)", ""]
-    parts += ["## The paper's claims", "", "Verdicts from paired bootstrap 95% confidence intervals over the tasks "
-              "(`baselines.statistics`, 10,000 resamples, seed 0), controllers only; t_d and t_s are paired over the "
-              "tasks where both policies have them. Rules:", ""]
+        parts += [
+            f"### {c.name} ({c.description})",
+            "",
+            held_overview(sel, names, pols),
+            "",
+            f"![held and final contour distance]({rel}/held_{c.name}.png)",
+            "",
+        ]
+    parts += [
+        "## The paper's claims",
+        "",
+        "Verdicts from paired bootstrap 95% confidence intervals over the tasks "
+        "(`baselines.statistics`, 10,000 resamples, seed 0), controllers only; t_d and t_s are paired over the "
+        "tasks where both policies have them. Rules:",
+        "",
+    ]
     parts += [f"- *{k}*: {v}" for k, v in statistics.CLAIM_RULES.items()]
     parts.append("")
     for difficulty in dict.fromkeys(c.difficulty for c in conditions if c.features == "moments"):
@@ -665,8 +777,13 @@ def write_report(path: Path, out: Path, objects, controllers, oracles, condition
         for c in conditions:
             if c.difficulty == "default":
                 parts += [f"![final contours, {c.name}]({rel}/final_contours_{c.name}.png)", ""]
-    parts += ["## Per object", "", "Each cell: rate (count when not every episode has a value), median or p90 over "
-              "the episodes, or mean ± std over the episodes that have the value (count when not all).", ""]
+    parts += [
+        "## Per object",
+        "",
+        "Each cell: rate (count when not every episode has a value), median or p90 over "
+        "the episodes, or mean ± std over the episodes that have the value (count when not all).",
+        "",
+    ]
     for env_id, name in zip(objects, names):
         parts += [f"### {name}", ""]
         for c in conditions:

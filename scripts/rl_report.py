@@ -52,7 +52,7 @@ def main() -> None:
             progress=not args.no_progress,
             command="python scripts/rl_report.py " + " ".join(sys.argv[1:]),
         )
-    except (FileNotFoundError, ValueError) as exc:
+    except (FileNotFoundError, TypeError, ValueError) as exc:
         raise SystemExit(f"error: {exc}") from None
     print(
         f"{len(result['rows'])} episodes of {len(result['runs'])} run(s) and the controllers in "

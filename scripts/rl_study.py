@@ -23,6 +23,7 @@ from pathlib import Path
 import shapeservo_gym
 from baselines.rl.hyperparams import ALGO_NAMES
 from baselines.rl.layout import RunLayout
+from shapeservo_gym.validation import check_int
 
 SCRIPT = Path(__file__).resolve().with_name("train.py")
 
@@ -72,8 +73,11 @@ def main() -> None:
     parser.add_argument("--eval-freq", type=int, default=10_000)
     parser.add_argument("--eval-seeds", type=int, default=5)
     args = parser.parse_args()
-    if args.seeds < 1 or args.steps < 1 or args.jobs < 1:
-        raise SystemExit("error: --seeds, --steps and --jobs must be positive")
+    try:
+        for name in ("seeds", "steps", "jobs"):
+            check_int(getattr(args, name), f"--{name}", low=1)
+    except ValueError as exc:
+        raise SystemExit(f"error: {exc}") from None
 
     # Off-policy runs first: they are the long ones, so the pool ends with the short PPO runs.
     order = sorted(args.algos, key=lambda a: a == "ppo")

@@ -75,14 +75,14 @@ def main() -> None:
             device=args.device,
             torch_threads=args.torch_threads or None,
         )
-    except ValueError as exc:
+    except (TypeError, ValueError) as exc:
         raise SystemExit(f"error: {exc}") from None
     layout = config.layout
     print(f"{config.algo} on {config.env_id}, seed {config.seed}, {config.steps} steps -> {layout.root}")
     print(f"machine: {machine()}")
     try:
         result = train(config)
-    except (FileExistsError, FileNotFoundError, ValueError) as exc:
+    except (FileExistsError, FileNotFoundError, TypeError, ValueError) as exc:
         raise SystemExit(f"error: {exc}") from None
     except KeyboardInterrupt as exc:
         print(f"\n{exc}", file=sys.stderr)

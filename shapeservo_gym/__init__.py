@@ -41,20 +41,31 @@ for _name, _env_id in zip(OBJECT_NAMES, ENV_IDS):
         )
 
 
-
 def resolve_env_id(env: str) -> str:
-    """``"ElasticCable"`` or ``"ShapeServo/ElasticCable-v1"`` -> the registered id; else ``ValueError``."""
+    """``"ElasticCable"`` or ``"ShapeServo/ElasticCable-v1"`` -> the registered id.
+
+    Raises:
+        TypeError: ``env`` is not a str.
+        ValueError: ``env`` is neither an object name nor a registered id (the message lists them).
+    """
+    if not isinstance(env, str):
+        raise TypeError(f"env must be a str (an object name or an env id), got {type(env).__name__} {env!r}")
     if env in ENV_IDS:
         return env
     if env in OBJECT_NAMES:
         return ENV_IDS[OBJECT_NAMES.index(env)]
     raise ValueError(
-        f"unknown environment {env!r}; known: {', '.join(OBJECT_NAMES)} (or the full ids {', '.join(ENV_IDS)})"
+        f"env must be an object name or an env id: unknown environment {env!r}; known: {', '.join(OBJECT_NAMES)} "
+        f"(or the full ids {', '.join(ENV_IDS)})"
     )
 
 
 def object_name(env: str) -> str:
-    """The object name of an id or name: ``"ShapeServo/ElasticCable-v1"`` -> ``"ElasticCable"``."""
+    """The object name of an id or name: ``"ShapeServo/ElasticCable-v1"`` -> ``"ElasticCable"``.
+
+    Raises:
+        TypeError, ValueError: as :func:`resolve_env_id`.
+    """
     return OBJECT_NAMES[ENV_IDS.index(resolve_env_id(env))]
 
 

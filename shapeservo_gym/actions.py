@@ -10,8 +10,10 @@ from __future__ import annotations
 import numpy as np
 
 from shapeservo_gym.config import GripperConfig
+from shapeservo_gym.validation import real_array
 
 ACTION_DIM = 6
+_SHAPE = (ACTION_DIM,)
 
 
 def velocity_limits(gripper: GripperConfig) -> np.ndarray:
@@ -20,38 +22,27 @@ def velocity_limits(gripper: GripperConfig) -> np.ndarray:
     return np.array([v, v, w, v, v, w], dtype=np.float64)
 
 
-def as_real_array(x: object, name: str) -> np.ndarray:
-    """``x`` as a float64 array; ``TypeError`` naming ``name`` unless its values are real numbers.
-
-    Integers and floats are accepted; complex (whose imaginary part a cast would drop silently), bool,
-    string and object values are rejected before anything uses them.
-    """
-    arr = np.asarray(x)
-    if arr.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be real numbers (int or float), got dtype {arr.dtype}")
-    return arr.astype(np.float64, copy=False)
-
-
-def _as_vector(x: object, name: str) -> np.ndarray:
-    arr = as_real_array(x, name)
-    if arr.shape != (ACTION_DIM,):
-        raise ValueError(f"{name} must have shape ({ACTION_DIM},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
-
-
 def validate_action(action: object) -> np.ndarray:
-    """Check shape and finiteness of an action and return it clipped to ``[-1, 1]`` (float64)."""
-    return np.minimum(np.maximum(_as_vector(action, "action"), -1.0), 1.0)  # np.clip, without its overhead
+    """Check an action and return it clipped to ``[-1, 1]`` (float64).
+
+    Raises:
+        TypeError: ``action`` does not hold real numbers (complex, bool, string, object).
+        ValueError: ``action`` is not of shape (6,) or not finite.
+    """
+    arr = real_array(action, "action")
+    if arr.shape != _SHAPE:  # the shape check apart: real_array(shape=...) costs 15% of this call
+        real_array(arr, "action", shape=_SHAPE)  # raises
+    return np.minimum(np.maximum(arr, -1.0), 1.0)  # np.clip, without its overhead
 
 
 def action_to_velocity(action: object, limits: np.ndarray) -> np.ndarray:
-    """Clip an action to ``[-1, 1]`` and scale it to a velocity (SI)."""
+    """Clip an action to ``[-1, 1]`` and scale it to a velocity (SI); raises like :func:`validate_action`."""
     return validate_action(action) * limits
 
 
 def velocity_to_action(velocity: object, limits: np.ndarray) -> np.ndarray:
-    """Scale a velocity (SI) to a float32 action, saturated to ``[-1, 1]``."""
-    vel = _as_vector(velocity, "velocity")
+    """Scale a velocity (SI) to a float32 action, saturated to ``[-1, 1]``; raises like :func:`validate_action`."""
+    vel = real_array(velocity, "velocity")
+    if vel.shape != _SHAPE:
+        real_array(vel, "velocity", shape=_SHAPE)  # raises
     return np.clip(vel / limits, -1.0, 1.0).astype(np.float32)

@@ -3,30 +3,35 @@
 Every physical constant of the suite lives in a dataclass: this module holds the ones shared by all
 objects; the six object presets live in :mod:`shapeservo_gym.presets`. The dataclasses are frozen,
 reject unknown keys (a ``TypeError`` from the dataclass constructor) and validate their values in
-``__post_init__`` (a ``ValueError`` naming the field). Derived quantities are ``@property``.
+``__post_init__`` with :mod:`shapeservo_gym.validation` (``TypeError`` for a wrong type, ``ValueError``
+for a bad value, the message starting with ``Class.field``); a valid value is stored in its canonical
+type (``float`` for a real field, ``int`` for an integer one). Derived quantities are ``@property``.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from shapeservo_gym.validation import check_int, check_real
 
-def check_positive(obj: Any, *names: str) -> None:
-    """Raise ``ValueError`` naming the first attribute of ``obj`` in ``names`` that is not finite and > 0."""
+
+def check_fields(obj: Any, check: Callable[..., Any], *names: str, **bounds: Any) -> None:
+    """Check the fields ``names`` of dataclass ``obj`` with ``check`` and store what it returns.
+
+    ``check`` is one of :mod:`shapeservo_gym.validation`'s checkers, called as
+    ``check(value, "Class.field", **bounds)``; the field is set with ``object.__setattr__``, so frozen
+    dataclasses work (call it from ``__post_init__``).
+
+    Raises:
+        TypeError: a field has the wrong type.
+        ValueError: a field has a bad value.
+    """
+    prefix = type(obj).__name__
     for name in names:
-        value = getattr(obj, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{type(obj).__name__}.{name} must be a finite number > 0, got {value!r}")
-
-
-def check_nonnegative(obj: Any, *names: str) -> None:
-    """Raise ``ValueError`` naming the first attribute of ``obj`` in ``names`` that is not finite and >= 0."""
-    for name in names:
-        value = getattr(obj, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-            raise ValueError(f"{type(obj).__name__}.{name} must be a finite number >= 0, got {value!r}")
+        object.__setattr__(obj, name, check(getattr(obj, name), f"{prefix}.{name}", **bounds))
 
 
 @dataclass(frozen=True)
@@ -43,11 +48,8 @@ class CameraConfig:
     height_m: float = 0.6  #: table height seen by the camera (m)
 
     def __post_init__(self) -> None:
-        for name in ("width_px", "height_px"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value <= 0:
-                raise ValueError(f"CameraConfig.{name} must be a positive int, got {value!r}")
-        check_positive(self, "width_m", "height_m")
+        check_fields(self, check_int, "width_px", "height_px", low=1)
+        check_fields(self, check_real, "width_m", "height_m", low=0.0, low_open=True)
         if not math.isclose(self.width_px / self.width_m, self.height_px / self.height_m, rel_tol=1e-9):
             raise ValueError(
                 "CameraConfig must have square pixels: width_px/width_m "
@@ -78,9 +80,8 @@ class CameraNoiseConfig:
     drop_probability: float = 0.0  #: probability of a dropped frame, in [0, 1)
 
     def __post_init__(self) -> None:
-        check_nonnegative(self, "pixel_jitter", "drop_probability")
-        if self.drop_probability >= 1.0:
-            raise ValueError(f"CameraNoiseConfig.drop_probability must be < 1, got {self.drop_probability}")
+        check_fields(self, check_real, "pixel_jitter", low=0.0)
+        check_fields(self, check_real, "drop_probability", low=0.0, high=1.0, high_open=True)
 
     @property
     def enabled(self) -> bool:
@@ -106,14 +107,10 @@ class SceneConfig:
     max_angular_speed: float = 100.0  #: any body spinning faster (rad/s) is a physics failure
 
     def __post_init__(self) -> None:
-        check_positive(self, "substep_dt", "velocity_retention", "max_speed", "max_angular_speed")
-        check_nonnegative(self, "workspace_margin")
-        for name in ("substeps", "iterations"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"SceneConfig.{name} must be an int >= 1, got {value!r}")
-        if self.velocity_retention > 1.0:
-            raise ValueError(f"SceneConfig.velocity_retention must be <= 1, got {self.velocity_retention}")
+        check_fields(self, check_real, "substep_dt", "max_speed", "max_angular_speed", low=0.0, low_open=True)
+        check_fields(self, check_real, "velocity_retention", low=0.0, high=1.0, low_open=True)
+        check_fields(self, check_real, "workspace_margin", low=0.0)
+        check_fields(self, check_int, "substeps", "iterations", low=1)
 
     @property
     def control_dt(self) -> float:
@@ -137,4 +134,5 @@ class GripperConfig:
     marker_radius: float = 0.012  #: drawn radius of a gripper marker (m); rendering only
 
     def __post_init__(self) -> None:
-        check_positive(self, "v_max", "w_max", "grasp_max_force", "slip_distance", "marker_radius")
+        check_fields(self, check_real, "v_max", "w_max", "grasp_max_force", low=0.0, low_open=True)
+        check_fields(self, check_real, "slip_distance", "marker_radius", low=0.0, low_open=True)

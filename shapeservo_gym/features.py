@@ -104,6 +104,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from shapeservo_gym.validation import check_choice, check_int, check_real, real_array
+
 __all__ = [
     "FEATURE_VARIANTS",
     "MIN_PERIMETER",
@@ -170,10 +172,12 @@ class ContourMoments(NamedTuple):
 def validate_contour(contour: object, name: str = "contour") -> np.ndarray:
     """Return ``contour`` as an (N, 2) float64 array of pixel points.
 
-    Raises ``ValueError`` naming ``name`` unless N >= 3 and every coordinate is finite with
-    ``|value| <= MAX_COORDINATE``.
+    Raises:
+        TypeError: (naming ``name``) ``contour`` does not hold real numbers.
+        ValueError: (naming ``name``) unless N >= 3 and every coordinate is finite with
+            ``|value| <= MAX_COORDINATE``.
     """
-    c = np.asarray(contour, dtype=np.float64)
+    c = real_array(contour, name, finite=False)  # one reduction below checks finiteness and the bound
     if c.ndim != 2 or c.shape[1] != 2:
         raise ValueError(f"{name} must be an (N, 2) array of (u, v) points, got shape {c.shape}")
     if c.shape[0] < 3:
@@ -196,9 +200,7 @@ def _scaled_moments(c: np.ndarray) -> tuple[float, float, float, list[float]]:
     dm = np.hypot(du, dv)
     h00 = float(dm.sum())
     if not h00 >= MIN_PERIMETER:
-        raise DegenerateContourError(
-            f"contour has perimeter {h00:g} px < {MIN_PERIMETER:g} px: its points coincide"
-        )
+        raise DegenerateContourError(f"contour has perimeter {h00:g} px < {MIN_PERIMETER:g} px: its points coincide")
     # Twice the signed area, 2A = sum (u_k dv_k - v_k du_k) (shoelace with d_k = c_k - c_{k-1}).
     # Canonical direction has A < 0; otherwise read backwards: c_k's arriving segment is then c_{k+1} - c_k.
     if float(u @ dv - v @ du) > 0.0:
@@ -222,7 +224,10 @@ def _scaled_moments(c: np.ndarray) -> tuple[float, float, float, list[float]]:
 def contour_moments(contour: np.ndarray) -> ContourMoments:
     """Raw perimeter, centroid and central moments (eq2, eq3) of a closed contour, in pixel units.
 
-    Raises ``ValueError`` for a bad ``contour`` and :class:`DegenerateContourError` for a zero perimeter.
+    Raises:
+        TypeError: ``contour`` does not hold real numbers.
+        ValueError: a bad ``contour`` (see :func:`validate_contour`); :class:`DegenerateContourError` for a
+            zero perimeter.
     """
     c = validate_contour(contour)
     h00, ub, vb, eta = _scaled_moments(c)
@@ -258,13 +263,16 @@ def hu_invariants(
 def _image_size(image_size: object) -> tuple[float, float]:
     try:
         W, H = image_size  # type: ignore[misc]
-        W = float(W)
-        H = float(H)
-    except (TypeError, ValueError):
-        W = H = math.nan
-    if not (0.0 < W < math.inf and 0.0 < H < math.inf):
-        raise ValueError(f"image_size must be a pair (W, H) of numbers > 0 (px), got {image_size!r}")
-    return W, H
+    except TypeError:  # not iterable
+        raise TypeError(
+            f"image_size must be a pair (W, H) of numbers > 0 (px), got {type(image_size).__name__} {image_size!r}"
+        ) from None
+    except ValueError:  # not two of them
+        raise ValueError(f"image_size must be a pair (W, H) of numbers > 0 (px), got {image_size!r}") from None
+    return (
+        check_real(W, "image_size W", low=0.0, low_open=True),
+        check_real(H, "image_size H", low=0.0, low_open=True),
+    )
 
 
 def reflection_feature(phi1: float, phi7: float) -> float:
@@ -298,19 +306,23 @@ def contour_features(
     start index and direction. ``variant`` (one of :data:`FEATURE_VARIANTS`): ``"paper"`` (default) the
     paper's features; ``"reflection_aware"`` the same vector with ``s7`` replaced by
     :func:`reflection_feature` of its phi_1 and phi_7 (signed, so a shape and its mirror image differ;
-    ``s1..s6`` and ``s8..s10`` stay bit-identical to ``"paper"``, see the module docstring). Raises
-    ``ValueError`` naming a bad argument, :class:`DegenerateContourError` for a zero perimeter.
+    ``s1..s6`` and ``s8..s10`` stay bit-identical to ``"paper"``, see the module docstring).
+
+    Raises:
+        TypeError: (naming it) an argument of the wrong type: ``contour`` not real numbers, ``image_size``
+            not a pair of real numbers, ``moment_floor`` not a real number, ``variant`` not a str.
+        ValueError: (naming it) an argument with a bad value; :class:`DegenerateContourError` (a
+            ``ValueError``) for a zero perimeter.
     """
-    if variant not in FEATURE_VARIANTS:
-        raise ValueError(f"variant must be one of {FEATURE_VARIANTS}, got {variant!r}")
+    variant = check_choice(variant, "variant", FEATURE_VARIANTS)
     W, H = _image_size(image_size)
+    if moment_floor is not MOMENT_FLOOR:  # the default skips the check
+        moment_floor = check_real(moment_floor, "moment_floor", low=1e-70, high=1.0, high_open=True)
     if moment_floor == MOMENT_FLOOR:
         floors, log_floors = PHI_FLOORS, _LOG_FLOORS
-    elif isinstance(moment_floor, (int, float)) and 1e-70 <= moment_floor < 1.0:
-        floors = tuple(float(moment_floor) ** q for q in PHI_FLOOR_ORDERS)
-        log_floors = tuple(math.log(f) for f in floors)
     else:
-        raise ValueError(f"moment_floor must be a number in [1e-70, 1), got {moment_floor!r}")
+        floors = tuple(moment_floor**q for q in PHI_FLOOR_ORDERS)
+        log_floors = tuple(math.log(f) for f in floors)
     c = validate_contour(contour)
     h00, ub, vb, eta = _scaled_moments(c)
     phi = hu_invariants(*eta)
@@ -372,11 +384,14 @@ def resample_contour(contour: np.ndarray, n: int = 300) -> np.ndarray:
 
     Point k lies at arc length ``k * perimeter / n`` from the input's first point along the closed polyline
     ``c_0 .. c_{N-1} c_0`` (linear interpolation), so the output starts at ``contour[0]`` and keeps its
-    direction. Repeated points (zero-length segments) are allowed. Raises ``ValueError`` for a bad ``contour``
-    or ``n`` (an int >= 3), :class:`DegenerateContourError` for a zero perimeter.
+    direction. Repeated points (zero-length segments) are allowed.
+
+    Raises:
+        TypeError: ``contour`` does not hold real numbers, or ``n`` is not an int.
+        ValueError: a bad ``contour`` (see :func:`validate_contour`) or ``n < 3``;
+            :class:`DegenerateContourError` for a zero perimeter.
     """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
-        raise ValueError(f"n must be an int >= 3, got {n!r}")
+    n = check_int(n, "n", low=3)
     c = validate_contour(contour)
     closed = np.concatenate((c, c[:1]))
     d = closed[1:] - closed[:-1]
@@ -385,11 +400,9 @@ def resample_contour(contour: np.ndarray, n: int = 300) -> np.ndarray:
     np.cumsum(np.hypot(d[:, 0], d[:, 1]), out=cum[1:])
     total = float(cum[-1])
     if not total >= MIN_PERIMETER:
-        raise DegenerateContourError(
-            f"contour has perimeter {total:g} px < {MIN_PERIMETER:g} px: its points coincide"
-        )
-    s = np.arange(int(n)) * (total / int(n))
-    out = np.empty((int(n), 2))
+        raise DegenerateContourError(f"contour has perimeter {total:g} px < {MIN_PERIMETER:g} px: its points coincide")
+    s = np.arange(n) * (total / n)
+    out = np.empty((n, 2))
     # A zero-length segment (cum[i] == cum[i + 1]) joins two equal points, so either side is right.
     out[:, 0] = np.interp(s, cum, closed[:, 0])
     out[:, 1] = np.interp(s, cum, closed[:, 1])

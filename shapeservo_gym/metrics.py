@@ -32,6 +32,8 @@ from typing import Any
 
 import numpy as np
 
+from shapeservo_gym.validation import check_real, real_array
+
 __all__ = [
     "HOLD_FRACTION",
     "HOLD_WINDOW_S",
@@ -68,36 +70,14 @@ MIRROR_MIN_PX = 3.0
 
 
 def _errors(errors: Any, name: str = "errors") -> np.ndarray:
-    e = np.asarray(errors, dtype=np.float64)
+    e = real_array(errors, name, finite=False)
     if e.ndim == 2:
         e = np.sqrt(np.einsum("ij,ij->i", e, e))
     if e.ndim != 1 or e.size == 0:
-        raise ValueError(
-            f"{name} must be a non-empty (T,) array of norms or (T, p) of vectors, got {e.shape}"
-        )
+        raise ValueError(f"{name} must be a non-empty (T,) array of norms or (T, p) of vectors, got {e.shape}")
     if not np.isfinite(e).all() or (e < 0).any():
         raise ValueError(f"{name} must be finite and non-negative")
     return e
-
-
-def _positive(value: Any, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
-    if not (np.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return v
-
-
-def _non_negative(value: Any, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}") from None
-    if not (np.isfinite(v) and v >= 0):
-        raise ValueError(f"{name} must be non-negative and finite, got {value!r}")
-    return v
 
 
 def _first(mask: np.ndarray, start: int = 0) -> int | None:
@@ -108,7 +88,7 @@ def _first(mask: np.ndarray, start: int = 0) -> int | None:
 def convergence_steps(errors: Any, tolerance: float) -> int:
     """``T_max``: the first step ``k`` with ``||e1_k|| <= tolerance``, else ``len(errors)``."""
     e = _errors(errors)
-    k = _first(e <= _non_negative(tolerance, "tolerance"))
+    k = _first(e <= check_real(tolerance, "tolerance", low=0.0))
     return e.size if k is None else k
 
 
@@ -119,7 +99,7 @@ def _decay_index(e: np.ndarray) -> int | None:
 def decay_time(errors: Any, dt: float) -> float | None:
     """``t_d`` (s): first ``k dt`` with ``||e1_k|| <= 0.1 ||e1_0||``; None if never (0 if ``e1_0 = 0``)."""
     e = _errors(errors)
-    dt = _positive(dt, "dt")
+    dt = check_real(dt, "dt", low=0.0, low_open=True)
     k = _decay_index(e)
     return None if k is None else k * dt
 
@@ -127,8 +107,8 @@ def decay_time(errors: Any, dt: float) -> float | None:
 def settling_time(errors: Any, dt: float, threshold: float = 0.01) -> float | None:
     """``t_s`` (s): time from ``t_d`` until ``||e1|| <= threshold``; None if either never happens."""
     e = _errors(errors)
-    dt = _positive(dt, "dt")
-    threshold = _non_negative(threshold, "threshold")
+    dt = check_real(dt, "dt", low=0.0, low_open=True)
+    threshold = check_real(threshold, "threshold", low=0.0)
     kd = _decay_index(e)
     if kd is None:
         return None
@@ -138,7 +118,7 @@ def settling_time(errors: Any, dt: float, threshold: float = 0.01) -> float | No
 
 def iae(errors: Any, dt: float) -> float:
     """Integrated absolute error ``IAE = sum_k ||e1_k|| dt`` (eq43, rectangle rule)."""
-    return float(_errors(errors).sum() * _positive(dt, "dt"))
+    return float(_errors(errors).sum() * check_real(dt, "dt", low=0.0, low_open=True))
 
 
 # ---------------------------------------------------------------------- success words (SPEC section 7)
@@ -157,7 +137,7 @@ def within_tolerance(error: Any, tolerance: float) -> bool | np.ndarray:
 def reached(errors: Any, tolerance: float) -> bool:
     """*reached*: ``||e1_k|| <= tolerance`` at some step ``k`` (the reset observation ``k = 0`` included)."""
     e = _errors(errors)
-    return bool(within_tolerance(e, _non_negative(tolerance, "tolerance")).any())
+    return bool(within_tolerance(e, check_real(tolerance, "tolerance", low=0.0)).any())
 
 
 def _window_steps(n: int, dt: float, window: float) -> int:
@@ -187,12 +167,10 @@ def held(
         _errors(errors)
         return False
     e = _errors(errors)
-    tolerance = _non_negative(tolerance, "tolerance")
-    dt = _positive(dt, "dt")
-    window = _positive(window, "window")
-    fraction = _non_negative(fraction, "fraction")
-    if fraction > 1.0:
-        raise ValueError(f"fraction must be in [0, 1], got {fraction!r}")
+    tolerance = check_real(tolerance, "tolerance", low=0.0)
+    dt = check_real(dt, "dt", low=0.0, low_open=True)
+    window = check_real(window, "window", low=0.0, low_open=True)
+    fraction = check_real(fraction, "fraction", low=0.0, high=1.0)
     m = _window_steps(e.size, dt, window)
     inside = within_tolerance(e[-m:], tolerance)
     return bool(inside[-1] and int(inside.sum()) >= fraction * m - 1e-9)
@@ -206,8 +184,8 @@ def last_entry_time(errors: Any, tolerance: float, dt: float) -> float | None:
     episode that ends outside still has the time of its last entry; :func:`held` says whether it stayed.)
     """
     e = _errors(errors)
-    dt = _positive(dt, "dt")
-    inside = within_tolerance(e, _non_negative(tolerance, "tolerance"))
+    dt = check_real(dt, "dt", low=0.0, low_open=True)
+    inside = within_tolerance(e, check_real(tolerance, "tolerance", low=0.0))
     entries = np.flatnonzero(inside & np.concatenate(([True], ~inside[:-1])))
     return None if entries.size == 0 else float(entries[-1] * dt)
 
@@ -224,18 +202,18 @@ def saturation_share(
     never reached, or only at the last observation (no step after it).
     """
     e = _errors(errors)
-    tolerance = _non_negative(tolerance, "tolerance")
-    V = np.asarray(velocities, dtype=np.float64)
+    tolerance = check_real(tolerance, "tolerance", low=0.0)
+    V = real_array(velocities, "velocities", finite=False)
     if V.ndim != 2 or V.shape[0] not in (e.size - 1, e.size):
         raise ValueError(
             f"velocities must be a (T, n) or (T + 1, n) array with T + 1 = {e.size} errors, got shape {V.shape}"
         )
-    lim = np.asarray(limits, dtype=np.float64)
+    lim = real_array(limits, "limits", finite=False)
     if lim.shape != (V.shape[1],) or not (np.isfinite(lim).all() and (lim > 0).all()):
         raise ValueError(f"limits must be {V.shape[1]} positive finite numbers, got {limits!r}")
     if not np.isfinite(V).all():
         raise ValueError("velocities must be finite")
-    level = _positive(level, "level")
+    level = check_real(level, "level", low=0.0, low_open=True)
     k = _first(within_tolerance(e, tolerance))
     after = V[: e.size - 1][k:] if k is not None else V[:0]
     if k is None or after.shape[0] == 0:
@@ -245,16 +223,16 @@ def saturation_share(
 
 
 def _trajectory(features: Any, velocities: Any, jacobians: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    S = np.asarray(features, dtype=np.float64)
+    S = real_array(features, "features", finite=False)
     if S.ndim != 2 or S.shape[0] < 1:
         raise ValueError(f"features must be a (T, p) array, got shape {S.shape}")
     T, p = S.shape
-    U = np.asarray(velocities, dtype=np.float64)
+    U = real_array(velocities, "velocities", finite=False)
     if U.ndim != 2 or U.shape[0] not in (T, T - 1):
         raise ValueError(f"velocities must be a (T, n) or (T - 1, n) array with T = {T}, got shape {U.shape}")
     U = U[: T - 1]
     n = U.shape[1]
-    Js = np.asarray(jacobians, dtype=np.float64)
+    Js = real_array(jacobians, "jacobians", finite=False)
     if Js.shape == (p, n):
         Js = np.broadcast_to(Js, (T - 1, p, n))
     elif Js.ndim == 3 and Js.shape[0] in (T, T - 1) and Js.shape[1:] == (p, n):
@@ -270,24 +248,22 @@ def _trajectory(features: Any, velocities: Any, jacobians: Any) -> tuple[np.ndar
 def t1_curve(features: Any, velocities: Any, jacobians: Any, dt: float) -> np.ndarray:
     """``T1_k = ||s_k - s_hat_k||`` (eq40, eq41), explicit Euler: ``s_hat_{k+1} = s_hat_k + J_k u_k dt``.
 
-    Parameters
-    ----------
-    features : (T, p)
-        Measured ``s_0 .. s_{T-1}``; ``s_hat_0 = s_0``.
-    velocities : (T, n) or (T - 1, n)
-        ``u_k``, applied between ``s_k`` and ``s_{k+1}`` (a last row is ignored).
-    jacobians : (p, n) or (T, p, n)
-        The estimate ``J_k`` used for step ``k`` (one matrix, or one per step).
-    dt : float
-        Control period (s).
+    Args:
+        features: (T, p), the measured ``s_0 .. s_{T-1}``; ``s_hat_0 = s_0``.
+        velocities: (T, n) or (T - 1, n), ``u_k``, applied between ``s_k`` and ``s_{k+1}`` (a last row is
+            ignored).
+        jacobians: (p, n) or (T, p, n), the estimate ``J_k`` used for step ``k`` (one matrix, or one per step).
+        dt: control period (s).
 
-    Returns
-    -------
-    (T,) array, ``T1_0 = 0``.
+    Returns:
+        (T,) array, ``T1_0 = 0``.
 
+    Raises:
+        TypeError: an array does not hold real numbers, or ``dt`` is not a real number.
+        ValueError: an array has the wrong shape or is not finite, or ``dt`` is not finite and > 0.
     """
     S, U, Js = _trajectory(features, velocities, jacobians)
-    dt = _positive(dt, "dt")
+    dt = check_real(dt, "dt", low=0.0, low_open=True)
     steps = np.einsum("kij,kj->ki", Js, U) * dt
     s_hat = S[0] + np.concatenate((np.zeros((1, S.shape[1])), np.cumsum(steps, axis=0)))
     d = S - s_hat
@@ -300,7 +276,7 @@ def e2_norm(features: Any, velocities: Any, jacobians: Any, dt: float) -> np.nda
     Arguments as for :func:`t1_curve`; returns a (T - 1,) array.
     """
     S, U, Js = _trajectory(features, velocities, jacobians)
-    dt = _positive(dt, "dt")
+    dt = check_real(dt, "dt", low=0.0, low_open=True)
     d = np.diff(S, axis=0) / dt - np.einsum("kij,kj->ki", Js, U)
     return np.sqrt(np.einsum("ij,ij->i", d, d))
 
@@ -310,8 +286,8 @@ def relative_jacobian_error(J_hat: Any, J_true: Any) -> float | np.ndarray:
 
     Where ``J_true = 0`` the ratio is undefined: it is 0 if ``J_hat = 0`` too, else ``inf``.
     """
-    A = np.asarray(J_hat, dtype=np.float64)
-    B = np.asarray(J_true, dtype=np.float64)
+    A = real_array(J_hat, "J_hat", finite=False)
+    B = real_array(J_true, "J_true", finite=False)
     if B.ndim < 2:
         raise ValueError(f"J_true must be at least 2-D, got shape {B.shape}")
     if A.shape[-2:] != B.shape[-2:]:
@@ -331,7 +307,7 @@ def relative_jacobian_error(J_hat: Any, J_true: Any) -> float | np.ndarray:
 
 
 def _contour(x: Any, name: str) -> np.ndarray:
-    c = np.asarray(x, dtype=np.float64)
+    c = real_array(x, name, finite=False)
     if c.ndim != 2 or c.shape[1] != 2 or c.shape[0] < 1:
         raise ValueError(f"{name} must be an (N, 2) array of points, got shape {c.shape}")
     if not np.isfinite(c).all():
@@ -385,17 +361,15 @@ def mirror_distances(contour: Any, goal_contour: Any) -> tuple[float, float]:
     return contour_distance(contour, goal), contour_distance(contour, mirror_contour(goal))
 
 
-def mirror_end(
-    contour: Any, goal_contour: Any, ratio: float = MIRROR_RATIO, min_px: float = MIRROR_MIN_PX
-) -> bool:
+def mirror_end(contour: Any, goal_contour: Any, ratio: float = MIRROR_RATIO, min_px: float = MIRROR_MIN_PX) -> bool:
     """True when ``contour`` ended at the goal's mirror twin rather than at the goal.
 
     With ``(d_goal, d_mirror) =`` :func:`mirror_distances`: ``d_mirror < ratio * d_goal`` and
     ``d_goal >= min_px`` (default: less than half the distance to the goal, and at least 3 px from the
     goal, so that a contour at the goal, whose mirror is close too for a nearly symmetric goal, never counts).
     """
-    ratio = _positive(ratio, "ratio")
-    min_px = _non_negative(min_px, "min_px")
+    ratio = check_real(ratio, "ratio", low=0.0, low_open=True)
+    min_px = check_real(min_px, "min_px", low=0.0)
     d_goal, d_mirror = mirror_distances(contour, goal_contour)
     return bool(d_goal >= min_px and d_mirror < ratio * d_goal)
 
@@ -451,7 +425,7 @@ def summarize_episode(
         "success": was_reached,
     }
     if contour_distances is not None:
-        cd = np.atleast_1d(np.asarray(contour_distances, dtype=np.float64))
+        cd = np.atleast_1d(real_array(contour_distances, "contour_distances", finite=False))
         if cd.ndim != 1 or cd.size == 0 or not np.isfinite(cd).all():
             raise ValueError("contour_distances must be a finite float or a non-empty (T,) array")
         out["final_contour_distance"] = float(cd[-1])

@@ -2,7 +2,8 @@
 
 Pure frozen dataclasses, no Pymunk: :mod:`shapeservo_gym.sim.objects` turns a preset into bodies and
 constraints. Every physical constant of an object is a field here, with its unit. Presets reject unknown
-keys (``TypeError``) and validate their values in ``__post_init__`` (``ValueError`` naming the field).
+keys (``TypeError``) and validate their values in ``__post_init__`` with :mod:`shapeservo_gym.validation`
+(``TypeError`` for a wrong type, ``ValueError`` for a bad value, the message starting with ``Class.field``).
 
 Two structures cover the six objects:
 
@@ -34,33 +35,11 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
+from shapeservo_gym.config import check_fields
+from shapeservo_gym.validation import check_choice, check_int, check_real
 
-def _positive(obj: Any, *names: str) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{type(obj).__name__}.{name} must be a finite number > 0, got {value!r}")
-
-
-def _nonnegative(obj: Any, *names: str) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-            raise ValueError(f"{type(obj).__name__}.{name} must be a finite number >= 0, got {value!r}")
-
-
-def _finite(obj: Any, *names: str) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)):
-            raise ValueError(f"{type(obj).__name__}.{name} must be a finite number, got {value!r}")
-
-
-def _int_at_least(obj: Any, name: str, low: int, high: int | None = None) -> None:
-    value = getattr(obj, name)
-    if not isinstance(value, int) or isinstance(value, bool) or value < low or (high is not None and value > high):
-        bound = f"in [{low}, {high}]" if high is not None else f">= {low}"
-        raise ValueError(f"{type(obj).__name__}.{name} must be an int {bound}, got {value!r}")
+#: Bounds of ``check_real`` for a length, mass, stiffness... that must be > 0.
+_POSITIVE: dict[str, Any] = {"low": 0.0, "low_open": True}
 
 
 @dataclass(frozen=True)
@@ -96,8 +75,8 @@ class ObjectPreset:
     grasp_span: float = 0.016  #: distance between the two anchors of one grasp (m)
 
     def __post_init__(self) -> None:
-        _positive(self, "length", "width", "mass", "grasp_span")
-        _nonnegative(self, "grasp_inset")
+        check_fields(self, check_real, "length", "width", "mass", "grasp_span", **_POSITIVE)
+        check_fields(self, check_real, "grasp_inset", low=0.0)
         if self.grasp_inset > self.length / 2.0:
             raise ValueError(
                 f"{type(self).__name__}.grasp_inset must be <= length/2 = {self.length / 2.0}, got {self.grasp_inset}"
@@ -128,7 +107,7 @@ class ChainPreset(ObjectPreset):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _nonnegative(self, "chamfer")
+        check_fields(self, check_real, "chamfer", low=0.0)
         if self.chamfer > 0.9 * self.width:
             raise ValueError(f"{type(self).__name__}.chamfer must be <= 0.9 * width, got {self.chamfer}")
 
@@ -177,7 +156,7 @@ class EqualLinkChain(ChainPreset):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _int_at_least(self, "n_links", 2)
+        check_fields(self, check_int, "n_links", low=2)
 
     @property
     def link_length(self) -> float:
@@ -211,8 +190,8 @@ class UniformChainPreset(EqualLinkChain):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _nonnegative(self, "bend_stiffness", "bend_damping")
-        _finite(self, "rest_curvature")
+        check_fields(self, check_real, "bend_stiffness", "bend_damping", low=0.0)
+        check_fields(self, check_real, "rest_curvature")
 
     def joint_stiffness(self) -> tuple[float, ...]:
         """``bend_stiffness`` at every joint (N m/rad)."""
@@ -299,10 +278,12 @@ class NHBeam(EqualLinkChain):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _nonnegative(self, "stiff_stiffness", "soft_stiffness", "stiff_damping", "soft_damping")
-        _finite(self, "rest_curvature")
+        check_fields(self, check_real, "stiff_stiffness", "soft_stiffness", "stiff_damping", "soft_damping", low=0.0)
+        check_fields(self, check_real, "rest_curvature")
         pattern = self.joint_pattern
-        if not isinstance(pattern, str) or len(pattern) != self.n_links - 1 or set(pattern) - {"S", "F"}:
+        if not isinstance(pattern, str):
+            raise TypeError(f"NHBeam.joint_pattern must be a str, got {type(pattern).__name__} {pattern!r}")
+        if len(pattern) != self.n_links - 1 or set(pattern) - {"S", "F"}:
             raise ValueError(
                 f"NHBeam.joint_pattern must be a string of n_links - 1 = {self.n_links - 1} letters "
                 f"'S' (stiff) or 'F' (flexible), got {pattern!r}"
@@ -351,9 +332,9 @@ class ArticulatedWallet(ChainPreset):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _int_at_least(self, "n_panels", 2, 3)
-        _nonnegative(self, "hinge_stiffness", "hinge_damping")
-        _finite(self, "hinge_rest_angle")
+        check_fields(self, check_int, "n_panels", low=2, high=3)
+        check_fields(self, check_real, "hinge_stiffness", "hinge_damping", low=0.0)
+        check_fields(self, check_real, "hinge_rest_angle")
         if self.grasp_inset + self.grasp_span / 2.0 > self.panel_length:
             raise ValueError(
                 f"ArticulatedWallet.grasp_inset + grasp_span/2 must lie on the end panel "
@@ -436,9 +417,11 @@ class LinearSponge(ObjectPreset):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _int_at_least(self, "n_rungs", 2)
-        _nonnegative(self, "axial_stiffness", "diagonal_stiffness", "axial_damping", "diagonal_damping")
-        _positive(self, "min_spacing", "max_spacing")
+        check_fields(self, check_int, "n_rungs", low=2)
+        check_fields(
+            self, check_real, "axial_stiffness", "diagonal_stiffness", "axial_damping", "diagonal_damping", low=0.0
+        )
+        check_fields(self, check_real, "min_spacing", "max_spacing", **_POSITIVE)
         if not self.min_spacing < 1.0 < self.max_spacing:
             raise ValueError(
                 "LinearSponge.min_spacing < 1 < LinearSponge.max_spacing is required, got "
@@ -499,11 +482,13 @@ PRESETS: dict[str, type[ObjectPreset]] = {
 def make_preset(name: str, **overrides: Any) -> ObjectPreset:
     """The preset ``name`` with fields ``overrides`` changed.
 
-    Unknown name: ``ValueError`` listing the valid ones; unknown field: ``TypeError`` listing the fields.
+    Raises:
+        TypeError: ``name`` is not a str, or an override is not a field of the preset (the message lists
+            the fields), or has the wrong type.
+        ValueError: ``name`` is not one of :data:`PRESETS` (the message lists them), or an override has a
+            bad value.
     """
-    if name not in PRESETS:
-        raise ValueError(f"unknown object preset {name!r}; valid: {sorted(PRESETS)}")
-    cls = PRESETS[name]
+    cls = PRESETS[check_choice(name, "name", PRESETS)]
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(overrides) - known)
     if unknown:
@@ -512,9 +497,13 @@ def make_preset(name: str, **overrides: Any) -> ObjectPreset:
 
 
 def stability_numbers(preset: ObjectPreset, substep_dt: float) -> list[tuple[str, str, float]]:
-    """``(body, "linear" | "rotary", c)`` for every body, ``c = dt sqrt(2 k / m)`` resp. ``(2 kappa / I)``."""
-    if not (isinstance(substep_dt, (int, float)) and math.isfinite(substep_dt) and substep_dt > 0):
-        raise ValueError(f"substep_dt must be a finite number > 0, got {substep_dt!r}")
+    """``(body, "linear" | "rotary", c)`` for every body, ``c = dt sqrt(2 k / m)`` resp. ``(2 kappa / I)``.
+
+    Raises:
+        TypeError: ``substep_dt`` is not a real number.
+        ValueError: ``substep_dt`` is not finite and > 0.
+    """
+    substep_dt = check_real(substep_dt, "substep_dt", **_POSITIVE)
     out = []
     for node in preset.stability_nodes():
         out.append((node.label, "linear", substep_dt * math.sqrt(2.0 * node.k_linear / node.mass)))
@@ -525,8 +514,12 @@ def stability_numbers(preset: ObjectPreset, substep_dt: float) -> list[tuple[str
 def check_stability(preset: ObjectPreset, substep_dt: float) -> float:
     """Reject a preset whose springs are too stiff for ``substep_dt`` (s); return the largest c.
 
-    Raises ``ValueError`` naming the body and its ``c`` when any ``c > 1`` (see the module docstring).
+    Raises:
+        TypeError: ``substep_dt`` is not a real number.
+        ValueError: ``substep_dt`` is not finite and > 0, or (naming the body and its ``c``) some ``c > 1``
+            (see the module docstring).
     """
+    substep_dt = check_real(substep_dt, "substep_dt", **_POSITIVE)
     numbers = stability_numbers(preset, substep_dt)
     label, kind, c = max(numbers, key=lambda item: item[2])
     if c > 1.0:

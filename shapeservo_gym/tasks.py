@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shapeservo_gym.config import check_nonnegative, check_positive
+from shapeservo_gym.config import check_fields
 from shapeservo_gym.sim import Scene
+from shapeservo_gym.validation import check_choice, check_int, check_real
 
 #: Reward variants accepted by :func:`compute_reward`.
 REWARD_TYPES = ("dense", "sparse")
@@ -53,15 +54,11 @@ class GoalConfig:
     max_tries: int = 12  #: candidates before giving up (each retry shrinks the displacement by 0.85)
 
     def __post_init__(self) -> None:
-        check_positive(self, "max_translation", "max_rotation", "speed_fraction")
-        check_nonnegative(self, "min_feature_distance")
-        check_positive(self, "max_noise_floor", "rest_speed")
-        if self.speed_fraction > 1.0:
-            raise ValueError(f"GoalConfig.speed_fraction must be <= 1, got {self.speed_fraction}")
-        for name in ("settle_steps", "rest_steps", "max_settle_steps", "max_tries"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"GoalConfig.{name} must be an int >= 1, got {value!r}")
+        positive = {"low": 0.0, "low_open": True}
+        check_fields(self, check_real, "max_translation", "max_rotation", "max_noise_floor", "rest_speed", **positive)
+        check_fields(self, check_real, "speed_fraction", high=1.0, **positive)
+        check_fields(self, check_real, "min_feature_distance", low=0.0)
+        check_fields(self, check_int, "settle_steps", "rest_steps", "max_settle_steps", "max_tries", low=1)
         if self.max_settle_steps < self.settle_steps:
             raise ValueError(
                 f"GoalConfig.max_settle_steps ({self.max_settle_steps}) must be >= settle_steps ({self.settle_steps})"
@@ -240,17 +237,17 @@ def is_success(achieved: np.ndarray, desired: np.ndarray, tolerance: float) -> n
     return shape_error(achieved, desired) <= tolerance
 
 
-def compute_reward(
-    achieved: np.ndarray, desired: np.ndarray, reward_type: str, tolerance: float
-) -> np.ndarray | float:
+def compute_reward(achieved: np.ndarray, desired: np.ndarray, reward_type: str, tolerance: float) -> np.ndarray | float:
     """Dense: ``-||s - s_d||``; sparse: ``0`` on success else ``-1`` (HER convention). Vectorised.
 
     Batches give float32 arrays; a single pair gives a Python float of the same float32 value.
+
+    Raises:
+        TypeError: ``reward_type`` is not a str.
+        ValueError: ``reward_type`` is not one of :data:`REWARD_TYPES`.
     """
-    if reward_type == "dense":
+    if check_choice(reward_type, "reward_type", REWARD_TYPES) == "dense":
         reward = -shape_error(achieved, desired)
-    elif reward_type == "sparse":
-        reward = -(~is_success(achieved, desired, tolerance)).astype(np.float64)
     else:
-        raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        reward = -(~is_success(achieved, desired, tolerance)).astype(np.float64)
     return reward.astype(np.float32) if np.ndim(reward) else float(np.float32(reward))

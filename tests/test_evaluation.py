@@ -19,7 +19,7 @@ from baselines.evaluation import (
     task_seeds,
     tuning_seeds,
 )
-from baselines.suite import CONDITIONS, run_evaluation, select_conditions
+from baselines.suite import CONDITIONS, make_policy, run_evaluation, select_conditions
 from shapeservo_gym import metrics
 
 
@@ -51,9 +51,26 @@ def test_run_episode_records_everything():
     np.testing.assert_allclose(rec.velocities, 0.0)
     assert not rec.success and rec.jacobians is None and not rec.oracle
     row = rec.summary()
-    for key in ("held", "reached", "last_entry_time", "saturation_share", "final_contour_distance",
-                "mirror_distance", "mirror_end", "T_max", "t_d", "t_s", "IAE", "success", "steps", "seed",
-                "policy", "oracle", "failure", "jacobian_error"):
+    for key in (
+        "held",
+        "reached",
+        "last_entry_time",
+        "saturation_share",
+        "final_contour_distance",
+        "mirror_distance",
+        "mirror_end",
+        "T_max",
+        "t_d",
+        "t_s",
+        "IAE",
+        "success",
+        "steps",
+        "seed",
+        "policy",
+        "oracle",
+        "failure",
+        "jacobian_error",
+    ):
         assert key in row, key
     assert row["T_max"] == 13  # never converged: the episode length
     assert row["steps"] == rec.steps == 12  # control steps, not overwritten with another meaning
@@ -92,10 +109,20 @@ def _record(errors, failure=None):
     outline = np.array([[0, 0], [120, 0], [120, 30], [30, 30], [30, 80], [0, 80]], dtype=float) + 260.0
     contour = resample_contour(outline, 300)
     return EpisodeRecord(
-        env_id="ShapeServo/RigidBox-v1", policy="synthetic", seed=2000, dt=1 / 30, tolerance=0.03,
-        errors=errors, features=np.zeros((steps + 1, 10)), goal_features=np.zeros(10),
-        velocities=np.zeros((steps, 6)), contours=[contour, contour], goal_contour=contour, failure=failure,
-        steps=steps, velocity_limits=np.array([0.06, 0.06, 0.2, 0.06, 0.06, 0.2]),
+        env_id="ShapeServo/RigidBox-v1",
+        policy="synthetic",
+        seed=2000,
+        dt=1 / 30,
+        tolerance=0.03,
+        errors=errors,
+        features=np.zeros((steps + 1, 10)),
+        goal_features=np.zeros(10),
+        velocities=np.zeros((steps, 6)),
+        contours=[contour, contour],
+        goal_contour=contour,
+        failure=failure,
+        steps=steps,
+        velocity_limits=np.array([0.06, 0.06, 0.2, 0.06, 0.06, 0.2]),
     )
 
 
@@ -149,8 +176,12 @@ def test_conditions_are_selected_by_difficulty_and_features():
     assert [c.name for c in CONDITIONS] == ["default", "hard", "reflection"]
     assert [c.name for c in select_conditions(["default"], None)] == ["default", "reflection"]
     assert [c.name for c in select_conditions(None, ["moments"])] == ["default", "hard"]
-    with pytest.raises(ValueError, match="difficulty"):
+    with pytest.raises(ValueError, match="^difficulties must be one of"):
         select_conditions(["easy"], None)
+    with pytest.raises(ValueError, match=r"^features must be one of .*did you mean 'moments'\?"):
+        select_conditions(None, ["moment"])
+    with pytest.raises(TypeError, match="^difficulties must be a str"):
+        select_conditions([None], None)
     with pytest.raises(ValueError, match="no condition"):
         select_conditions(["hard"], ["moments_reflection"])
 
@@ -158,39 +189,118 @@ def test_conditions_are_selected_by_difficulty_and_features():
 def test_run_evaluation_writes_the_folder(tmp_path):
     out = tmp_path / "results"
     report = tmp_path / "results.md"
-    result = run_evaluation(out, objects=["ShapeServo/RigidBox-v1"], controllers=["FTSMC", "RLS"], n_seeds=1,
-                            workers=1, oracle_every=0, report=report, progress=False, oracles=["Oracle-pose"],
-                            difficulties=["default"], features=["moments"], max_steps=20)
+    result = run_evaluation(
+        out,
+        objects=["ShapeServo/RigidBox-v1"],
+        controllers=["FTSMC", "RLS"],
+        n_seeds=1,
+        workers=1,
+        oracle_every=0,
+        report=report,
+        progress=False,
+        oracles=["Oracle-pose"],
+        difficulties=["default"],
+        features=["moments"],
+        max_steps=20,
+    )
     assert len(result["rows"]) == 3 and result["conditions"] == ["default"]
-    for name in ("metrics.csv", "table_RigidBox.md", "errors_RigidBox.png", "contours_RigidBox.png",
-                 "held_default.png", "final_contours_default.png", "feature_profiles.png", "run.json"):
+    for name in (
+        "metrics.csv",
+        "table_RigidBox.md",
+        "errors_RigidBox.png",
+        "contours_RigidBox.png",
+        "held_default.png",
+        "final_contours_default.png",
+        "feature_profiles.png",
+        "run.json",
+    ):
         assert (out / name).stat().st_size > 0, name
     with (out / "metrics.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert {r["policy"] for r in rows} == {"FTSMC", "RLS", "Oracle-pose"}
-    assert {(r["policy"], r["oracle"]) for r in rows} == {("FTSMC", "False"), ("RLS", "False"),
-                                                          ("Oracle-pose", "True")}
+    assert {(r["policy"], r["oracle"]) for r in rows} == {("FTSMC", "False"), ("RLS", "False"), ("Oracle-pose", "True")}
     assert {(r["difficulty"], r["features"], r["condition"]) for r in rows} == {("default", "moments", "default")}
     table = (out / "table_RigidBox.md").read_text()
     lines = [line for line in table.splitlines() if line.startswith("| ")]
     assert lines[0].startswith("| policy | held | reached |")
     assert lines[-1].startswith("| Oracle-pose† |")  # oracles last, marked
     text = report.read_text()
-    for part in ("## Held rate", "## The paper's claims", "## Oracles", "## Per object", "| FTSMC |",
-                 "reporting seeds 1000 (1 task", "tuning seeds 2000"):
+    for part in (
+        "## Held rate",
+        "## The paper's claims",
+        "## Oracles",
+        "## Per object",
+        "| FTSMC |",
+        "reporting seeds 1000 (1 task",
+        "tuning seeds 2000",
+    ):
         assert part in text, part
-    with pytest.raises(ValueError, match="unknown controller"):
+    with pytest.raises(ValueError, match="^controllers must be one of"):
         run_evaluation(out, controllers=["PID"], progress=False)
-    with pytest.raises(ValueError, match="unknown oracle"):
+    with pytest.raises(ValueError, match="^oracles must be one of"):
         run_evaluation(out, oracles=["Oracle-X"], progress=False)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "name"),
+    [
+        ({"n_seeds": True}, TypeError, "n_seeds"),
+        ({"n_seeds": 2.0}, TypeError, "n_seeds"),
+        ({"n_seeds": 0}, ValueError, "n_seeds"),
+        ({"n_seeds": 1001}, ValueError, "n_seeds"),
+        ({"oracle_seeds": True}, TypeError, "oracle_seeds"),
+        ({"oracle_seeds": 0}, ValueError, "oracle_seeds"),
+        ({"oracle_every": -1}, ValueError, "oracle_every"),
+        ({"oracle_every": 1.5}, TypeError, "oracle_every"),
+        ({"workers": -1}, ValueError, "workers"),
+        ({"workers": 2.0}, TypeError, "workers"),
+        ({"max_steps": 0}, ValueError, "max_steps"),
+        ({"progress": 0}, TypeError, "progress"),
+        ({"controllers": [None]}, TypeError, "controllers"),
+        ({"oracles": ["Oracle-j"]}, ValueError, "oracles"),
+    ],
+)
+def test_run_evaluation_arguments_follow_the_rule(tmp_path, kwargs, error, name):
+    with pytest.raises(error, match=f"^{name}"):
+        run_evaluation(tmp_path / "results", **kwargs)
+    assert not (tmp_path / "results").exists()  # checked before anything runs or is written
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "name"),
+    [
+        (lambda: task_seeds(True), TypeError, "n"),
+        (lambda: task_seeds(3.0), TypeError, "n"),
+        (lambda: tuning_seeds(np.bool_(True)), TypeError, "n"),
+        (lambda: tuning_seeds(-1), ValueError, "n"),
+        (lambda: run_episode(None, ZeroPolicy(), 1000, contour_every=True), TypeError, "contour_every"),
+        (lambda: run_episode(None, ZeroPolicy(), 1000, contour_every=0), ValueError, "contour_every"),
+        (lambda: run_episode(None, ZeroPolicy(), 1000, oracle_every=-1), ValueError, "oracle_every"),
+        (lambda: run_episode(None, ZeroPolicy(), 1000, oracle_every=2.0), TypeError, "oracle_every"),
+        (lambda: run_episode(None, ZeroPolicy(), 1000, max_steps=0), ValueError, "max_steps"),
+        (lambda: run_episode(None, ZeroPolicy(), 1000, max_steps="10"), TypeError, "max_steps"),
+        (lambda: make_policy("PID", None), ValueError, "name"),
+        (lambda: make_policy(None, None), TypeError, "name"),
+    ],
+)
+def test_harness_arguments_follow_the_rule(call, error, name):
+    with pytest.raises(error, match=f"^{name} "):
+        call()
+    assert task_seeds(np.int64(2)) == [1000, 1001]
 
 
 def test_targets_section_reports_worst_cell_and_misses():
     from baselines.suite import targets_section
 
     def row(cond, obj, pol, held, sat=0.0, dist=1.0):
-        return {"condition": cond, "object": obj, "policy": pol, "held": held, "saturation_share": sat,
-                "final_contour_distance": dist}
+        return {
+            "condition": cond,
+            "object": obj,
+            "policy": pol,
+            "held": held,
+            "saturation_share": sat,
+            "final_contour_distance": dist,
+        }
 
     rows = [row("default", "A", "FTSMC", True) for _ in range(19)] + [row("default", "A", "FTSMC", False)]
     rows += [row("default", "B", "FTSMC", h, sat=0.2) for h in (True, False)]

@@ -306,9 +306,15 @@ def test_floors_and_moment_floor_argument():
     b = contour_features(c, moment_floor=1e-6)
     assert np.all(np.isfinite(b)) and not np.allclose(a[:7], b[:7])
     np.testing.assert_array_equal(a[7:], b[7:])
-    for bad in (0.0, -1.0, 1.0, 1e-100, float("nan"), "small"):
-        with pytest.raises(ValueError, match="moment_floor"):
+    for bad in (0.0, -1.0, 1.0, 1e-100, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="^moment_floor"):
             contour_features(c, moment_floor=bad)
+    for bad in ("small", True, None, 1e-6j):
+        with pytest.raises(TypeError, match="^moment_floor"):
+            contour_features(c, moment_floor=bad)
+    np.testing.assert_array_equal(
+        contour_features(c, moment_floor=np.float32(1e-6)), contour_features(c, moment_floor=float(np.float32(1e-6)))
+    )
 
 
 # ---------------------------------------------------------------------------------------------- resampling
@@ -363,17 +369,63 @@ def test_bad_contour_raises(contour):
 
 
 @pytest.mark.parametrize(
-    "size", [(0, 480), (640, -1), (640,), (640, 480, 3), "ab", None, (np.nan, 480), (np.inf, 1)]
+    ("size", "error"),
+    [
+        ((0, 480), ValueError),
+        ((640, -1), ValueError),
+        ((640,), ValueError),
+        ((640, 480, 3), ValueError),
+        ((np.nan, 480), ValueError),
+        ((np.inf, 1), ValueError),
+        ("ab", TypeError),
+        (None, TypeError),
+        ((True, 480), TypeError),
+        ((640, "480"), TypeError),
+        ((640, 480j), TypeError),
+    ],
 )
-def test_bad_image_size_raises(size):
-    with pytest.raises(ValueError, match="image_size"):
+def test_bad_image_size_raises(size, error):
+    with pytest.raises(error, match="^image_size"):
         contour_features(GOOD, image_size=size)
 
 
-@pytest.mark.parametrize("n", [2, 0, -5, 2.5, True, "300"])
-def test_bad_n_raises(n):
-    with pytest.raises(ValueError, match="n must"):
+def test_image_size_accepts_numpy_numbers():
+    ref = contour_features(GOOD)
+    np.testing.assert_array_equal(contour_features(GOOD, image_size=np.array([640, 480])), ref)
+    np.testing.assert_array_equal(contour_features(GOOD, image_size=(640.0, np.float32(480))), ref)
+
+
+@pytest.mark.parametrize(
+    ("n", "error"),
+    [
+        (2, ValueError),
+        (0, ValueError),
+        (-5, ValueError),
+        (2.5, TypeError),
+        (3.0, TypeError),
+        (True, TypeError),
+        ("300", TypeError),
+        (None, TypeError),
+    ],
+)
+def test_bad_n_raises(n, error):
+    with pytest.raises(error, match="^n must"):
         resample_contour(GOOD, n=n)
+
+
+def test_n_accepts_numpy_integers():
+    np.testing.assert_array_equal(resample_contour(GOOD, n=np.int64(50)), resample_contour(GOOD, n=50))
+
+
+@pytest.mark.parametrize(
+    "contour",
+    [np.zeros((5, 2), np.complex128), np.zeros((5, 2), bool), np.full((5, 2), "1"), [[0, 0], [1, 0], [1]], None],
+    ids=["complex", "bool", "str", "ragged", "None"],
+)
+def test_non_real_contour_raises_type_error(contour):
+    for call in (contour_features, resample_contour, contour_moments, mirror_contour):
+        with pytest.raises(TypeError, match="^contour must be"):
+            call(contour)
 
 
 # ---------------------------------------------------------------------------------------------- reflection-aware
@@ -413,8 +465,11 @@ def test_variants_registry_and_default_unchanged(base_contour):
         default = contour_features(c)
         np.testing.assert_array_equal(contour_features(c, variant="paper"), default)
         np.testing.assert_array_equal(contour_features(c, (640, 480), variant="paper"), default)
-    for bad in ("Paper", "reflection", None, 1):
-        with pytest.raises(ValueError, match="variant.*paper.*reflection_aware"):
+    for bad in ("Paper", "reflection", ""):
+        with pytest.raises(ValueError, match="^variant.*paper.*reflection_aware"):
+            contour_features(base_contour, variant=bad)
+    for bad in (None, 1, True, ["paper"]):
+        with pytest.raises(TypeError, match="^variant.*paper.*reflection_aware"):
             contour_features(base_contour, variant=bad)
 
 
@@ -492,7 +547,8 @@ def test_mirror_contour_properties():
         # m[0] is the image of c[0]; m[k] that of c[-k]: mirrored distances to the centroid are kept.
         centre = np.array([a.ub, a.vb])
         np.testing.assert_allclose(
-            np.linalg.norm(m - centre, axis=1), np.linalg.norm(np.roll(c[::-1], 1, axis=0) - centre, axis=1),
+            np.linalg.norm(m - centre, axis=1),
+            np.linalg.norm(np.roll(c[::-1], 1, axis=0) - centre, axis=1),
             atol=tol,
         )
     # Reflecting a shape that is mirror-symmetric about its principal axis gives the same point set.

@@ -195,6 +195,87 @@ def test_validation_names_the_argument():
         summarize_episode([1.0, 0.5], DT, 0.1, features=np.zeros((2, 10)))
 
 
+@pytest.mark.parametrize(
+    ("call", "name"),
+    [
+        (lambda v: decay_time([1.0, 0.1], v), "dt"),
+        (lambda v: iae([1.0, 0.1], v), "dt"),
+        (lambda v: t1_curve(np.zeros((3, 2)), np.zeros((3, 1)), np.zeros((2, 1)), v), "dt"),
+        (lambda v: convergence_steps([1.0], v), "tolerance"),
+        (lambda v: reached([1.0], v), "tolerance"),
+        (lambda v: settling_time([1.0], DT, threshold=v), "threshold"),
+        (lambda v: held([0.01], 0.03, DT, window=v), "window"),
+        (lambda v: held([0.01], 0.03, DT, fraction=v), "fraction"),
+        (lambda v: saturation_share(np.zeros((1, 1)), [1.0], [1.0, 1.0], 0.03, level=v), "level"),
+        (lambda v: mirror_end(circle(10.0), circle(20.0), ratio=v), "ratio"),
+        (lambda v: mirror_end(circle(10.0), circle(20.0), min_px=v), "min_px"),
+    ],
+    ids=lambda x: x if isinstance(x, str) else "",
+)
+@pytest.mark.parametrize(
+    ("bad", "error"),
+    [
+        (True, TypeError),
+        ("0.1", TypeError),
+        (None, TypeError),
+        (0.1j, TypeError),
+        (np.array([0.1]), TypeError),
+        (np.nan, ValueError),
+        (np.inf, ValueError),
+        (-1.0, ValueError),
+    ],
+    ids=["bool", "str", "None", "complex", "array", "nan", "inf", "negative"],
+)
+def test_scalar_arguments_follow_the_validation_rule(call, name, bad, error):
+    with pytest.raises(error, match=f"^{name} must"):
+        call(bad)
+
+
+def test_scalar_arguments_bounds():
+    assert decay_time([1.0, 0.1], np.float32(0.5)) == 0.5  # NumPy reals count as reals
+    assert convergence_steps([0.0], 0) == 0  # tolerance and threshold may be 0, dt and window may not
+    with pytest.raises(ValueError, match="^dt must be > 0"):
+        iae([1.0], 0)
+    with pytest.raises(ValueError, match="^window must be > 0"):
+        held([IN], TOL, DT, window=0.0)
+    with pytest.raises(ValueError, match=r"^fraction must be >= 0 and <= 1"):
+        held([IN], TOL, DT, fraction=1.01)
+    assert held([IN], TOL, DT, fraction=1) is True
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda a: iae(a, DT),
+        lambda a: t1_curve(a, np.zeros((3, 6)), np.zeros((10, 6)), DT),
+        lambda a: t1_curve(np.zeros((3, 10)), a, np.zeros((10, 6)), DT),
+        lambda a: t1_curve(np.zeros((3, 10)), np.zeros((3, 6)), a, DT),
+        lambda a: saturation_share(a, np.ones(6), [1.0, 1.0, 1.0], TOL),
+        lambda a: saturation_share(np.zeros((2, 6)), a, [1.0, 1.0, 1.0], TOL),
+        lambda a: relative_jacobian_error(a, np.ones((10, 6))),
+        lambda a: relative_jacobian_error(np.ones((10, 6)), a),
+        lambda a: contour_distance(a, circle(5.0)),
+        lambda a: summarize_episode([1.0], DT, TOL, contour_distances=a),
+    ],
+    ids=[
+        "errors",
+        "features",
+        "velocities",
+        "jacobians",
+        "sat-velocities",
+        "limits",
+        "J_hat",
+        "J_true",
+        "a",
+        "contour_distances",
+    ],
+)
+@pytest.mark.parametrize("dtype", [np.complex128, bool, str, object])
+def test_arrays_must_be_real(call, dtype):
+    with pytest.raises(TypeError, match="must be real numbers"):
+        call(np.ones((3, 6), dtype=dtype))
+
+
 # ---------------------------------------------------------------------- success words (SPEC section 7)
 TOL = 0.03
 IN, OUT = 0.01, 0.1  # an error inside and one outside TOL

@@ -66,12 +66,19 @@ def rows_for(policies, n=30, seed=0, noise=0.01):
         for s in range(n):
             base = rng.uniform(0.5, 1.5)
             for name, offset in policies.items():
-                rows.append({
-                    "difficulty": "default", "features": "moments", "env_id": env_id, "seed": 1000 + s,
-                    "policy": name, "held": True,
-                    "IAE": base + offset + rng.normal(0, noise), "t_d": 2 * base + offset + rng.normal(0, noise),
-                    "t_s": None if s == 0 else base + offset + rng.normal(0, noise),
-                })
+                rows.append(
+                    {
+                        "difficulty": "default",
+                        "features": "moments",
+                        "env_id": env_id,
+                        "seed": 1000 + s,
+                        "policy": name,
+                        "held": True,
+                        "IAE": base + offset + rng.normal(0, noise),
+                        "t_d": 2 * base + offset + rng.normal(0, noise),
+                        "t_s": None if s == 0 else base + offset + rng.normal(0, noise),
+                    }
+                )
     return rows
 
 
@@ -125,3 +132,34 @@ def test_claims_cannot_separate_on_noise():
     assert out["finite-time settling"] == "cannot separate"
     d = compare_policies(rows, "FTSMC", "LSMC", "t_s", n_boot=500)
     assert d.n == 58 and d.n_total == 60  # t_s undefined on seed 1000 of both objects
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "name"),
+    [
+        (lambda: bootstrap_mean_ci([True, False]), TypeError, "d"),
+        (lambda: bootstrap_mean_ci(np.ones(3, complex)), TypeError, "d"),
+        (lambda: bootstrap_mean_ci(["1.0", "2.0"]), TypeError, "d"),
+        (lambda: bootstrap_mean_ci([1.0, np.nan]), ValueError, "d"),
+        (lambda: bootstrap_mean_ci([]), ValueError, "d"),
+        (lambda: bootstrap_mean_ci([1.0], n_boot=True), TypeError, "n_boot"),
+        (lambda: bootstrap_mean_ci([1.0], n_boot=10.0), TypeError, "n_boot"),
+        (lambda: bootstrap_mean_ci([1.0], n_boot=0), ValueError, "n_boot"),
+        (lambda: bootstrap_mean_ci([1.0], confidence="0.95"), TypeError, "confidence"),
+        (lambda: bootstrap_mean_ci([1.0], confidence=math.nan), ValueError, "confidence"),
+        (lambda: bootstrap_mean_ci([1.0], confidence=1.0), ValueError, "confidence"),
+        (lambda: paired_difference([1.0, "2.0"], [1.0, 2.0]), TypeError, "a"),
+        (lambda: paired_difference([1.0, 2.0], [1.0, 2j]), TypeError, "b"),
+        (lambda: paired_difference([None], [None], n_boot=-1), ValueError, "n_boot"),  # checked without pairs too
+        (lambda: paired_difference([None], [None], confidence=0.0), ValueError, "confidence"),
+    ],
+)
+def test_arguments_follow_the_rule(call, error, name):
+    with pytest.raises(error, match=f"^{name} "):
+        call()
+
+
+def test_rates_count_as_zero_one_and_undefined_as_missing():
+    held = np.array([True, False, True, True])
+    d = paired_difference(held, [np.bool_(False), None, 1, 0.0], n_boot=100)
+    assert (d.n, d.n_total) == (3, 4) and d.mean == pytest.approx(2 / 3)

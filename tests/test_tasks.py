@@ -71,12 +71,55 @@ def test_sample_goal_is_seeded_reachable_and_leaves_scene():
 
 
 def test_goal_config_validation():
-    with pytest.raises(ValueError, match="speed_fraction"):
+    with pytest.raises(ValueError, match="^GoalConfig.speed_fraction"):
         GoalConfig(speed_fraction=1.5)
-    with pytest.raises(ValueError, match="max_tries"):
+    assert GoalConfig(speed_fraction=1).speed_fraction == 1.0
+    with pytest.raises(ValueError, match="^GoalConfig.max_tries"):
         GoalConfig(max_tries=0)
-    with pytest.raises(TypeError):
+    with pytest.raises(TypeError, match="max_translaton"):
         GoalConfig(max_translaton=0.1)
+    with pytest.raises(ValueError, match="^GoalConfig.min_feature_distance"):
+        GoalConfig(min_feature_distance=-0.1)
+    assert GoalConfig(min_feature_distance=0).min_feature_distance == 0.0
+
+
+_REAL_FIELDS = [
+    "max_translation",
+    "max_rotation",
+    "speed_fraction",
+    "rest_speed",
+    "min_feature_distance",
+    "max_noise_floor",
+]
+_INT_FIELDS = ["settle_steps", "rest_steps", "max_settle_steps", "max_tries"]
+
+
+@pytest.mark.parametrize("field", _REAL_FIELDS + _INT_FIELDS)
+@pytest.mark.parametrize(
+    ("bad", "error"),
+    [
+        (True, TypeError),
+        ("1", TypeError),
+        (None, TypeError),
+        (1j, TypeError),
+        (float("nan"), ValueError),
+        (-1, ValueError),
+    ],
+    ids=["bool", "str", "None", "complex", "nan", "negative"],
+)
+def test_goal_config_fields_follow_the_validation_rule(field, bad, error):
+    if field in _INT_FIELDS and isinstance(bad, float):  # NaN: a float is the wrong type for an int field
+        error = TypeError
+    with pytest.raises(error, match=f"^GoalConfig.{field} must"):
+        GoalConfig(**{field: bad})
+
+
+def test_goal_config_stores_canonical_types():
+    config = GoalConfig(max_translation=np.float32(0.05), max_tries=np.int64(3), settle_steps=np.int32(2))
+    assert type(config.max_translation) is float and type(config.max_tries) is int
+    assert config == GoalConfig(max_translation=float(np.float32(0.05)), max_tries=3, settle_steps=2)
+    with pytest.raises(TypeError, match="^GoalConfig.max_tries must be an int"):
+        GoalConfig(max_tries=3.0)
 
 
 def test_compute_reward_variants():
@@ -84,8 +127,13 @@ def test_compute_reward_variants():
     d = np.zeros((2, 2))
     np.testing.assert_allclose(compute_reward(a, d, "dense", 0.1), [0.0, -0.5])
     np.testing.assert_array_equal(compute_reward(a, d, "sparse", 0.1), [0.0, -1.0])
-    with pytest.raises(ValueError, match="reward_type"):
+    with pytest.raises(ValueError, match="^reward_type must be one of"):
         compute_reward(a, d, "shaped", 0.1)
+    with pytest.raises(ValueError, match="did you mean 'sparse'"):
+        compute_reward(a, d, "spare", 0.1)
+    for bad in (None, 0, True):
+        with pytest.raises(TypeError, match="^reward_type must be a str"):
+            compute_reward(a, d, bad, 0.1)
 
 
 @pytest.mark.parametrize("name", ["ElasticCable", "NHBeam"])

@@ -78,6 +78,7 @@ import numpy as np
 from baselines.controllers.estimators import fit_jacobian_least_squares
 from baselines.controllers.filters import lowpass_alpha
 from shapeservo_gym.actions import ACTION_DIM, velocity_to_action
+from shapeservo_gym.validation import check_choice, check_int, check_real, real_array
 
 #: Dimension of the contour-moment feature vector ``s``.
 N_FEATURES = 10
@@ -133,29 +134,24 @@ def damped_pinv_solve(J: np.ndarray, b: np.ndarray, damping: float, rcond: float
     return x if np.isfinite(x).all() else np.zeros(n)
 
 
-def _check_float(value: object, name: str, *, low: float = 0.0, strict: bool = True) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not np.isfinite(v) or v < low or (strict and v == low):
-        raise ValueError(f"{name} must be finite and {'>' if strict else '>='} {low}, got {value!r}")
-    return v
-
-
 def as_gain_matrix(value: object, n: int, name: str) -> np.ndarray:
-    """A gain given as a scalar, a (n,) diagonal or a (n, n) symmetric positive-definite matrix."""
-    K = np.asarray(value, dtype=np.float64)
+    """A gain given as a scalar, a (n,) diagonal or a (n, n) symmetric positive-definite matrix.
+
+    Raises:
+        TypeError: if ``value`` is not real numbers (:func:`~shapeservo_gym.validation.real_array`).
+        ValueError: if it is not finite, has another shape, or is not positive (definite).
+    """
+    K = real_array(value, name)
     if K.ndim == 0:
         K = np.full(n, float(K))
     if K.shape == (n,):
-        if not (np.all(np.isfinite(K)) and np.all(K > 0)):
-            raise ValueError(f"{name} must be positive and finite, got {K.tolist()}")
+        if not np.all(K > 0):
+            raise ValueError(f"{name} must be positive, got {K.tolist()}")
         return np.diag(K)
     if K.shape != (n, n):
         raise ValueError(f"{name} must be a scalar, ({n},) or ({n}, {n}), got shape {K.shape}")
-    if not (np.all(np.isfinite(K)) and np.allclose(K, K.T) and np.all(np.linalg.eigvalsh(K) > 0)):
-        raise ValueError(f"{name} must be a finite symmetric positive-definite matrix")
+    if not (np.allclose(K, K.T) and np.all(np.linalg.eigvalsh(K) > 0)):
+        raise ValueError(f"{name} must be a symmetric positive-definite matrix")
     return K
 
 
@@ -171,43 +167,38 @@ class ShapeServoController:
     Subclasses implement ``_initialise(J0, dR)`` (start the estimator from the exploration fit),
     ``_update_estimate()`` (learn from the signals of this step) and ``_control() -> u`` (SI).
 
-    Parameters
-    ----------
-    control_dt : float
-        Control period ``dt`` (s); default 1/30.
-    velocity_limits : (6,) array
-        Per-axis limits (m/s, rad/s); default ``[0.06, 0.06, 0.2, 0.06, 0.06, 0.2]``. ``u`` is scaled
-        down uniformly (direction kept) to respect them, then mapped through ``velocity_to_action``.
-    exploration_amplitude : float
-        Exploratory speed as a fraction of each axis limit, in (0, 1]; default 1.0.
-    exploration_steps : int
-        Steps per exploratory stroke (each direction takes 4 strokes); default 3; 0 disables
-        exploration (then ``initial_jacobian`` is required).
-    initial_jacobian : (10, 6) array or None
-        If given, ``J(0)`` is this matrix and no exploration is done.
-    damping : float
-        Relative damping of the pseudo-inverse of ``J L`` (see :func:`damped_pinv_solve`); default
-        0.05 (singular values below 5 % of the RMS one are attenuated).
-    pinv_rcond : float
-        Relative singular-value cutoff of that pseudo-inverse, in [0, 1): directions of ``J L`` with
-        a singular value below ``pinv_rcond`` times the largest are discarded; default 0 (off).
-    exploration_basis : {"dual", "axes"}
-        Exploration directions: common and differential gripper motion per axis (default) or the six
-        velocity axes one by one (see the module docstring).
-    derivative_tau : float
-        Time constant (s) of the derivative low-pass; default 0.2 (``alpha = 1/7`` at 30 Hz): the
-        filtered ``sdot`` then has a noise std of about 0.006 /s and ``sddot`` 0.026 /s^2 per component
-        for 0.0013 frame noise (raw differences: 0.055 and 2.9).
-    jump_threshold : float or None
-        If set, a step change ``||s_k - s_{k-1}||`` above it is taken as a new episode (reset).
-        Off by default: a new episode is detected by ``episode_start`` or a change of ``s_d``.
-    hold_band, release_band : float
-        The hold band on the low-passed ``||e1||`` (see the module docstring): hold below
-        ``hold_band``, resume above ``release_band >= hold_band``; 0 and 0 disable it. Defaults 0.012
-        and 0.024 (:meth:`from_env`: 0.4 and 0.8 times the env's ``success_tolerance``).
-    slew_rate : float
-        Largest change of each velocity component per second, in units of its limit (1/s); default
-        0 (off).
+    Args:
+        control_dt: Control period ``dt`` (s), > 0; default 1/30.
+        velocity_limits: Per-axis limits, a positive (6,) array (m/s, rad/s); default
+            ``[0.06, 0.06, 0.2, 0.06, 0.06, 0.2]``. ``u`` is scaled down uniformly (direction kept) to respect
+            them, then mapped through ``velocity_to_action``.
+        exploration_amplitude: Exploratory speed as a fraction of each axis limit, in (0, 1]; default 1.0.
+        exploration_steps: Steps per exploratory stroke (each direction takes 4 strokes), an int >= 0;
+            default 3; 0 disables exploration (then ``initial_jacobian`` is required).
+        initial_jacobian: A finite (10, 6) array or None. If given, ``J(0)`` is this matrix and no
+            exploration is done.
+        damping: Relative damping (>= 0) of the pseudo-inverse of ``J L`` (see :func:`damped_pinv_solve`);
+            default 0.05 (singular values below 5 % of the RMS one are attenuated).
+        pinv_rcond: Relative singular-value cutoff of that pseudo-inverse, in [0, 1): directions of ``J L``
+            with a singular value below ``pinv_rcond`` times the largest are discarded; default 0 (off).
+        exploration_basis: ``"dual"`` or ``"axes"``. Exploration directions: common and differential gripper
+            motion per axis (default) or the six velocity axes one by one (see the module docstring).
+        derivative_tau: Time constant (s, >= 0) of the derivative low-pass; default 0.2 (``alpha = 1/7`` at
+            30 Hz): the filtered ``sdot`` then has a noise std of about 0.006 /s and ``sddot`` 0.026 /s^2 per
+            component for 0.0013 frame noise (raw differences: 0.055 and 2.9).
+        jump_threshold: None or a float > 0. If set, a step change ``||s_k - s_{k-1}||`` above it is taken as
+            a new episode (reset). Off by default: a new episode is detected by ``episode_start`` or a change
+            of ``s_d``.
+        hold_band: The hold band on the low-passed ``||e1||`` (see the module docstring), >= 0: hold below
+            ``hold_band``; default 0.012 (:meth:`from_env`: 0.4 times the env's ``success_tolerance``).
+        release_band: Resume above ``release_band >= hold_band``; default 0.024 (:meth:`from_env`: 0.8 times
+            the env's ``success_tolerance``); ``hold_band = release_band = 0`` disables the band.
+        slew_rate: Largest change of each velocity component per second, in units of its limit (1/s, >= 0);
+            default 0 (off).
+
+    Raises:
+        TypeError: if an argument has the wrong type (a bool or a string for a number, a non-real array).
+        ValueError: if a value is out of its range, not finite, of the wrong shape, or not one of the choices.
 
     """
 
@@ -228,46 +219,33 @@ class ShapeServoController:
         release_band: float = 0.024,
         slew_rate: float = 0.0,
     ) -> None:
-        self.control_dt = _check_float(control_dt, "control_dt")
-        limits = np.asarray(velocity_limits, dtype=np.float64)
-        if limits.shape != (N_INPUTS,) or not (np.all(np.isfinite(limits)) and np.all(limits > 0)):
-            raise ValueError(f"velocity_limits must be ({N_INPUTS},) positive and finite, got {limits!r}")
+        self.control_dt = check_real(control_dt, "control_dt", low=0.0, low_open=True)
+        limits = real_array(velocity_limits, "velocity_limits", shape=(N_INPUTS,))
+        if not np.all(limits > 0):
+            raise ValueError(f"velocity_limits must be positive, got {limits!r}")
         self.velocity_limits = limits
-        self.exploration_amplitude = _check_float(exploration_amplitude, "exploration_amplitude")
-        if self.exploration_amplitude > 1.0:
-            raise ValueError(f"exploration_amplitude must be in (0, 1], got {exploration_amplitude!r}")
-        if isinstance(exploration_steps, bool) or not isinstance(exploration_steps, (int, np.integer)):
-            raise ValueError(f"exploration_steps must be a non-negative int, got {exploration_steps!r}")
-        if exploration_steps < 0:
-            raise ValueError(f"exploration_steps must be a non-negative int, got {exploration_steps!r}")
-        self.exploration_steps = int(exploration_steps)
+        self.exploration_amplitude = check_real(
+            exploration_amplitude, "exploration_amplitude", low=0.0, high=1.0, low_open=True
+        )
+        self.exploration_steps = check_int(exploration_steps, "exploration_steps", low=0)
         if initial_jacobian is not None:
-            J0 = np.array(initial_jacobian, dtype=np.float64)
-            if J0.shape != (N_FEATURES, N_INPUTS) or not np.all(np.isfinite(J0)):
-                raise ValueError(
-                    f"initial_jacobian must be a finite ({N_FEATURES}, {N_INPUTS}) array, "
-                    f"got shape {J0.shape}"
-                )
+            J0 = real_array(initial_jacobian, "initial_jacobian", shape=(N_FEATURES, N_INPUTS)).copy(order="K")
             self.initial_jacobian: np.ndarray | None = J0
         else:
             if self.exploration_steps == 0:
                 raise ValueError("exploration_steps=0 needs an initial_jacobian")
             self.initial_jacobian = None
-        self.damping = _check_float(damping, "damping", strict=False)
-        self.pinv_rcond = _check_float(pinv_rcond, "pinv_rcond", strict=False)
-        if self.pinv_rcond >= 1.0:
-            raise ValueError(f"pinv_rcond must be in [0, 1), got {pinv_rcond!r}")
-        if exploration_basis not in EXPLORATION_BASES:
-            raise ValueError(f"exploration_basis must be one of {EXPLORATION_BASES}, got {exploration_basis!r}")
-        self.exploration_basis = exploration_basis
-        self.derivative_tau = _check_float(derivative_tau, "derivative_tau", strict=False)
+        self.damping = check_real(damping, "damping", low=0.0)
+        self.pinv_rcond = check_real(pinv_rcond, "pinv_rcond", low=0.0, high=1.0, high_open=True)
+        self.exploration_basis = check_choice(exploration_basis, "exploration_basis", EXPLORATION_BASES)
+        self.derivative_tau = check_real(derivative_tau, "derivative_tau", low=0.0)
         self._alpha = lowpass_alpha(self.control_dt, self.derivative_tau)
         self.jump_threshold = (
-            None if jump_threshold is None else _check_float(jump_threshold, "jump_threshold")
+            None if jump_threshold is None else check_real(jump_threshold, "jump_threshold", low=0.0, low_open=True)
         )
-        self.hold_band = _check_float(hold_band, "hold_band", strict=False)
-        self.release_band = _check_float(release_band, "release_band", strict=False)
-        self.slew_rate = _check_float(slew_rate, "slew_rate", strict=False)
+        self.hold_band = check_real(hold_band, "hold_band", low=0.0)
+        self.release_band = check_real(release_band, "release_band", low=0.0)
+        self.slew_rate = check_real(slew_rate, "slew_rate", low=0.0)
         if self.release_band < self.hold_band:
             raise ValueError(f"release_band ({release_band!r}) must be >= hold_band ({hold_band!r})")
         self._schedule = self._exploration_schedule()
@@ -306,9 +284,7 @@ class ShapeServoController:
             for j in range(half):
                 directions[2 * j, [j, j + half]] = (1.0, 1.0)
                 directions[2 * j + 1, [j, j + half]] = (1.0, -1.0)
-        rows = [
-            np.outer(stroke, d * self.exploration_amplitude * self.velocity_limits) for d in directions
-        ]
+        rows = [np.outer(stroke, d * self.exploration_amplitude * self.velocity_limits) for d in directions]
         return np.concatenate(rows)
 
     # ------------------------------------------------------------------ state
@@ -368,15 +344,11 @@ class ShapeServoController:
         for key in ("achieved_goal", "desired_goal"):
             if key not in observation:
                 raise ValueError(f"observation is missing {key!r}")
-            v = np.asarray(observation[key], dtype=np.float64)
+            v = real_array(observation[key], f"observation[{key!r}]")
             if v.shape == (1, N_FEATURES):
                 v, batched = v[0], True
             if v.shape != (N_FEATURES,):
-                raise ValueError(
-                    f"observation[{key!r}] must have {N_FEATURES} components, got shape {v.shape}"
-                )
-            if not np.isfinite(v).all():
-                raise ValueError(f"observation[{key!r}] must be finite")
+                raise ValueError(f"observation[{key!r}] must have {N_FEATURES} components, got shape {v.shape}")
             out.append(v)
         return out[0], out[1], batched
 
@@ -409,14 +381,10 @@ class ShapeServoController:
         trajectory ``r(t)``). Returns the action the env should receive for ``velocity``.
         """
         s, s_d, _ = self._read(observation)
-        u = np.asarray(velocity, dtype=np.float64)
-        if u.shape != (N_INPUTS,) or not np.all(np.isfinite(u)):
-            raise ValueError(f"velocity must be a finite ({N_INPUTS},) array, got shape {u.shape}")
+        u = real_array(velocity, "velocity", shape=(N_INPUTS,))
         return self._step(s, s_d, episode_start, u)
 
-    def _step(
-        self, s: np.ndarray, s_d: np.ndarray, episode_start: Any, u_ext: np.ndarray | None
-    ) -> np.ndarray:
+    def _step(self, s: np.ndarray, s_d: np.ndarray, episode_start: Any, u_ext: np.ndarray | None) -> np.ndarray:
         # Finite but absurd inputs may overflow inside a law; the result is then rejected (zero
         # velocity, previous J) instead of raising.
         with np.errstate(all="ignore"):

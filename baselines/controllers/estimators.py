@@ -12,66 +12,35 @@ from __future__ import annotations
 
 import numpy as np
 
+from shapeservo_gym.validation import check_int, check_real, real_array
+
 __all__ = ["KalmanEstimator", "RLSEstimator", "fit_jacobian_least_squares"]
-
-
-def _check_positive_int(value: int, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
-def _check_positive(value: float, name: str, *, allow_inf: bool = False) -> float:
-    value = float(value)
-    if not (value > 0 and (allow_inf or np.isfinite(value))):
-        raise ValueError(f"{name} must be positive{'' if allow_inf else ' and finite'}, got {value!r}")
-    return value
-
-
-def _as_jacobian(jacobian: object, shape: tuple[int, int], name: str = "jacobian") -> np.ndarray:
-    J = np.array(jacobian, dtype=np.float64)
-    if J.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {J.shape}")
-    if not np.all(np.isfinite(J)):
-        raise ValueError(f"{name} must be finite")
-    return J
-
-
-def _as_vector(x: object, n: int, name: str) -> np.ndarray:
-    v = np.asarray(x, dtype=np.float64)
-    if v.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got {v.shape}")
-    return v
 
 
 def fit_jacobian_least_squares(dS: np.ndarray, dR: np.ndarray, *, ridge: float = 0.0) -> np.ndarray:
     """Batch least-squares Jacobian ``J = argmin sum_k ||dS_k - J dR_k||^2 + ridge ||J||_F^2``.
 
-    Parameters
-    ----------
-    dS : (m, p) array
-        Feature changes, one sample per row.
-    dR : (m, n) array
-        Displacements (SI), one sample per row.
-    ridge : float
-        Tikhonov weight (>= 0); with 0 the minimum-norm solution (``lstsq``) is returned, so
-        unexcited directions of ``dR`` give zero columns instead of an error.
+    Args:
+        dS: Feature changes, a finite (m, p) array, one sample per row.
+        dR: Displacements (SI), a finite (m, n) array, one sample per row.
+        ridge: Tikhonov weight (>= 0); with 0 the minimum-norm solution (``lstsq``) is returned, so
+            unexcited directions of ``dR`` give zero columns instead of an error.
 
-    Returns
-    -------
-    (p, n) array ``J`` with ``J = dS^T dR (dR^T dR + ridge I)^{-1}`` (pseudo-inverse if ridge = 0).
+    Returns:
+        The (p, n) array ``J = dS^T dR (dR^T dR + ridge I)^{-1}`` (pseudo-inverse if ridge = 0).
+
+    Raises:
+        TypeError: if ``dS`` or ``dR`` is not real numbers, or ``ridge`` is not a real number.
+        ValueError: if the shapes do not match, a value is not finite or ``ridge < 0``.
 
     """
-    dS = np.asarray(dS, dtype=np.float64)
-    dR = np.asarray(dR, dtype=np.float64)
+    dS = real_array(dS, "dS")
     if dS.ndim != 2:
         raise ValueError(f"dS must be a 2-D (samples, features) array, got shape {dS.shape}")
+    dR = real_array(dR, "dR")
     if dR.ndim != 2 or dR.shape[0] != dS.shape[0]:
         raise ValueError(f"dR must be a 2-D array with {dS.shape[0]} rows like dS, got shape {dR.shape}")
-    if not (np.all(np.isfinite(dS)) and np.all(np.isfinite(dR))):
-        raise ValueError("dS and dR must be finite")
-    if not (np.isfinite(ridge) and ridge >= 0):
-        raise ValueError(f"ridge must be non-negative and finite, got {ridge!r}")
+    ridge = check_real(ridge, "ridge", low=0.0)
     if ridge > 0:
         A = dR.T @ dR + ridge * np.eye(dR.shape[1])
         return np.linalg.solve(A, dR.T @ dS).T
@@ -93,18 +62,17 @@ class RLSEstimator:
     (no wind-up of ``1/lambda^k`` in unexcited directions); skipping tiny ``dr`` keeps noise on a
     motionless system from being fitted.
 
-    Parameters
-    ----------
-    n_features, n_inputs : int
-        ``p`` and ``n`` (10 and 6 for the benchmark).
-    forgetting : float
-        ``lambda`` in (0, 1]; default 0.99 (memory of about 100 steps).
-    p0 : float
-        Initial covariance ``P_0 = p0 I`` (units 1/displacement^2); default 1e4.
-    trace_max : float
-        Bound on ``trace(P)``; default ``n_inputs * 1e5``; ``inf`` disables the clamp.
-    min_step : float
-        Updates with ``||dr|| < min_step`` (m, rad) are skipped; default 1e-6.
+    Args:
+        n_features: ``p``, an int >= 1 (10 for the benchmark).
+        n_inputs: ``n``, an int >= 1 (6 for the benchmark).
+        forgetting: ``lambda`` in (0, 1]; default 0.99 (memory of about 100 steps).
+        p0: Initial covariance ``P_0 = p0 I`` (units 1/displacement^2), > 0; default 1e4.
+        trace_max: Bound on ``trace(P)``, > 0; default ``n_inputs * 1e5``; ``inf`` disables the clamp.
+        min_step: Updates with ``||dr|| < min_step`` (m, rad) are skipped, >= 0; default 1e-6.
+
+    Raises:
+        TypeError: if an argument is not a number (or not an int for ``n_features``, ``n_inputs``).
+        ValueError: if it is out of range or not finite.
 
     """
 
@@ -118,28 +86,26 @@ class RLSEstimator:
         trace_max: float | None = None,
         min_step: float = 1e-6,
     ) -> None:
-        self.n_features = _check_positive_int(n_features, "n_features")
-        self.n_inputs = _check_positive_int(n_inputs, "n_inputs")
-        if not (0.0 < float(forgetting) <= 1.0):
-            raise ValueError(f"forgetting must be in (0, 1], got {forgetting!r}")
-        self.forgetting = float(forgetting)
-        self.p0 = _check_positive(p0, "p0")
-        self.trace_max = _check_positive(
-            self.n_inputs * 1e5 if trace_max is None else trace_max, "trace_max", allow_inf=True
+        self.n_features = check_int(n_features, "n_features", low=1)
+        self.n_inputs = check_int(n_inputs, "n_inputs", low=1)
+        self.forgetting = check_real(forgetting, "forgetting", low=0.0, high=1.0, low_open=True)
+        self.p0 = check_real(p0, "p0", low=0.0, low_open=True)
+        self.trace_max = check_real(
+            self.n_inputs * 1e5 if trace_max is None else trace_max, "trace_max", low=0.0, low_open=True, allow_inf=True
         )
-        if not (np.isfinite(min_step) and min_step >= 0):
-            raise ValueError(f"min_step must be non-negative and finite, got {min_step!r}")
-        self.min_step = float(min_step)
+        self.min_step = check_real(min_step, "min_step", low=0.0)
         self.reset()
 
     def reset(self, jacobian: np.ndarray | None = None, covariance: np.ndarray | None = None) -> None:
         """Restart from ``J_0`` (default zeros) and ``P_0`` (default ``p0 I``, a symmetric PD (n, n))."""
         n, p = self.n_inputs, self.n_features
-        self.jacobian = np.zeros((p, n)) if jacobian is None else _as_jacobian(jacobian, (p, n))
+        self.jacobian = (
+            np.zeros((p, n)) if jacobian is None else real_array(jacobian, "jacobian", shape=(p, n)).copy(order="K")
+        )
         if covariance is None:
             self.covariance = self.p0 * np.eye(n)
         else:
-            P = _as_jacobian(covariance, (n, n), "covariance")
+            P = real_array(covariance, "covariance", shape=(n, n))
             self.covariance = 0.5 * (P + P.T)
         self._clamp()
         self.n_updates = 0
@@ -151,8 +117,8 @@ class RLSEstimator:
 
     def update(self, ds: np.ndarray, dr: np.ndarray) -> bool:
         """Process one pair; return False (and change nothing) when skipped or not finite."""
-        ds = _as_vector(ds, self.n_features, "ds")
-        dr = _as_vector(dr, self.n_inputs, "dr")
+        ds = real_array(ds, "ds", shape=(self.n_features,), finite=False)
+        dr = real_array(dr, "dr", shape=(self.n_inputs,), finite=False)
         if not (np.all(np.isfinite(ds)) and np.all(np.isfinite(dr))):
             return False
         if np.sqrt(dr @ dr) < self.min_step:
@@ -191,22 +157,20 @@ class KalmanEstimator:
     ``Pb`` grows by ``q`` per step; ``trace_max`` bounds ``trace(Pb)``. Updates with
     ``||dr|| < min_step`` only do the prediction.
 
-    Parameters
-    ----------
-    n_features, n_inputs : int
-        ``p`` and ``n``.
-    process_noise : float
-        ``q``, variance per step of each Jacobian entry's random walk (feature^2 / displacement^2);
-        default 1e-3.
-    measurement_noise : float
-        ``r``, variance of each component of ``ds`` (feature^2); default 4e-6 (two frames of
-        0.0013 std feature noise).
-    p0 : float
-        Initial block ``Pb = p0 I``; default 1e2.
-    trace_max : float
-        Bound on ``trace(Pb)``; default ``n_inputs * 1e3``; ``inf`` disables it.
-    min_step : float
-        Measurement updates with ``||dr|| < min_step`` are skipped; default 1e-6.
+    Args:
+        n_features: ``p``, an int >= 1.
+        n_inputs: ``n``, an int >= 1.
+        process_noise: ``q`` (>= 0), variance per step of each Jacobian entry's random walk
+            (feature^2 / displacement^2); default 1e-3.
+        measurement_noise: ``r`` (> 0), variance of each component of ``ds`` (feature^2); default 4e-6 (two
+            frames of 0.0013 std feature noise).
+        p0: Initial block ``Pb = p0 I``, > 0; default 1e2.
+        trace_max: Bound on ``trace(Pb)``, > 0; default ``n_inputs * 1e3``; ``inf`` disables it.
+        min_step: Measurement updates with ``||dr|| < min_step`` are skipped, >= 0; default 1e-6.
+
+    Raises:
+        TypeError: if an argument is not a number (or not an int for ``n_features``, ``n_inputs``).
+        ValueError: if it is out of range or not finite.
 
     """
 
@@ -221,29 +185,27 @@ class KalmanEstimator:
         trace_max: float | None = None,
         min_step: float = 1e-6,
     ) -> None:
-        self.n_features = _check_positive_int(n_features, "n_features")
-        self.n_inputs = _check_positive_int(n_inputs, "n_inputs")
-        if not (np.isfinite(process_noise) and process_noise >= 0):
-            raise ValueError(f"process_noise must be non-negative and finite, got {process_noise!r}")
-        self.process_noise = float(process_noise)
-        self.measurement_noise = _check_positive(measurement_noise, "measurement_noise")
-        self.p0 = _check_positive(p0, "p0")
-        self.trace_max = _check_positive(
-            self.n_inputs * 1e3 if trace_max is None else trace_max, "trace_max", allow_inf=True
+        self.n_features = check_int(n_features, "n_features", low=1)
+        self.n_inputs = check_int(n_inputs, "n_inputs", low=1)
+        self.process_noise = check_real(process_noise, "process_noise", low=0.0)
+        self.measurement_noise = check_real(measurement_noise, "measurement_noise", low=0.0, low_open=True)
+        self.p0 = check_real(p0, "p0", low=0.0, low_open=True)
+        self.trace_max = check_real(
+            self.n_inputs * 1e3 if trace_max is None else trace_max, "trace_max", low=0.0, low_open=True, allow_inf=True
         )
-        if not (np.isfinite(min_step) and min_step >= 0):
-            raise ValueError(f"min_step must be non-negative and finite, got {min_step!r}")
-        self.min_step = float(min_step)
+        self.min_step = check_real(min_step, "min_step", low=0.0)
         self.reset()
 
     def reset(self, jacobian: np.ndarray | None = None, covariance: np.ndarray | None = None) -> None:
         """Restart from ``J_0`` (default zeros) and block ``Pb_0`` (default ``p0 I``, (n, n))."""
         n, p = self.n_inputs, self.n_features
-        self.jacobian = np.zeros((p, n)) if jacobian is None else _as_jacobian(jacobian, (p, n))
+        self.jacobian = (
+            np.zeros((p, n)) if jacobian is None else real_array(jacobian, "jacobian", shape=(p, n)).copy(order="K")
+        )
         if covariance is None:
             self.block_covariance = self.p0 * np.eye(n)
         else:
-            P = _as_jacobian(covariance, (n, n), "covariance")
+            P = real_array(covariance, "covariance", shape=(n, n))
             self.block_covariance = 0.5 * (P + P.T)
         self._clamp()
         self.n_updates = 0
@@ -265,8 +227,8 @@ class KalmanEstimator:
 
     def update(self, ds: np.ndarray, dr: np.ndarray) -> bool:
         """Predict, then correct with one pair; return False when the correction was skipped."""
-        ds = _as_vector(ds, self.n_features, "ds")
-        dr = _as_vector(dr, self.n_inputs, "dr")
+        ds = real_array(ds, "ds", shape=(self.n_features,), finite=False)
+        dr = real_array(dr, "dr", shape=(self.n_inputs,), finite=False)
         P = self.block_covariance
         P = P + self.process_noise * np.eye(self.n_inputs)
         ok = bool(np.all(np.isfinite(ds)) and np.all(np.isfinite(dr))) and np.sqrt(dr @ dr) >= self.min_step

@@ -27,35 +27,45 @@ from __future__ import annotations
 
 import numpy as np
 
+from shapeservo_gym.validation import check_real, real_array
+
 #: Levant's recommended gains (lambda_0, lambda_1, lambda_2) for the second-order differentiator.
 LEVANT_GAINS: tuple[float, float, float] = (1.1, 1.5, 2.0)
 
 
 def lowpass_alpha(dt: float, tau: float) -> float:
-    """Smoothing factor ``alpha = dt / (tau + dt)`` of a first-order low-pass (``tau = 0`` gives 1)."""
-    if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt must be positive and finite, got {dt!r}")
-    if not (np.isfinite(tau) and tau >= 0):
-        raise ValueError(f"tau must be non-negative and finite, got {tau!r}")
+    """Smoothing factor ``alpha = dt / (tau + dt)`` of a first-order low-pass (``tau = 0`` gives 1).
+
+    Args:
+        dt: Sample period (s), > 0.
+        tau: Time constant (s), >= 0.
+
+    Raises:
+        TypeError: if ``dt`` or ``tau`` is not a real number.
+        ValueError: if it is out of range or not finite.
+    """
+    check_real(dt, "dt", low=0.0, low_open=True)
+    check_real(tau, "tau", low=0.0)
     return float(dt / (tau + dt))
 
 
 class LowPass:
     """First-order low-pass ``y_k = y_{k-1} + alpha (x_k - y_{k-1})``, started at ``y_0 = x_0``.
 
-    Parameters
-    ----------
-    dt : float
-        Sample period (s).
-    tau : float
-        Time constant (s); ``alpha = dt / (tau + dt)``; ``tau = 0`` passes the input through.
+    Args:
+        dt: Sample period (s), > 0.
+        tau: Time constant (s), >= 0; ``alpha = dt / (tau + dt)``; ``tau = 0`` passes the input through.
+
+    Raises:
+        TypeError: if ``dt`` or ``tau`` is not a real number.
+        ValueError: if it is out of range or not finite.
 
     """
 
     def __init__(self, dt: float, tau: float) -> None:
+        self.alpha = lowpass_alpha(dt, tau)
         self.dt = float(dt)
         self.tau = float(tau)
-        self.alpha = lowpass_alpha(dt, tau)
         self.value: np.ndarray | None = None
 
     def reset(self) -> None:
@@ -64,7 +74,7 @@ class LowPass:
 
     def update(self, x: np.ndarray) -> np.ndarray:
         """Filter one sample and return the filtered value (a new array)."""
-        x = np.asarray(x, dtype=np.float64)
+        x = real_array(x, "x", finite=False)
         if self.value is None:
             self.value = x.copy()
         else:
@@ -78,19 +88,20 @@ class LowPassDifferentiator:
     The first sample gives ``y = 0`` (no difference yet); ``y`` starts from zero, which matches a
     signal that was at rest before the first sample.
 
-    Parameters
-    ----------
-    dt : float
-        Sample period (s).
-    tau : float
-        Time constant (s) of the low-pass; ``tau = 0`` gives the raw backward difference.
+    Args:
+        dt: Sample period (s), > 0.
+        tau: Time constant (s, >= 0) of the low-pass; ``tau = 0`` gives the raw backward difference.
+
+    Raises:
+        TypeError: if ``dt`` or ``tau`` is not a real number.
+        ValueError: if it is out of range or not finite.
 
     """
 
     def __init__(self, dt: float, tau: float) -> None:
+        self.alpha = lowpass_alpha(dt, tau)
         self.dt = float(dt)
         self.tau = float(tau)
-        self.alpha = lowpass_alpha(dt, tau)
         self._last: np.ndarray | None = None
         self.value: np.ndarray | None = None
 
@@ -101,7 +112,7 @@ class LowPassDifferentiator:
 
     def update(self, x: np.ndarray) -> np.ndarray:
         """Take one sample ``x_k`` and return the filtered derivative ``y_k`` (a new array)."""
-        x = np.asarray(x, dtype=np.float64)
+        x = real_array(x, "x", finite=False)
         if self._last is None:
             self._last = x.copy()
             self.value = np.zeros_like(x)
@@ -129,22 +140,19 @@ class LevantDifferentiator:
     ``(l0, l1, l2) = (1.1, 1.5, 2.0)``. In noise of amplitude ``eps`` the errors scale like
     ``L^(1/3) eps^(2/3)`` and ``L^(2/3) eps^(1/3)`` for the first and second derivative.
 
-    Parameters
-    ----------
-    dt : float
-        Sample period (s).
-    lipschitz : float
-        ``L``, bound on the third derivative of the input (units of the input per s^3).
+    Args:
+        dt: Sample period (s), > 0.
+        lipschitz: ``L`` (> 0), bound on the third derivative of the input (units of the input per s^3).
+
+    Raises:
+        TypeError: if ``dt`` or ``lipschitz`` is not a real number.
+        ValueError: if it is not positive or not finite.
 
     """
 
     def __init__(self, dt: float, lipschitz: float) -> None:
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be positive and finite, got {dt!r}")
-        if not (np.isfinite(lipschitz) and lipschitz > 0):
-            raise ValueError(f"lipschitz must be positive and finite, got {lipschitz!r}")
-        self.dt = float(dt)
-        self.lipschitz = float(lipschitz)
+        self.dt = check_real(dt, "dt", low=0.0, low_open=True)
+        self.lipschitz = check_real(lipschitz, "lipschitz", low=0.0, low_open=True)
         self.z: np.ndarray | None = None  # (3, n): value, first and second derivative
 
     def reset(self) -> None:
@@ -153,7 +161,7 @@ class LevantDifferentiator:
 
     def update(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Take one sample and return ``(first derivative, second derivative)`` estimates."""
-        x = np.asarray(x, dtype=np.float64)
+        x = real_array(x, "x", finite=False)
         if self.z is None:
             self.z = np.zeros((3,) + x.shape)
             self.z[0] = x

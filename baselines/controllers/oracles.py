@@ -24,9 +24,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.controllers.base import _check_float, damped_pinv_solve
+from baselines.controllers.base import damped_pinv_solve
 from shapeservo_gym.actions import velocity_to_action
 from shapeservo_gym.tasks import project_to_closure
+from shapeservo_gym.validation import check_int, check_real
 
 __all__ = ["ORACLES", "OracleJacobianServo", "PoseServo"]
 
@@ -78,32 +79,30 @@ class _Oracle:
 class OracleJacobianServo(_Oracle):
     """``u = -k L (J L)^+_damped e1`` on the env's true, quasi-static Jacobian (privileged).
 
-    Parameters
-    ----------
-    env : gymnasium.Env
-        The env being servoed (its unwrapped ``deformation_jacobian`` is called).
-    gain : float
-        ``k`` (1/s); default 2 (as :class:`~baselines.controllers.RLS`).
-    damping : float
-        Relative damping of the pseudo-inverse, as the controllers'; default 0.05.
-    refresh : int
-        Steps between two oracle calls; default 10. Each call settles 12 probe copies of the scene for
-        90 steps (about 125 ms on the cable), so the main job uses ``refresh=30``
-        (:data:`baselines.suite.ORACLE_KWARGS`).
-    hold_band : float
-        Below this ``||e1||`` the servo stops; default 0 (off: the oracle servos on to the noise floor).
+    Args:
+        env: The env being servoed, a ``gymnasium.Env`` (its unwrapped ``deformation_jacobian`` is called).
+        gain: ``k`` (1/s), > 0; default 2 (as :class:`~baselines.controllers.RLS`).
+        damping: Relative damping of the pseudo-inverse, as the controllers', >= 0; default 0.05.
+        refresh: Steps between two oracle calls, an int >= 1; default 10. Each call settles 12 probe copies of
+            the scene for 90 steps (about 125 ms on the cable), so the main job uses ``refresh=30``
+            (:data:`baselines.suite.ORACLE_KWARGS`).
+        hold_band: Below this ``||e1||`` (>= 0) the servo stops; default 0 (off: the oracle servos on to the
+            noise floor).
+
+    Raises:
+        TypeError: if an argument has the wrong type (a bool or a string for a number, a float for
+            ``refresh``).
+        ValueError: if a value is out of its range or not finite.
 
     """
 
     def __init__(
         self, env: Any, *, gain: float = 2.0, damping: float = 0.05, refresh: int = 10, hold_band: float = 0.0
     ) -> None:
-        self.gain = _check_float(gain, "gain")
-        self.damping = _check_float(damping, "damping", strict=False)
-        if isinstance(refresh, bool) or not isinstance(refresh, int) or refresh < 1:
-            raise ValueError(f"refresh must be an int >= 1, got {refresh!r}")
-        self.refresh = refresh
-        self.hold_band = _check_float(hold_band, "hold_band", strict=False)
+        self.gain = check_real(gain, "gain", low=0.0, low_open=True)
+        self.damping = check_real(damping, "damping", low=0.0)
+        self.refresh = check_int(refresh, "refresh", low=1)
+        self.hold_band = check_real(hold_band, "hold_band", low=0.0)
         super().__init__(env)
 
     def reset(self) -> None:
@@ -131,10 +130,18 @@ class PoseServo(_Oracle):
     the object's loop-closure constraint (box, wallet), then saturated uniformly: a first-order approach
     at rate ``k`` (1/s, default 3) that becomes a constant-speed straight line whenever it saturates.
     Angles are wrapped to the shortest turn.
+
+    Args:
+        env: The env being servoed (its unwrapped ``scene`` and ``goal`` are read).
+        gain: ``k`` (1/s), > 0; default 3.
+
+    Raises:
+        TypeError: if ``gain`` is not a real number.
+        ValueError: if it is not positive or not finite.
     """
 
     def __init__(self, env: Any, *, gain: float = 3.0) -> None:
-        self.gain = _check_float(gain, "gain")
+        self.gain = check_real(gain, "gain", low=0.0, low_open=True)
         super().__init__(env)
 
     def _velocity(self, e1: np.ndarray) -> np.ndarray:

@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.controllers.base import N_FEATURES, ShapeServoController, _check_float, as_gain_matrix
+from baselines.controllers.base import N_FEATURES, ShapeServoController, as_gain_matrix
+from shapeservo_gym.validation import check_real
 
 __all__ = ["FTSMC", "LSMC"]
 
@@ -70,14 +71,14 @@ class _AdaptiveSlidingMode(ShapeServoController):
         max_jacobian_step: float,
         **kwargs: Any,
     ) -> None:
-        self.chi = _check_float(chi, "chi")
-        self.gamma = _check_float(gamma, "gamma")
-        self.beta0 = _check_float(beta0, "beta0", strict=False)
-        self.u_min = _check_float(u_min, "u_min", strict=False)
-        self.u_reg = _check_float(u_reg, "u_reg", strict=False)
-        self.sigma2_min = _check_float(sigma2_min, "sigma2_min", strict=False)
-        self.sigma2_damping = _check_float(sigma2_damping, "sigma2_damping", strict=False)
-        self.max_jacobian_step = _check_float(max_jacobian_step, "max_jacobian_step")
+        self.chi = check_real(chi, "chi", low=0.0, low_open=True)
+        self.gamma = check_real(gamma, "gamma", low=0.0, low_open=True)
+        self.beta0 = check_real(beta0, "beta0", low=0.0)
+        self.u_min = check_real(u_min, "u_min", low=0.0)
+        self.u_reg = check_real(u_reg, "u_reg", low=0.0)
+        self.sigma2_min = check_real(sigma2_min, "sigma2_min", low=0.0)
+        self.sigma2_damping = check_real(sigma2_damping, "sigma2_damping", low=0.0)
+        self.max_jacobian_step = check_real(max_jacobian_step, "max_jacobian_step", low=0.0, low_open=True)
         super().__init__(**kwargs)
 
     def _reset_law(self) -> None:
@@ -154,25 +155,22 @@ class LSMC(_AdaptiveSlidingMode):
     30 Hz); with the 0.2 s derivative filter the default 10 /s is stable. On a linear plant the
     ``J`` law corrects ``e2`` at 1/s (``-K2^{-1} varpi = e2 + K2^{-1}(e2dot + e2ddot)``).
 
-    Parameters
-    ----------
-    k1, k2 : float, (10,) or (10, 10) SPD
-        ``K1`` (1/s) and ``K2`` (1/s); defaults 10 and 10.
-    chi : float
-        ``chi`` (m^2/s^2); default 1e-3.
-    gamma : float
-        ``gamma`` (1/s); default 1.
-    beta0 : float
-        ``beta_hat(0)``; default 0.001 (Algorithm 1).
-    u_min, u_reg : float
-        Skip the ``J`` update below ``||u|| = u_min``; regularise ``u^+`` below ``u_reg`` (SI,
-        mixed m/s and rad/s); defaults 1e-3 and 0.06 (the linear speed limit).
-    sigma2_min, sigma2_damping : float
-        Skip below ``||sigma2|| = sigma2_min``; damping of ``sigma2^{T+}`` (feature/s); defaults 1e-6, 0.2.
-    max_jacobian_step : float
-        Largest single update relative to ``||J||_F``; default 0.05.
-    **kwargs
-        Those of :class:`~baselines.controllers.base.ShapeServoController`.
+    Args:
+        k1: ``K1`` (1/s): a scalar, a (10,) diagonal or a (10, 10) SPD matrix; default 10.
+        k2: ``K2`` (1/s), like ``k1``; default 10.
+        chi: ``chi`` (m^2/s^2), > 0; default 1e-3.
+        gamma: ``gamma`` (1/s), > 0; default 1.
+        beta0: ``beta_hat(0)``, >= 0; default 0.001 (Algorithm 1).
+        u_min: Skip the ``J`` update below ``||u|| = u_min`` (SI, mixed m/s and rad/s), >= 0; default 1e-3.
+        u_reg: Regularise ``u^+`` below ``||u|| = u_reg`` (SI), >= 0; default 0.06 (the linear speed limit).
+        sigma2_min: Skip the ``J`` update below ``||sigma2|| = sigma2_min``, >= 0; default 1e-6.
+        sigma2_damping: Damping of ``sigma2^{T+}`` (feature/s), >= 0; default 0.2.
+        max_jacobian_step: Largest single update relative to ``||J||_F``, > 0; default 0.05.
+        **kwargs: Those of :class:`~baselines.controllers.base.ShapeServoController`.
+
+    Raises:
+        TypeError: if an argument has the wrong type (a bool or a string for a number, a non-real gain).
+        ValueError: if a value is out of its range or not finite, or a gain not positive (definite).
 
     """
 
@@ -247,24 +245,32 @@ class FTSMC(_AdaptiveSlidingMode):
     cable and 22 % on the beam, even with the hold band; ``phi1 = 0.2`` gave 8 % and 16 %, and held
     as many tasks or more on five objects (the wallet one task fewer).
 
-    Parameters
-    ----------
-    a1, b1, a2, b2 : float
-        ``alpha_1, beta_1, alpha_2, beta_2`` (> 0); defaults 0.02, 0.5, 0.02, 0.5.
-    p1, p2 : float
-        Powers in (1, 2); defaults 1.5.
-    q1, q2 : float
-        Powers ``> p``; defaults 2.0.
-    eps1 : float
-        Reaching speed of ``sigma1`` (feature/s); default 0.4.
-    eps2 : float
-        Reaching speed of ``sigma2`` (feature/s^2); default 0.05.
-    phi1, phi2 : float
-        Boundary layers of the ``tanh`` switch; ``0`` gives ``sign``; defaults 0.2 and 0.02.
-    chi, gamma, beta0, u_min, u_reg, sigma2_min, sigma2_damping, max_jacobian_step
-        As for :class:`LSMC` (defaults 1e-3, 1, 1e-3, 1e-3, 0.06, 1e-6, 0.2, 0.05).
-    **kwargs
-        Those of :class:`~baselines.controllers.base.ShapeServoController`.
+    Args:
+        a1: ``alpha_1`` (> 0); default 0.02.
+        b1: ``beta_1`` (> 0); default 0.5.
+        p1: Power in (1, 2); default 1.5.
+        q1: Power ``> p1``; default 2.0.
+        eps1: Reaching speed of ``sigma1`` (feature/s), > 0; default 0.4.
+        phi1: Boundary layer (>= 0) of the ``tanh`` switch of ``sigma1``; ``0`` gives ``sign``; default 0.2.
+        a2: ``alpha_2`` (> 0); default 0.02.
+        b2: ``beta_2`` (> 0); default 0.5.
+        p2: Power in (1, 2); default 1.5.
+        q2: Power ``> p2``; default 2.0.
+        eps2: Reaching speed of ``sigma2`` (feature/s^2), > 0; default 0.05.
+        phi2: Boundary layer (>= 0) of the ``tanh`` switch of ``sigma2``; ``0`` gives ``sign``; default 0.02.
+        chi: As for :class:`LSMC`; default 1e-3.
+        gamma: As for :class:`LSMC`; default 1.
+        beta0: As for :class:`LSMC`; default 1e-3.
+        u_min: As for :class:`LSMC`; default 1e-3.
+        u_reg: As for :class:`LSMC`; default 0.06.
+        sigma2_min: As for :class:`LSMC`; default 1e-6.
+        sigma2_damping: As for :class:`LSMC`; default 0.2.
+        max_jacobian_step: As for :class:`LSMC`; default 0.05.
+        **kwargs: Those of :class:`~baselines.controllers.base.ShapeServoController`.
+
+    Raises:
+        TypeError: if an argument has the wrong type (a bool or a string for a number).
+        ValueError: if a value is out of its range or not finite.
 
     """
 
@@ -294,18 +300,16 @@ class FTSMC(_AdaptiveSlidingMode):
         **kwargs: Any,
     ) -> None:
         for name, value in (("a1", a1), ("b1", b1), ("a2", a2), ("b2", b2), ("eps1", eps1), ("eps2", eps2)):
-            setattr(self, name, _check_float(value, name))
+            setattr(self, name, check_real(value, name, low=0.0, low_open=True))
         for pname, p, qname, q in (("p1", p1, "q1", q1), ("p2", p2, "q2", q2)):
-            p = _check_float(p, pname)
-            if not 1.0 < p < 2.0:
-                raise ValueError(f"{pname} must be in (1, 2), got {p!r}")
-            q = _check_float(q, qname)
+            p = check_real(p, pname, low=1.0, high=2.0, low_open=True, high_open=True)
+            q = check_real(q, qname)
             if not q > p:
                 raise ValueError(f"{qname} must be greater than {pname} = {p!r}, got {q!r}")
             setattr(self, pname, p)
             setattr(self, qname, q)
-        self.phi1 = _check_float(phi1, "phi1", strict=False)
-        self.phi2 = _check_float(phi2, "phi2", strict=False)
+        self.phi1 = check_real(phi1, "phi1", low=0.0)
+        self.phi2 = check_real(phi2, "phi2", low=0.0)
         super().__init__(
             chi=chi,
             gamma=gamma,

@@ -6,8 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from baselines.controllers.base import N_FEATURES, N_INPUTS, ShapeServoController, _check_float
+from baselines.controllers.base import N_FEATURES, N_INPUTS, ShapeServoController
 from baselines.controllers.estimators import KalmanEstimator, RLSEstimator
+from shapeservo_gym.validation import check_real
 
 __all__ = ["LKF", "RLS"]
 
@@ -18,7 +19,7 @@ class _VisualServo(ShapeServoController):
     """``u_k = -k J_k^+ e1_k``, saturated; ``J_k`` from ``(ds, u_{k-1} dt)`` every step."""
 
     def __init__(self, *, gain: float = 2.0, **kwargs: Any) -> None:
-        self.gain = _check_float(gain, "gain")
+        self.gain = check_real(gain, "gain", low=0.0, low_open=True)
         super().__init__(**kwargs)
 
     def _make_estimator(self) -> RLSEstimator | KalmanEstimator:
@@ -65,20 +66,17 @@ class RLS(_VisualServo):
     with ``P0 = (sum dr dr^T)^{-1}`` over the exploratory steps (as if it had processed them),
     bounded by ``n p0``.
 
-    Parameters
-    ----------
-    gain : float
-        ``k`` (1/s); default 2.
-    forgetting : float
-        RLS ``lambda``; default 0.99.
-    p0 : float
-        RLS covariance scale (1/m^2); default 1e4; also the bound ``trace(P0) <= 6 p0``.
-    trace_max : float or None
-        Bound on ``trace(P)``; default ``6e5``.
-    min_step : float
-        Skip updates for ``||u_{k-1} dt|| <`` this (m, rad); default 1e-6.
-    **kwargs
-        Those of :class:`~baselines.controllers.base.ShapeServoController`.
+    Args:
+        gain: ``k`` (1/s), > 0; default 2.
+        forgetting: RLS ``lambda``, in (0, 1]; default 0.99.
+        p0: RLS covariance scale (1/m^2), > 0; default 1e4; also the bound ``trace(P0) <= 6 p0``.
+        trace_max: Bound on ``trace(P)`` (> 0) or None; default ``6e5``.
+        min_step: Skip updates for ``||u_{k-1} dt|| <`` this (m, rad), >= 0; default 1e-6.
+        **kwargs: Those of :class:`~baselines.controllers.base.ShapeServoController`.
+
+    Raises:
+        TypeError: if an argument has the wrong type (a bool or a string for a number).
+        ValueError: if a value is out of its range or not finite.
 
     """
 
@@ -111,22 +109,18 @@ class LKF(_VisualServo):
     The filter starts from the exploration fit ``J(0)`` with block covariance
     ``Pb0 = r (sum dr dr^T)^{-1}`` over the exploratory steps, bounded by ``n p0``.
 
-    Parameters
-    ----------
-    gain : float
-        ``k`` (1/s); default 2.
-    process_noise : float
-        ``q`` per step (feature^2/m^2); default 1e-3.
-    measurement_noise : float
-        ``r`` (feature^2); default 4e-6.
-    p0 : float
-        Default block covariance scale; default 1e2.
-    trace_max : float or None
-        Bound on the block trace; default ``6e3``.
-    min_step : float
-        Skip corrections for ``||u_{k-1} dt|| <`` this; default 1e-6.
-    **kwargs
-        Those of :class:`~baselines.controllers.base.ShapeServoController`.
+    Args:
+        gain: ``k`` (1/s), > 0; default 2.
+        process_noise: ``q`` per step (feature^2/m^2), >= 0; default 1e-3.
+        measurement_noise: ``r`` (feature^2), > 0; default 4e-6.
+        p0: Default block covariance scale, > 0; default 1e2.
+        trace_max: Bound on the block trace (> 0) or None; default ``6e3``.
+        min_step: Skip corrections for ``||u_{k-1} dt|| <`` this, >= 0; default 1e-6.
+        **kwargs: Those of :class:`~baselines.controllers.base.ShapeServoController`.
+
+    Raises:
+        TypeError: if an argument has the wrong type (a bool or a string for a number).
+        ValueError: if a value is out of its range or not finite.
 
     """
 

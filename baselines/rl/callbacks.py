@@ -20,6 +20,7 @@ from tqdm import tqdm
 from baselines.evaluation import run_episode
 from baselines.rl.agent import AgentPolicy
 from baselines.rl.layout import RunLayout
+from shapeservo_gym.validation import check_bool, check_int, check_real
 
 #: Columns of ``eval.csv`` (one row per evaluation episode).
 EVAL_COLUMNS = ("timesteps", "wall_s", "task_seed", "success", "final_error", "IAE", "steps", "failure")
@@ -34,10 +35,16 @@ class TaskEvalCallback(BaseCallback):
     Args:
         eval_env: an un-vectorised env with the training env's id.
         seeds: the task seeds.
-        eval_freq: env steps (summed over the training envs) between evaluations; 0 disables them.
+        eval_freq: env steps (summed over the training envs) between evaluations, an int >= 0; 0 disables
+            them.
         csv_path: the ``eval.csv`` to append to (created with a header if absent).
-        max_steps: cap on each evaluation episode (None: the env's own time limit).
-        wall_offset: wall time (s) of earlier segments of a resumed run, added to the ``wall_s`` column.
+        max_steps: cap on each evaluation episode, an int >= 1 (None: the env's own time limit).
+        wall_offset: wall time (s, >= 0) of earlier segments of a resumed run, added to the ``wall_s`` column.
+        verbose: SB3 verbosity.
+
+    Raises:
+        TypeError: if ``eval_freq`` or ``max_steps`` is not an int or ``wall_offset`` not a real number.
+        ValueError: if one is out of range.
 
     """
 
@@ -52,14 +59,12 @@ class TaskEvalCallback(BaseCallback):
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
-        if eval_freq < 0:
-            raise ValueError(f"eval_freq must be >= 0, got {eval_freq}")
         self.eval_env = eval_env
         self.seeds = list(seeds)
-        self.eval_freq = int(eval_freq)
+        self.eval_freq = check_int(eval_freq, "eval_freq", low=0)
         self.csv_path = Path(csv_path)
-        self.max_steps = max_steps
-        self.wall_offset = float(wall_offset)
+        self.max_steps = None if max_steps is None else check_int(max_steps, "max_steps", low=1)
+        self.wall_offset = check_real(wall_offset, "wall_offset", low=0.0)
         self._next_eval = 0
         self._last_eval: int | None = None
         self._t0 = 0.0
@@ -130,7 +135,14 @@ class TaskEvalCallback(BaseCallback):
 
 
 def truncate_eval_csv(path: Path, max_timesteps: int) -> None:
-    """Drop rows of ``eval.csv`` after ``max_timesteps`` (a resumed run redoes them from its checkpoint)."""
+    """Drop rows of ``eval.csv`` after ``max_timesteps`` (a resumed run redoes them from its checkpoint).
+
+    ``max_timesteps = -1`` drops every row (a fresh start).
+
+    Raises:
+        TypeError: if ``max_timesteps`` is not an int.
+    """
+    max_timesteps = check_int(max_timesteps, "max_timesteps")
     path = Path(path)
     if not path.exists():
         return
@@ -148,15 +160,23 @@ class CheckpointSaver(BaseCallback):
     Files follow :class:`~baselines.rl.layout.RunLayout`. The replay buffer and statistics are written
     before the model, so a model file marks a complete checkpoint; only the newest replay buffer is kept
     (they are large), older models and statistics stay. :meth:`save` may also be called by hand (on Ctrl-C).
+
+    Args:
+        layout: the run folder.
+        save_freq: env steps between checkpoints, an int >= 0 (0: only at the end).
+        save_replay_buffer: also save the replay buffer (off-policy algorithms).
+        verbose: SB3 verbosity; 1 prints each checkpoint's path.
+
+    Raises:
+        TypeError: if ``save_freq`` is not an int or ``save_replay_buffer`` not a bool.
+        ValueError: if ``save_freq < 0``.
     """
 
     def __init__(self, layout: RunLayout, save_freq: int, save_replay_buffer: bool, verbose: int = 0) -> None:
         super().__init__(verbose)
-        if save_freq < 0:
-            raise ValueError(f"save_freq must be >= 0, got {save_freq}")
         self.layout = layout
-        self.save_freq = int(save_freq)
-        self.save_replay_buffer = save_replay_buffer
+        self.save_freq = check_int(save_freq, "save_freq", low=0)
+        self.save_replay_buffer = check_bool(save_replay_buffer, "save_replay_buffer")
         self._next_save = 0
         self._last_save: int | None = None
 
@@ -198,11 +218,18 @@ class CheckpointSaver(BaseCallback):
 
 
 class TqdmProgress(BaseCallback):
-    """A plain tqdm progress bar over env steps (SB3's ``progress_bar=True`` also needs ``rich``)."""
+    """A plain tqdm progress bar over env steps (SB3's ``progress_bar=True`` also needs ``rich``).
+
+    Args:
+        disable: hide the bar.
+
+    Raises:
+        TypeError: if ``disable`` is not a bool.
+    """
 
     def __init__(self, disable: bool = False) -> None:
         super().__init__()
-        self.disable = disable
+        self.disable = check_bool(disable, "disable")
         self.bar: tqdm | None = None
         self._seen = 0
 

@@ -19,6 +19,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
 from shapeservo_gym import object_name, resolve_env_id  # noqa: F401  (re-exported for the RL tools)
+from shapeservo_gym.validation import check_choice, check_int
 
 VEC_ENV_KINDS = ("auto", "dummy", "subproc")
 #: Observation keys normalised by ``normalize=True`` (all of them; see :mod:`baselines.rl.hyperparams`).
@@ -26,8 +27,15 @@ NORM_OBS_KEYS = ("observation", "achieved_goal", "desired_goal")
 
 
 def train_env_seed(seed: int, start_timestep: int = 0) -> int:
-    """Reset seed of training env 0 for a run ``seed`` (re)started at ``start_timestep``; rank r adds r."""
-    return int(np.random.SeedSequence([int(seed), int(start_timestep)]).generate_state(1)[0] >> 1)
+    """Reset seed of training env 0 for a run ``seed`` (re)started at ``start_timestep``; rank r adds r.
+
+    Raises:
+        TypeError: if ``seed`` or ``start_timestep`` is not an int.
+        ValueError: if either is negative.
+    """
+    seed = check_int(seed, "seed", low=0)
+    start_timestep = check_int(start_timestep, "start_timestep", low=0)
+    return int(np.random.SeedSequence([seed, start_timestep]).generate_state(1)[0] >> 1)
 
 
 def _build_monitored_env(
@@ -52,11 +60,15 @@ def make_env(
     ``monitor_dir/<rank>.monitor.csv`` (appending to it when ``append_monitor``, for resumed runs). The thunk
     is a ``functools.partial`` of a function of this module, so a ``SubprocVecEnv`` worker that unpickles it
     imports this module and with it ``shapeservo_gym``, which registers the ids.
+
+    Raises:
+        TypeError: if ``rank`` is not an int.
+        ValueError: if ``rank < 0`` or ``env_id`` is unknown.
     """
     return functools.partial(
         _build_monitored_env,
         resolve_env_id(env_id),
-        rank,
+        check_int(rank, "rank", low=0),
         dict(env_kwargs or {}),
         monitor_dir,
         append_monitor,
@@ -79,11 +91,13 @@ def make_vec_env(
     ``vec_env="auto"`` picks ``SubprocVecEnv`` when ``n_envs > 1``. ``normalize=True`` means
     ``VecNormalize(norm_obs=True, norm_reward=False, norm_obs_keys=NORM_OBS_KEYS, gamma=gamma)``; a dict
     overrides those keyword arguments. The envs are not seeded here: call ``venv.seed(...)`` before reset.
+
+    Raises:
+        TypeError: if ``n_envs`` is not an int or ``vec_env`` not a str.
+        ValueError: if ``n_envs < 1`` or ``vec_env`` is not one of :data:`VEC_ENV_KINDS`.
     """
-    if n_envs < 1:
-        raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-    if vec_env not in VEC_ENV_KINDS:
-        raise ValueError(f"vec_env must be one of {VEC_ENV_KINDS}, got {vec_env!r}")
+    n_envs = check_int(n_envs, "n_envs", low=1)
+    vec_env = check_choice(vec_env, "vec_env", VEC_ENV_KINDS)
     thunks = [
         make_env(env_id, rank, env_kwargs=env_kwargs, monitor_dir=monitor_dir, append_monitor=append_monitor)
         for rank in range(n_envs)

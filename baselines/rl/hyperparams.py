@@ -34,6 +34,7 @@ import copy
 from typing import Any
 
 from shapeservo_gym import OBJECT_NAMES
+from shapeservo_gym.validation import check_choice
 
 #: Keys of a block that are not constructor arguments of the SB3 class.
 META_KEYS = ("n_envs", "normalize", "env_kwargs", "noise_type", "noise_std")
@@ -112,10 +113,13 @@ ALGO_NAMES: tuple[str, ...] = tuple(HYPERPARAMS)
 
 
 def check_algo(algo: str) -> str:
-    """Return ``algo`` if it is one of :data:`ALGO_NAMES`, else raise ``ValueError``."""
-    if algo not in HYPERPARAMS:
-        raise ValueError(f"unknown algorithm {algo!r}; known: {', '.join(ALGO_NAMES)}")
-    return algo
+    """Return ``algo`` if it is one of :data:`ALGO_NAMES`.
+
+    Raises:
+        TypeError: if ``algo`` is not a str.
+        ValueError: if it is not one of :data:`ALGO_NAMES`.
+    """
+    return check_choice(algo, "algo", ALGO_NAMES)
 
 
 def get_hyperparams(algo: str, env_id: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -32,6 +32,7 @@ from baselines.rl.hyperparams import ALGO_NAMES
 from baselines.rl.layout import RunLayout, find_runs
 from baselines.rl.training import machine
 from shapeservo_gym import MAX_EPISODE_STEPS
+from shapeservo_gym.validation import check_bool, check_choice, check_int
 
 #: The reference controllers, in the paper's order.
 REFERENCE_CONTROLLERS = ("FTSMC", "LSMC", "RLS", "LKF")
@@ -128,8 +129,11 @@ def plot_learning_curves(
     ax0.set_ylim(-0.05, 1.05)
     ax0.set_ylabel("success rate on the task seeds")
     ax1.set_ylim(0, MAX_EPISODE_STEPS * 1.05)
-    ax1.set_ylabel(f"mean T_max (steps to ||e1|| <= {tolerance:g}; {MAX_EPISODE_STEPS}: never)"
-                   if tolerance is not None else "mean T_max (steps)")
+    ax1.set_ylabel(
+        f"mean T_max (steps to ||e1|| <= {tolerance:g}; {MAX_EPISODE_STEPS}: never)"
+        if tolerance is not None
+        else "mean T_max (steps)"
+    )
     for ax in (ax0, ax1):
         ax.set_xlabel("env steps")
         ax.legend(fontsize=8)
@@ -172,21 +176,28 @@ def run_report(
     """Score the runs under ``runs_root`` and the ``controllers``; write ``out/`` and the Markdown ``report``.
 
     ``controllers=None`` means all four reference controllers; ``[]`` none. ``max_steps`` caps every episode
-    (for quick checks only: the report says so). ``command`` is quoted in the report.
+    (for quick checks only: the report says so). ``command`` is quoted in the report. ``workers``: processes
+    for the episodes (0 or 1: this one).
     Returns ``{"rows", "stats", "wall_s", "runs"}``.
+
+    Raises:
+        TypeError: if an argument has the wrong type (a name that is not a str, a bool or a float for a count).
+        ValueError: if a name is unknown or a count out of range.
+        FileNotFoundError: if there is no finished run under ``runs_root``.
     """
     for algo in algos or []:
-        if algo not in ALGO_NAMES:
-            raise ValueError(f"unknown algorithm {algo!r}; known: {', '.join(ALGO_NAMES)}")
+        check_choice(algo, "algos", ALGO_NAMES)
+    seeds = task_seeds(check_int(n_seeds, "n_seeds", low=1))
+    workers = check_int(workers, "workers", low=0)
+    if max_steps is not None:
+        max_steps = check_int(max_steps, "max_steps", low=1)
+    progress = check_bool(progress, "progress")
     runs = _load_runs(Path(runs_root), objects, algos)
     if not runs:
         raise FileNotFoundError(f"no finished runs under {runs_root}: train some with scripts/train.py first")
     controllers = list(REFERENCE_CONTROLLERS) if controllers is None else list(controllers)
-    if controllers:
-        unknown = sorted(set(controllers) - set(_controllers()))
-        if unknown:
-            raise ValueError(f"unknown controller(s) {unknown}; known: {sorted(_controllers())}")
-    seeds = task_seeds(n_seeds)
+    for name in controllers:
+        check_choice(name, "controllers", _controllers())
     env_ids = sorted({r["config"]["env_id"] for r in runs}, key=lambda e: object_name(e))
     jobs = [
         ("controller", name, env_id, seed, max_steps) for env_id in env_ids for name in controllers for seed in seeds
@@ -289,8 +300,19 @@ def _run_summary(run: dict[str, Any]) -> dict[str, Any]:
 
 #: The hyperparameters quoted in the report (when a run has them).
 KEY_HYPERPARAMS = (
-    "n_envs", "policy_kwargs", "learning_rate", "batch_size", "n_steps", "n_epochs", "buffer_size",
-    "learning_starts", "train_freq", "gradient_steps", "gamma", "replay_buffer_kwargs", "ent_coef",
+    "n_envs",
+    "policy_kwargs",
+    "learning_rate",
+    "batch_size",
+    "n_steps",
+    "n_epochs",
+    "buffer_size",
+    "learning_starts",
+    "train_freq",
+    "gradient_steps",
+    "gamma",
+    "replay_buffer_kwargs",
+    "ent_coef",
 )
 
 
@@ -340,8 +362,7 @@ def verdict_text(
     if not controllers or not agents:
         return "No verdict: it needs both controllers and agents."
     lines = [
-        "| object | best controller: held, IAE, final ‖e1‖ | best agent: held, IAE, final ‖e1‖ "
-        "| the best agent |",
+        "| object | best controller: held, IAE, final ‖e1‖ | best agent: held, IAE, final ‖e1‖ | the best agent |",
         "|---|---|---|---|",
     ]
     verdicts, loose = [], []
@@ -361,8 +382,11 @@ def verdict_text(
             f"{as_['final_error'][0]:.4f} | {v} the controllers"
             f"{'; reaches the target but does not hold it' if drifts else ''} |"
         )
-    lines += ["", f"Rule: {VERDICT_RULE} Holding the target: a mean final ‖e1‖ within the success tolerance "
-              f"({tolerance:g}).", ""]
+    lines += [
+        "",
+        f"Rule: {VERDICT_RULE} Holding the target: a mean final ‖e1‖ within the success tolerance ({tolerance:g}).",
+        "",
+    ]
     if loose:
         lines += [
             "Reaching is not holding: the best agent reaches the tolerance but drifts off it again, ending the "

@@ -48,6 +48,7 @@ from baselines.rl.envs import (
 from baselines.rl.hyperparams import META_KEYS, check_algo, get_hyperparams
 from baselines.rl.layout import RunLayout, vecnormalize_path
 from shapeservo_gym.actions import ACTION_DIM
+from shapeservo_gym.validation import check_bool, check_choice, check_int, check_real
 
 NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
@@ -88,7 +89,11 @@ class TrainConfig:
         progress: show a progress bar.
         verbose: SB3 verbosity (1 prints its log tables).
         device: torch device.
-        torch_threads: ``torch.set_num_threads`` (None: torch's default). Small MLPs train fastest on one.
+        torch_threads: ``torch.set_num_threads`` (None or 0: torch's default). Small MLPs train fastest on one.
+
+    Raises:
+        TypeError: if a field has the wrong type (a bool or a float for a count, a number for a flag).
+        ValueError: if a count is out of range, or ``algo``, ``env_id`` or ``vec_env`` is unknown.
 
     """
 
@@ -115,16 +120,15 @@ class TrainConfig:
         check_algo(self.algo)
         object.__setattr__(self, "env_id", resolve_env_id(self.env_id))
         object.__setattr__(self, "out", Path(self.out))
-        for name in ("steps", "n_eval_seeds"):
-            if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
-                raise ValueError(f"{name} must be an int >= 1, got {getattr(self, name)!r}")
-        for name in ("seed", "eval_freq", "checkpoint_freq"):
-            if not isinstance(getattr(self, name), int) or getattr(self, name) < 0:
-                raise ValueError(f"{name} must be an int >= 0, got {getattr(self, name)!r}")
-        if self.n_envs is not None and self.n_envs < 1:
-            raise ValueError(f"n_envs must be >= 1, got {self.n_envs}")
-        if self.vec_env not in VEC_ENV_KINDS:
-            raise ValueError(f"vec_env must be one of {VEC_ENV_KINDS}, got {self.vec_env!r}")
+        counts = {"steps": 1, "n_eval_seeds": 1, "seed": 0, "eval_freq": 0, "checkpoint_freq": 0, "verbose": 0}
+        for name, low in counts.items():
+            object.__setattr__(self, name, check_int(getattr(self, name), name, low=low))
+        for name, low in (("n_envs", 1), ("eval_max_steps", 1), ("torch_threads", 0)):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, check_int(getattr(self, name), name, low=low))
+        for name in ("resume", "progress"):
+            object.__setattr__(self, name, check_bool(getattr(self, name), name))
+        check_choice(self.vec_env, "vec_env", VEC_ENV_KINDS)
 
     @property
     def layout(self) -> RunLayout:
@@ -149,15 +153,27 @@ class TrainResult:
 
 
 def make_action_noise(noise_type: str | None, noise_std: float, n_actions: int) -> ActionNoise | None:
-    """Exploration noise for TD3 from the ``noise_type`` / ``noise_std`` hyperparameters."""
+    """Exploration noise for TD3 from the ``noise_type`` / ``noise_std`` hyperparameters.
+
+    Args:
+        noise_type: one of :data:`NOISE_TYPES`, or None (no noise).
+        noise_std: its standard deviation (>= 0), in units of the normalised action.
+        n_actions: the action dimension (an int >= 1).
+
+    Raises:
+        TypeError: if ``noise_type`` is not a str or None, ``noise_std`` not a real number or ``n_actions``
+            not an int.
+        ValueError: if ``noise_type`` is unknown or a number out of range.
+    """
     if noise_type is None:
         return None
+    check_choice(noise_type, "noise_type", NOISE_TYPES)
+    noise_std = check_real(noise_std, "noise_std", low=0.0)
+    n_actions = check_int(n_actions, "n_actions", low=1)
     mean, sigma = np.zeros(n_actions), noise_std * np.ones(n_actions)
     if noise_type == "normal":
         return NormalActionNoise(mean, sigma)
-    if noise_type == "ornstein-uhlenbeck":
-        return OrnsteinUhlenbeckActionNoise(mean, sigma)
-    raise ValueError(f"noise_type must be one of {NOISE_TYPES} or None, got {noise_type!r}")
+    return OrnsteinUhlenbeckActionNoise(mean, sigma)
 
 
 def algo_kwargs(algo: str, hp: dict[str, Any], n_actions: int) -> dict[str, Any]:
@@ -169,7 +185,7 @@ def algo_kwargs(algo: str, hp: dict[str, Any], n_actions: int) -> dict[str, Any]
         raise ValueError(f"unknown hyperparameter(s) for {algo}: {unknown}")
     if "policy" not in kwargs:
         raise ValueError(f"the hyperparameters of {algo} must name a policy (e.g. 'MultiInputPolicy')")
-    noise = make_action_noise(hp.get("noise_type"), float(hp.get("noise_std", 0.1)), n_actions)
+    noise = make_action_noise(hp.get("noise_type"), hp.get("noise_std", 0.1), n_actions)
     if noise is not None:
         kwargs["action_noise"] = noise
     if algo == "sac_her":

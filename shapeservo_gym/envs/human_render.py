@@ -12,9 +12,7 @@ class HumanRenderer:
         try:
             import pygame
         except ImportError as exc:  # pragma: no cover - depends on the optional extra
-            raise ImportError(
-                'render_mode="human" needs pygame: pip install "shapeservo-gym[render]"'
-            ) from exc
+            raise ImportError('render_mode="human" needs pygame: pip install "shapeservo-gym[render]"') from exc
         self._pygame = pygame
         pygame.display.init()  # the display only: no mixer (ALSA errors on headless machines)
         self._screen = pygame.display.set_mode(size)

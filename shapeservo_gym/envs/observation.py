@@ -17,6 +17,7 @@ import numpy as np
 
 from shapeservo_gym.config import CameraConfig, CameraNoiseConfig
 from shapeservo_gym.features import DegenerateContourError, contour_features
+from shapeservo_gym.validation import check_choice, check_int, real_array
 from shapeservo_gym.vision import Camera, geometric_contour, image_contour
 
 CONTOUR_SOURCES = ("image", "geometric")
@@ -25,7 +26,20 @@ FEATURE_SETS: dict[str, str] = {"moments": "paper", "moments_reflection": "refle
 
 
 class ContourObserver:
-    """Turns an outline polygon (world, m) into a resampled contour (px) and its features."""
+    """Turns an outline polygon (world, m) into a resampled contour (px) and its features.
+
+    Args:
+        camera_config: the camera (:class:`~shapeservo_gym.config.CameraConfig`).
+        contour_source: one of :data:`CONTOUR_SOURCES`.
+        n_points: points of the resampled contour (an int >= 3; the env's ``n_contour_points``, whose name
+            the messages use).
+        noise: camera noise (:class:`~shapeservo_gym.config.CameraNoiseConfig`); None for none.
+        features: the feature set, one of :data:`FEATURE_SETS`.
+
+    Raises:
+        TypeError: an argument of the wrong type.
+        ValueError: an argument with a bad value.
+    """
 
     def __init__(
         self,
@@ -35,18 +49,14 @@ class ContourObserver:
         noise: CameraNoiseConfig | None = None,
         features: str = "moments",
     ) -> None:
-        if contour_source not in CONTOUR_SOURCES:
-            raise ValueError(f"contour_source must be one of {CONTOUR_SOURCES}, got {contour_source!r}")
-        if not isinstance(features, str) or features not in FEATURE_SETS:
-            raise ValueError(f"features must be one of {tuple(FEATURE_SETS)}, got {features!r}")
-        if not isinstance(n_points, int) or isinstance(n_points, bool) or n_points < 3:
-            raise ValueError(f"n_contour_points must be an int >= 3, got {n_points!r}")
+        self.contour_source = check_choice(contour_source, "contour_source", CONTOUR_SOURCES)
+        self.features = check_choice(features, "features", FEATURE_SETS)
+        self.n_points = check_int(n_points, "n_contour_points", low=3)
         self.camera = Camera(camera_config)
         self.image_size = camera_config.image_size
-        self.contour_source = contour_source
-        self.n_points = n_points
+        if noise is not None and not isinstance(noise, CameraNoiseConfig):
+            raise TypeError(f"noise must be a CameraNoiseConfig or None, got {type(noise).__name__}")
         self.noise = noise if noise is not None else CameraNoiseConfig()
-        self.features = features
         self._variant = FEATURE_SETS[features]
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -104,8 +114,12 @@ def feature_noise_floor(observer: ContourObserver, outline_world: np.ndarray, sh
     The object is shifted by the given sub-pixel offsets (px, in the image plane), the offsets a resting
     object's true position takes relative to the pixel grid; only the image path varies with them.
     Returns ``inf`` when the object is out of view for some shift.
+
+    Raises:
+        TypeError: ``shifts_px`` does not hold real numbers.
+        ValueError: ``shifts_px`` is not a finite (k, 2) array.
     """
-    shifts_m = np.asarray(shifts_px, dtype=np.float64) * np.array([1.0, -1.0]) / observer.camera.px_per_m
+    shifts_m = real_array(shifts_px, "shifts_px", shape=(None, 2)) * np.array([1.0, -1.0]) / observer.camera.px_per_m
     feats = []
     for shift in shifts_m:
         observed = observer.observe(outline_world + shift)

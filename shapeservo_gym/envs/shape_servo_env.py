@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -23,11 +24,8 @@ from shapeservo_gym.envs.task import ShapeServoTask
 from shapeservo_gym.metrics import contour_distance
 from shapeservo_gym.presets import make_preset
 from shapeservo_gym.sim import Scene
-from shapeservo_gym.tasks import (
-    GOAL_DIFFICULTIES,
-    Goal,
-    GoalConfig,
-)
+from shapeservo_gym.tasks import GOAL_DIFFICULTIES, Goal, GoalConfig
+from shapeservo_gym.validation import check_bool, check_choice, check_int, check_real, real_array
 
 N_FEATURES = 10
 #: Lower / upper bounds of the 10-D feature vector: s1..s9 in [-1, 1], s10 in [-0.5, 0.5].
@@ -35,22 +33,13 @@ FEATURE_LOW = np.array([-1.0] * 9 + [-0.5], dtype=np.float32)
 FEATURE_HIGH = np.array([1.0] * 9 + [0.5], dtype=np.float32)
 
 
-def _check_choices(object_name: Any, render_mode: Any, render_modes: list[str], features: Any, difficulty: Any) -> None:
-    if object_name not in OBJECT_NAMES:
-        raise ValueError(f"object_name must be one of {OBJECT_NAMES}, got {object_name!r}")
-    if render_mode is not None and render_mode not in render_modes:
-        raise ValueError(f"render_mode must be one of {render_modes}, got {render_mode!r}")
-    if not isinstance(features, str) or features not in FEATURE_SETS:
-        raise ValueError(f"features must be one of {tuple(FEATURE_SETS)}, got {features!r}")
-    if difficulty not in GOAL_DIFFICULTIES:
-        raise ValueError(f"goal_difficulty must be one of {tuple(GOAL_DIFFICULTIES)}, got {difficulty!r}")
-
-
-def _check_nonnegative(value: Any, name: str) -> float:
-    v = float(value)
-    if not (math.isfinite(v) and v >= 0.0):
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return v
+def _config(value: Any, kind: type, name: str) -> Any:
+    """``value`` if it is a ``kind`` instance, ``kind()`` if None; ``TypeError`` naming ``name`` otherwise."""
+    if value is None:
+        return kind()
+    if not isinstance(value, kind):
+        raise TypeError(f"{name} must be a {kind.__name__} or None, got {type(value).__name__}")
+    return value
 
 
 def _observation_space() -> spaces.Dict:
@@ -65,14 +54,6 @@ def _observation_space() -> spaces.Dict:
             "desired_goal": spaces.Box(FEATURE_LOW, FEATURE_HIGH, dtype=np.float32),
         }
     )
-
-
-def _check_tolerance(value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"success_tolerance must be a finite number > 0, got {value!r}")
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"success_tolerance must be a finite number > 0, got {value!r}")
-    return float(value)
 
 
 class ShapeServoEnv(gym.Env):
@@ -199,45 +180,36 @@ class ShapeServoEnv(gym.Env):
         start_deformation: bool = True,
         terminate_on_success: bool = True,
     ) -> None:
-        _check_choices(object_name, render_mode, self.metadata["render_modes"], features, goal_difficulty)
-        self.start_offset = _check_nonnegative(start_offset, "start_offset")
-        self.start_rotation = _check_nonnegative(start_rotation, "start_rotation")
-        for name, value, kind in (
-            ("goal_config", goal_config, GoalConfig),
-            ("camera_noise", camera_noise, CameraNoiseConfig),
-            ("scene_config", scene_config, SceneConfig),
-            ("gripper_config", gripper_config, GripperConfig),
-            ("camera_config", camera_config, CameraConfig),
-        ):
-            if value is not None and not isinstance(value, kind):
-                raise ValueError(f"{name} must be a {kind.__name__}, got {type(value).__name__}")
-
-        self.object_name = object_name
+        self.object_name = check_choice(object_name, "object_name", OBJECT_NAMES)
+        if render_mode is not None:
+            check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
-        self.start_deformation = bool(start_deformation)
+        self.features = check_choice(features, "features", tuple(FEATURE_SETS))  #: the feature set's name
+        difficulty = GOAL_DIFFICULTIES[check_choice(goal_difficulty, "goal_difficulty", tuple(GOAL_DIFFICULTIES))]
+        goal_config = difficulty if goal_config is None else _config(goal_config, GoalConfig, "goal_config")
+        self.start_offset = check_real(start_offset, "start_offset", low=0.0)
+        self.start_rotation = check_real(start_rotation, "start_rotation", low=0.0)
+        self.start_deformation = check_bool(start_deformation, "start_deformation")
+        if object_overrides is not None and not isinstance(object_overrides, Mapping):
+            raise TypeError(f"object_overrides must be a dict or None, got {type(object_overrides).__name__}")
         self.preset = make_preset(object_name, **(object_overrides or {}))
-        self.scene_config = scene_config if scene_config is not None else SceneConfig()
-        self.gripper_config = gripper_config if gripper_config is not None else GripperConfig()
-        self.camera_config = camera_config if camera_config is not None else CameraConfig()
-        self.features = features  #: the feature set name; every observer below computes it
-        self.observer = ContourObserver(
-            self.camera_config, contour_source, n_contour_points, camera_noise, features=features
-        )
+        self.scene_config = _config(scene_config, SceneConfig, "scene_config")
+        self.gripper_config = _config(gripper_config, GripperConfig, "gripper_config")
+        self.camera_config = _config(camera_config, CameraConfig, "camera_config")
+        if camera_noise is not None:
+            _config(camera_noise, CameraNoiseConfig, "camera_noise")
+
+        self.observer = ContourObserver(self.camera_config, contour_source, n_contour_points, camera_noise, features)
         self.velocity_limits = velocity_limits(self.gripper_config)
+        floor_observer = ContourObserver(self.camera_config, "image", n_contour_points, features=features)
+        rigid = bool(getattr(self.preset, "rigid", False))
+        self.task = ShapeServoTask(
+            goal_config, self.observer, floor_observer, self.velocity_limits, rigid,
+            success_tolerance, reward_type, terminate_on_success,
+        )  # fmt: skip
         cam = self.camera_config
         self._pose_scale = np.array([2.0 / cam.width_m, 2.0 / cam.height_m, 1.0 / np.pi])
         self._pose_offset = np.array([-1.0, -1.0, 0.0])
-        self.task = ShapeServoTask(
-            goal_config if goal_config is not None else GOAL_DIFFICULTIES[goal_difficulty],
-            self.observer,
-            ContourObserver(self.camera_config, "image", n_contour_points, features=features),
-            self.velocity_limits,
-            bool(getattr(self.preset, "rigid", False)),
-            _check_tolerance(success_tolerance),
-            reward_type,
-            bool(terminate_on_success),
-        )
-
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
         self.observation_space = _observation_space()
         self.scene: Scene | None = None
@@ -303,7 +275,7 @@ class ShapeServoEnv(gym.Env):
 
     @success_tolerance.setter
     def success_tolerance(self, value: float) -> None:
-        self.task.tolerance = _check_tolerance(value)
+        self.task.tolerance = value
 
     @property
     def reward_type(self) -> str:
@@ -317,7 +289,7 @@ class ShapeServoEnv(gym.Env):
 
     @terminate_on_success.setter
     def terminate_on_success(self, value: bool) -> None:
-        self.task.terminate_on_success = bool(value)
+        self.task.terminate_on_success = value
 
     @property
     def goal_config(self) -> GoalConfig:
@@ -331,23 +303,12 @@ class ShapeServoEnv(gym.Env):
         options = dict(options or {})
         unknown = sorted(set(options) - {"start_gripper_poses", "goal_gripper_poses"})
         if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {unknown}; known: start_gripper_poses, goal_gripper_poses"
-            )
+            raise ValueError(f"unknown reset option(s) {unknown}; known: start_gripper_poses, goal_gripper_poses")
         rng = self.np_random
         self.observer.reset()
         self._failure = None
         self._velocity = np.zeros(ACTION_DIM)
-
-        centre = np.array([self.camera_config.width_m, self.camera_config.height_m]) / 2.0
-        offset = rng.uniform(-1.0, 1.0, size=2) * self.start_offset
-        angle = float(rng.uniform(-1.0, 1.0) * self.start_rotation)
-        pose = (float(centre[0] + offset[0]), float(centre[1] + offset[1]), angle)
-        scene = Scene(self.preset, self.scene_config, self.gripper_config, self.camera_config, pose=pose)
-        start_poses = self._poses_option(options, "start_gripper_poses")
-        if start_poses is not None or self.start_deformation:
-            scene = self.task.deform_start(scene, rng, start_poses)
-        self.scene = scene
+        self.scene = scene = self._start_scene(rng, self._poses_option(options, "start_gripper_poses"))
         observed = self.task.observe(scene)
         if observed is None:
             raise RuntimeError("the start configuration is not in view; reduce start_offset")
@@ -433,39 +394,24 @@ class ShapeServoEnv(gym.Env):
         r"""The true 10 x 6 deformation Jacobian ``ds/du`` (per m/s, per rad/s) by central differences.
 
         For each velocity axis j, two copies of the scene (:meth:`Scene.copy`) are driven ``steps``
-        control periods with ``+delta * limit_j`` and ``-delta * limit_j`` on that axis (all other axes
-        zero); the features ``s+`` and ``s-`` of the two copies give
+        control periods at ``+delta * limit_j`` and ``-delta * limit_j`` on that axis (all other axes zero)
+        and give features ``s+`` and ``s-``:
 
             ``J[:, j] = (s+ - s-) / (2 delta limit_j steps dt)``
 
-        (``limit_j`` the axis' velocity limit in m/s or rad/s, ``dt`` = :attr:`control_dt`), i.e. the
-        feature change per unit of gripper displacement ``2 delta limit_j steps dt`` (m or rad) divided
-        back into a rate. Methods:
+        (``limit_j`` in m/s or rad/s, ``dt`` = :attr:`control_dt`): the feature change per gripper
+        displacement ``2 delta limit_j steps dt`` (m or rad), divided back into a rate.
 
-        * ``"dynamic"`` (default, unchanged since v0): the features are read right after the probe,
-          while the object still moves. This is the response of one control step, lag and inertia
-          included, so it depends on the object's current motion and on ``delta``.
-        * ``"quasi_static"``: after the probe both copies are **settled** ``settle_steps`` control periods
-          at zero velocity (default 90, 3 s) before the features are read, so ``J`` maps a small gripper
-          displacement to the change of the settled (equilibrium) shape; the formula divides by the
-          probe time only to keep the units of ``ds/du``. A drift of the scene's own (both copies alike)
-          cancels in the difference. With the defaults ``delta=0.5``, ``steps=1`` a probe moves a
-          gripper +-1 mm per linear axis and +-0.0033 rad per angular axis, a feature change of order
-          1e-3, far above the geometric source's rounding noise (1e-12). ``settle_steps=0`` reproduces
-          ``"dynamic"`` with the same ``delta`` and ``steps``. The oracle for judging Jacobian
-          estimators and oracle servos.
+        * ``"dynamic"`` (default, as in v0): features read right after the probe, while the object still
+          moves: the one-step response, lag and inertia included.
+        * ``"quasi_static"``: both copies are then held still ``settle_steps`` control periods (default 90,
+          3 s) before the features are read: ``J`` maps a small displacement to the change of the settled
+          shape (a drift of the scene's own cancels in the difference). The defaults probe +-1 mm and
+          +-0.0033 rad, a feature change of order 1e-3 against the geometric source's 1e-12 rounding.
+          ``settle_steps=0`` reproduces ``"dynamic"``.
 
-        Defaults measured on tuning starts (seeds 2000-2004, at rest and after 1 s of motion) against a
-        240-step settle: the slowest objects (ElasticCable, NHBeam) leave a median relative difference
-        of 35 % / 12 % after 30 settle steps, 7 % / 3 % after 60 and 1 % / 2 % after 90. On the deformable
-        objects the oracle converges as the probe shrinks: probes of 0.5 and 1 mm differ by a median
-        0.1-0.5 % (80th percentile 1-9 %), probes of 1.5 and 3 mm by 0.7-2 % (3-22 %), 3 and 6 mm by
-        2-9 % (8-42 %). Limits of the quasi-static oracle
-        (``docs/jacobian_study.md``): near-symmetric shapes make the log-Hu rows s1..s7 ill-conditioned
-        (the pose rows s8..s10 stay repeatable); an object near a buckling instability settles to no
-        unique shape (``J`` then grows with ``settle_steps``); and with rigidly closed grasps (RigidBox,
-        ArticulatedWallet) a single-gripper stroke strains a grasp whose force is capped, so those
-        columns depend on the probe size at every scale (relative differences 0.1-0.8).
+        How the defaults were chosen and where the oracle is unreliable (near-symmetric shapes, buckling,
+        rigidly closed grasps): ``docs/design_notes.md`` and ``docs/jacobian_study.md``.
 
         Args:
             delta: probe speed as a fraction of the velocity limit, in (0, 1].
@@ -476,13 +422,15 @@ class ShapeServoEnv(gym.Env):
             settle_steps: ``"quasi_static"`` only, an int >= 0 (``None``: 90); must stay ``None`` for
                 ``"dynamic"``.
 
-        Cost: 12 scene copies and ``12 (steps + settle_steps)`` control steps. Measured on ElasticCable
-        with the defaults (one call, median, x86_64, 2 shared cores): about 17 ms for ``"dynamic"`` and
-        125 ms for ``"quasi_static"``, of which each settle step costs about 1.2 ms (``settle_steps=60``:
-        90 ms, ``30``: 55 ms); on a busier host up to 1.6 times that.
-        Raises ``ValueError`` naming a bad argument and ``RuntimeError`` when a probe leaves the view or
-        fails. An oracle for judging estimators: the reference controllers never call it. The env (its
-        scene, observation and random generators) is untouched.
+        Returns:
+            The (10, 6) Jacobian, float64. It costs 12 scene copies and ``12 (steps + settle_steps)``
+            control steps; the env (its scene, observation and random generators) is untouched.
+
+        Raises:
+            TypeError, ValueError: a bad argument (named in the message).
+            RuntimeError: a probe left the view or failed.
+
+        An oracle for judging estimators: the reference controllers never call it.
 
         Example:
             >>> import gymnasium as gym
@@ -501,58 +449,40 @@ class ShapeServoEnv(gym.Env):
         steps, settle = self._check_jacobian_args(delta, steps, source, method, settle_steps)
         observer = ContourObserver(self.camera_config, source, self.observer.n_points, features=self.features)
         jac = np.zeros((N_FEATURES, ACTION_DIM))
-        rest = np.zeros(ACTION_DIM)
         for j in range(ACTION_DIM):
-            feats = []
-            for sign in (1.0, -1.0):
-                copy = scene.copy()
-                velocity = np.zeros(ACTION_DIM)
-                velocity[j] = sign * delta * self.velocity_limits[j]
-                for _ in range(steps):
-                    copy.step(velocity)
-                for _ in range(settle):
-                    copy.step(rest)
-                observed = observer.observe(copy.outline())
-                if observed is None or copy.failure is not None:
-                    raise RuntimeError(f"deformation_jacobian: probe on axis {j} left the view or failed")
-                feats.append(observed[1])
-            jac[:, j] = (feats[0] - feats[1]) / (
-                2.0 * delta * self.velocity_limits[j] * steps * self.control_dt
-            )
+            speed = delta * self.velocity_limits[j]
+            plus, minus = (self._probe(scene, observer, j, sign * speed, steps, settle) for sign in (1.0, -1.0))
+            jac[:, j] = (plus - minus) / (2.0 * speed * steps * self.control_dt)
         return jac
 
     @staticmethod
-    def _check_jacobian_args(
-        delta: Any, steps: Any, source: Any, method: Any, settle_steps: Any
-    ) -> tuple[int, int]:
+    def _probe(scene: Scene, observer: ContourObserver, axis: int, speed: float, steps: int, settle: int) -> np.ndarray:
+        """Features of a copy of ``scene`` after ``steps`` periods at ``speed`` on ``axis``, then ``settle`` still."""
+        copy, velocity, rest = scene.copy(), np.zeros(ACTION_DIM), np.zeros(ACTION_DIM)
+        velocity[axis] = speed
+        for _ in range(steps):
+            copy.step(velocity)
+        for _ in range(settle):
+            copy.step(rest)
+        observed = observer.observe(copy.outline())
+        if observed is None or copy.failure is not None:
+            raise RuntimeError(f"deformation_jacobian: probe on axis {axis} left the view or failed")
+        return observed[1]
+
+    @staticmethod
+    def _check_jacobian_args(delta: Any, steps: Any, source: Any, method: Any, settle_steps: Any) -> tuple[int, int]:
         """Validate :meth:`deformation_jacobian`'s arguments; return ``(steps, settle_steps)`` resolved."""
-
-        def _is_int(value: Any) -> bool:  # an int or NumPy integer, not a bool
-            return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-
-        if method not in ("dynamic", "quasi_static"):
-            raise ValueError(f"method must be 'dynamic' or 'quasi_static', got {method!r}")
-        if source not in ("geometric", "image"):
-            raise ValueError(f"source must be 'geometric' or 'image', got {source!r}")
-        if (
-            isinstance(delta, bool)
-            or not isinstance(delta, (int, float, np.integer, np.floating))
-            or not (math.isfinite(delta) and 0.0 < delta <= 1.0)
-        ):
-            raise ValueError(f"delta must be in (0, 1] (a fraction of the velocity limit), got {delta!r}")
-        if not _is_int(steps) or steps < 1:
-            raise ValueError(f"steps must be an int >= 1, got {steps!r}")
+        check_choice(method, "method", ("dynamic", "quasi_static"))
+        check_choice(source, "source", ("geometric", "image"))
+        check_real(delta, "delta", low=0.0, high=1.0, low_open=True)  # a fraction of the velocity limit
+        steps = check_int(steps, "steps", low=1)
         if method == "dynamic":
             if settle_steps is not None:
                 raise ValueError(
                     f"settle_steps applies to method='quasi_static' only, got {settle_steps!r} with 'dynamic'"
                 )
-            settle = 0
-        else:
-            settle = 90 if settle_steps is None else settle_steps
-            if not _is_int(settle) or settle < 0:
-                raise ValueError(f"settle_steps must be an int >= 0, got {settle_steps!r}")
-        return int(steps), int(settle)
+            return steps, 0
+        return steps, 90 if settle_steps is None else check_int(settle_steps, "settle_steps", low=0)
 
     def get_state(self) -> dict[str, Any]:
         """Everything needed to continue the episode exactly: scene state, goal and last observation."""
@@ -584,10 +514,18 @@ class ShapeServoEnv(gym.Env):
         return self.scene
 
     def _check_poses(self, poses: Any, name: str) -> np.ndarray:
-        arr = np.asarray(poses, dtype=np.float64)
-        if arr.shape != (2, 3) or not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} must be a finite (2, 3) array of [x, y, theta], got shape {arr.shape}")
-        return arr
+        return real_array(poses, name, shape=(2, 3))  # [x, y, theta] per gripper
+
+    def _start_scene(self, rng: np.random.Generator, start_poses: np.ndarray | None) -> Scene:
+        """A fresh scene with the object near the view's centre, deformed by the task's start drive."""
+        centre = np.array([self.camera_config.width_m, self.camera_config.height_m]) / 2.0
+        offset = rng.uniform(-1.0, 1.0, size=2) * self.start_offset
+        angle = float(rng.uniform(-1.0, 1.0) * self.start_rotation)
+        pose = (float(centre[0] + offset[0]), float(centre[1] + offset[1]), angle)
+        scene = Scene(self.preset, self.scene_config, self.gripper_config, self.camera_config, pose=pose)
+        if start_poses is not None or self.start_deformation:
+            scene = self.task.deform_start(scene, rng, start_poses)
+        return scene
 
     def _poses_option(self, options: dict[str, Any], name: str) -> np.ndarray | None:
         return self._check_poses(options[name], name) if name in options else None

@@ -19,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from shapeservo_gym.config import check_positive
 from shapeservo_gym.envs.observation import ContourObserver, feature_noise_floor, subpixel_grid
 from shapeservo_gym.metrics import within_tolerance
 from shapeservo_gym.sim import Scene
 from shapeservo_gym.tasks import REWARD_TYPES, Goal, GoalConfig, drive_to, sample_goal, shape_error
+from shapeservo_gym.validation import check_bool, check_choice, check_real
 
 __all__ = ["ShapeServoTask"]
 
@@ -59,18 +59,33 @@ class ShapeServoTask:
     ) -> None:
         if not isinstance(config, GoalConfig):
             raise TypeError(f"goal_config must be a GoalConfig, got {type(config).__name__}")
-        if reward_type not in REWARD_TYPES:
-            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
-        self.tolerance = float(tolerance)
-        check_positive(self, "tolerance")
+        self.reward_type = check_choice(reward_type, "reward_type", REWARD_TYPES)
+        self.tolerance = tolerance
+        self.terminate_on_success = terminate_on_success
         self.config = config
         self.observer = observer
         self.floor_observer = floor_observer
         self.velocity_limits = np.asarray(velocity_limits, dtype=np.float64)
-        self.rigid = bool(rigid)
-        self.reward_type = reward_type
-        self.terminate_on_success = bool(terminate_on_success)
+        self.rigid = check_bool(rigid, "rigid")
         self.goal: Goal | None = None
+
+    @property
+    def tolerance(self) -> float:
+        """Success tolerance on ``||s - s_d||``, a finite float > 0 (settable)."""
+        return self._tolerance
+
+    @tolerance.setter
+    def tolerance(self, value: float) -> None:
+        self._tolerance = check_real(value, "success_tolerance", low=0.0, low_open=True)
+
+    @property
+    def terminate_on_success(self) -> bool:
+        """Whether success terminates an episode (a bool, settable); a failure always does."""
+        return self._terminate_on_success
+
+    @terminate_on_success.setter
+    def terminate_on_success(self, value: bool) -> None:
+        self._terminate_on_success = check_bool(value, "terminate_on_success")
 
     # ------------------------------------------------------------------ starts and goals
     def observe(self, scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
@@ -87,8 +102,9 @@ class ShapeServoTask:
             if not drive_to(scene, poses, self.velocity_limits, self.config):
                 raise ValueError("start_gripper_poses is not reachable (clamped, slipped or failed)")
             return scene
-        _, start = sample_goal(scene, rng, self.config, self.velocity_limits, self.observe, self.rigid,
-                               noise_floor=self.noise_floor)
+        _, start = sample_goal(
+            scene, rng, self.config, self.velocity_limits, self.observe, self.rigid, noise_floor=self.noise_floor
+        )
         return start
 
     def reset_goal(
@@ -96,8 +112,16 @@ class ShapeServoTask:
     ) -> Goal:
         """Draw the episode's goal from ``scene`` (left untouched), or drive a copy to ``poses``; keep it."""
         if poses is None:
-            self.goal, _ = sample_goal(scene, rng, self.config, self.velocity_limits, self.observe, self.rigid,
-                                       start_features=start_features, noise_floor=self.noise_floor)
+            self.goal, _ = sample_goal(
+                scene,
+                rng,
+                self.config,
+                self.velocity_limits,
+                self.observe,
+                self.rigid,
+                start_features=start_features,
+                noise_floor=self.noise_floor,
+            )
             return self.goal
         candidate = scene.copy()
         observed = self.observe(candidate) if drive_to(candidate, poses, self.velocity_limits, self.config) else None

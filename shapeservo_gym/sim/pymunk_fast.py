@@ -49,6 +49,8 @@ from typing import Any
 import numpy as np
 import pymunk
 
+from shapeservo_gym.validation import check_bool
+
 __all__ = [
     "ENV_VAR",
     "RECORD_FIELDS",
@@ -93,10 +95,13 @@ def use_fallback(flag: bool | None = True) -> bool:
 
     True forces the public fallback; False asks for the fast path (ignoring the environment variable; a
     missing or broken private API still gives the fallback); None re-reads the environment variable.
+
+    Raises:
+        TypeError: ``flag`` is neither a bool nor None.
     """
     global _forced_fallback
-    previous = _forced_fallback
-    _forced_fallback = (os.environ.get(ENV_VAR, "") not in ("", "0")) if flag is None else bool(flag)
+    forced = (os.environ.get(ENV_VAR, "") not in ("", "0")) if flag is None else check_bool(flag, "flag")
+    previous, _forced_fallback = _forced_fallback, forced
     return previous
 
 

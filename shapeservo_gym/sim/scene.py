@@ -52,6 +52,7 @@ from shapeservo_gym.presets import ObjectPreset, check_stability
 from shapeservo_gym.sim import pymunk_fast
 from shapeservo_gym.sim.objects import ObjectHandle, build_object
 from shapeservo_gym.sim.pymunk_fast import solver_cache_layout
+from shapeservo_gym.validation import real_array
 
 __all__ = ["STATE_KEYS", "Scene", "solver_cache_layout"]
 
@@ -75,10 +76,8 @@ STATE_KEYS = (
 def _as_pose(pose: Any, camera: CameraConfig) -> tuple[float, float, float]:
     if pose is None:
         return (camera.width_m / 2.0, camera.height_m / 2.0, 0.0)
-    arr = np.asarray(pose, dtype=np.float64)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"pose must be a finite (x, y, theta) triple, got {pose!r}")
-    return (float(arr[0]), float(arr[1]), float(arr[2]))
+    x, y, theta = real_array(pose, "pose", shape=(3,)).tolist()
+    return (x, y, theta)
 
 
 class Scene:
@@ -208,12 +207,13 @@ class Scene:
     def step(self, velocity: Any) -> None:
         """Advance one control period with gripper velocities ``[vx1, vy1, w1, vx2, vy2, w2]`` (m/s, rad/s).
 
-        Raises ``ValueError`` for a non-(6,) or non-finite velocity (before anything is applied). A no-op
-        (``applied_velocity`` zero) once :attr:`failure` is set.
+        A no-op (``applied_velocity`` zero) once :attr:`failure` is set.
+
+        Raises:
+            TypeError: ``velocity`` does not hold real numbers (before anything is applied).
+            ValueError: ``velocity`` is not a finite (6,) array (before anything is applied).
         """
-        v = np.array(velocity, dtype=np.float64)
-        if v.shape != (6,) or not np.isfinite(v).all():
-            raise ValueError(f"velocity must be a finite array of shape (6,), got {velocity!r}")
+        v = real_array(velocity, "velocity", shape=(6,)).copy()  # a copy: the clamp below writes into it
         if self.failure is not None:
             self._applied = np.zeros(6)
             return
@@ -322,7 +322,12 @@ class Scene:
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
-        """Restore a :meth:`get_state` snapshot of a scene built from the same preset and configs."""
+        """Restore a :meth:`get_state` snapshot of a scene built from the same preset and configs.
+
+        Raises:
+            TypeError: an array of ``state`` does not hold real numbers.
+            ValueError: ``state`` misses a key, or has an array of the wrong shape or a non-finite value.
+        """
         missing = sorted(set(STATE_KEYS) - set(state))
         if missing:
             raise ValueError(f"state is missing key(s) {missing}")
@@ -337,8 +342,7 @@ class Scene:
             "applied_velocity": (6,),
         }
         for key, shape in expected.items():
-            if arrays[key].shape != shape:
-                raise ValueError(f"state[{key!r}] must have shape {shape}, got {arrays[key].shape}")
+            arrays[key] = real_array(arrays[key], f"state[{key!r}]", shape=shape, finite=False)
         failure = str(arrays["failure"])
         if failure not in ("", "physics"):
             raise ValueError(f"state['failure'] must be '' or 'physics', got {failure!r}")
@@ -350,11 +354,11 @@ class Scene:
         if not np.isfinite(records).all() or not np.isfinite(arrays["impulses"]).all():
             raise ValueError("state must be finite")
         self._io.write_bodies(records)
-        self._io.write_impulses(arrays["impulses"].astype(np.float64))
+        self._io.write_impulses(arrays["impulses"])
         self._records = self._io.read_bodies()
         self._steps = int(arrays["steps"])
         self.failure = failure or None
-        self._applied = arrays["applied_velocity"].astype(np.float64).copy()
+        self._applied = arrays["applied_velocity"].copy()
 
     def copy(self) -> Scene:
         """An independent scene in the same state (rebuilt from the preset, then :meth:`set_state`)."""

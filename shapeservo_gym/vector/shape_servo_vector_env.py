@@ -37,7 +37,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from shapeservo_gym import MAX_EPISODE_STEPS, resolve_env_id
-from shapeservo_gym.actions import ACTION_DIM, as_real_array
+from shapeservo_gym.actions import ACTION_DIM
+from shapeservo_gym.validation import check_bool, check_choice, check_int, check_real, real_array
 from shapeservo_gym.vector.shared_info import InfoLayout, buffer_size, carve
 from shapeservo_gym.vector.workers import SPIN_S, PipeWaiter, pin_to_core
 
@@ -143,8 +144,15 @@ class _EnvRunner:
 
 
 def _worker(
-    index: int, make_args: tuple, conn: Any, parent_conn: Any, buffer: Any, template: dict, num_envs: int,
-    core: int | None, spin_s: float,
+    index: int,
+    make_args: tuple,
+    conn: Any,
+    parent_conn: Any,
+    buffer: Any,
+    template: dict,
+    num_envs: int,
+    core: int | None,
+    spin_s: float,
 ) -> None:
     if parent_conn is not None:
         parent_conn.close()
@@ -180,21 +188,6 @@ def _worker(
         conn.close()
 
 
-def _check_arguments(
-    num_envs: Any, max_episode_steps: Any, main_process_env: Any, pin: Any, spin_s: Any, context: Any
-) -> None:
-    for name, value in (("num_envs", num_envs), ("max_episode_steps", max_episode_steps)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
-    if isinstance(spin_s, bool) or not isinstance(spin_s, (int, float)) or not 0.0 <= spin_s <= 1.0:
-        raise ValueError(f"spin_s must be a number of seconds in [0, 1], got {spin_s!r}")
-    if context is not None and context not in mp.get_all_start_methods():
-        raise ValueError(f"context must be one of {mp.get_all_start_methods()} or None, got {context!r}")
-    for name, flag in (("main_process_env", main_process_env), ("pin", pin)):
-        if not isinstance(flag, (bool, np.bool_)):
-            raise ValueError(f"{name} must be a bool, got {flag!r}")
-
-
 class ShapeServoVectorEnv(VectorEnv):
     """``num_envs`` copies of a ShapeServo env stepped in parallel (module docstring: how and why).
 
@@ -207,6 +200,11 @@ class ShapeServoVectorEnv(VectorEnv):
         spin_s: seconds a waiting side polls before it blocks (0 blocks at once).
         context: multiprocessing start method (``"fork"``, ``"spawn"``, ``"forkserver"``; None: the default).
         **env_kwargs: passed to every sub-env (``gym.make(env_id, **env_kwargs)``); unknown ones raise here.
+
+    Raises:
+        TypeError: an argument of the wrong type, or an unknown keyword argument (checked by a probe env
+            before any process starts).
+        ValueError: an argument with a bad value.
 
     Autoreset is Gymnasium's next-step mode (``metadata["autoreset_mode"]``): the step after an episode
     ends resets that env and returns its first observation with reward 0. Observations and infos are
@@ -226,7 +224,13 @@ class ShapeServoVectorEnv(VectorEnv):
         context: str | None = None,
         **env_kwargs: Any,
     ) -> None:
-        _check_arguments(num_envs, max_episode_steps, main_process_env, pin, spin_s, context)
+        num_envs = check_int(num_envs, "num_envs", low=1)
+        max_episode_steps = check_int(max_episode_steps, "max_episode_steps", low=1)
+        spin_s = check_real(spin_s, "spin_s", low=0.0, high=1.0)
+        if context is not None:
+            check_choice(context, "context", mp.get_all_start_methods())
+        main_process_env = check_bool(main_process_env, "main_process_env")
+        pin = check_bool(pin, "pin")
         mode = env_kwargs.pop("autoreset_mode", AutoresetMode.NEXT_STEP)
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.NEXT_STEP.value):
             raise ValueError(
@@ -234,10 +238,10 @@ class ShapeServoVectorEnv(VectorEnv):
                 "gym.make_vec(..., vectorization_mode='sync' or 'async', vector_kwargs={'autoreset_mode': ...}) "
                 "gives Gymnasium's vector envs, which have the other modes"
             )
-        self.num_envs = int(num_envs)
+        self.num_envs = num_envs
         self.env_id = resolve_env_id(object_name)
-        self.spin_s = float(spin_s)
-        self._make_args = (self.env_id, int(max_episode_steps), dict(env_kwargs))
+        self.spin_s = spin_s
+        self._make_args = (self.env_id, max_episode_steps, dict(env_kwargs))
         self._workers: list[Any] = []
         self._conns: list[Any] = []
         self._waiters: list[PipeWaiter] = []
@@ -277,8 +281,17 @@ class ShapeServoVectorEnv(VectorEnv):
                 proc = ctx.Process(
                     target=_worker,
                     name=f"ShapeServoVectorEnv-worker-{index}",
-                    args=(index, self._make_args, child, parent, self._buffer, template, self.num_envs, core,
-                          self.spin_s),
+                    args=(
+                        index,
+                        self._make_args,
+                        child,
+                        parent,
+                        self._buffer,
+                        template,
+                        self.num_envs,
+                        core,
+                        self.spin_s,
+                    ),
                     daemon=True,
                 )
                 proc.start()
@@ -327,9 +340,7 @@ class ShapeServoVectorEnv(VectorEnv):
         self._check_idle("step")
         if not self._reset_done:
             raise RuntimeError("call reset() before step()")
-        arr = as_real_array(actions, "actions")
-        if arr.shape != (self.num_envs, 6):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 6), got {arr.shape}")
+        arr = real_array(actions, "actions", shape=(self.num_envs, ACTION_DIM), finite=False)
         if not np.isfinite(arr).all():
             bad = np.flatnonzero(~np.isfinite(arr).all(axis=1)).tolist()
             raise ValueError(f"actions must be finite; non-finite rows (envs): {bad}")

@@ -42,6 +42,8 @@ from typing import Any
 
 from gymnasium.vector.async_vector_env import _async_worker  # private: the minor version is pinned in pyproject
 
+from shapeservo_gym.validation import check_real
+
 #: The Gymnasium minor version whose private ``_async_worker`` (its signature and pipe protocol) this wraps.
 GYMNASIUM_MINOR = "1.4"
 
@@ -126,7 +128,10 @@ def pinned_async_worker(index: int, env_fn: Any, pipe: Any, *args: Any, spin_s: 
 
 
 def make_worker(spin_s: float = SPIN_S) -> Callable[..., None]:
-    """:func:`pinned_async_worker` with its polling time set (0: pin only); checked here, in the caller."""
-    if isinstance(spin_s, bool) or not isinstance(spin_s, (int, float)) or not 0.0 <= spin_s <= 1.0:
-        raise ValueError(f"spin_s must be a number of seconds in [0, 1], got {spin_s!r}")
-    return functools.partial(pinned_async_worker, spin_s=float(spin_s))
+    """:func:`pinned_async_worker` with its polling time set (0: pin only); checked here, in the caller.
+
+    Raises:
+        TypeError: ``spin_s`` is not a real number.
+        ValueError: ``spin_s`` is not a number of seconds in [0, 1].
+    """
+    return functools.partial(pinned_async_worker, spin_s=check_real(spin_s, "spin_s", low=0.0, high=1.0))

@@ -13,12 +13,13 @@ from __future__ import annotations
 import numpy as np
 
 from shapeservo_gym.config import CameraConfig
+from shapeservo_gym.validation import real_array
 
 __all__ = ["Camera"]
 
 
 def _points(a: object, name: str) -> np.ndarray:
-    p = np.asarray(a, dtype=np.float64)
+    p = real_array(a, name, finite=False)
     if p.ndim < 1 or p.shape[-1] != 2:
         raise ValueError(f"{name} must be an array of shape (..., 2), got shape {p.shape}")
     return p
@@ -32,12 +33,17 @@ class Camera:
     >>> cam = Camera()
     >>> cam.world_to_pixel([0.4, 0.3]).tolist()
     [320.0, 240.0]
+
+    Raises:
+        TypeError: ``config`` is neither a :class:`CameraConfig` nor None; a map is given points that are
+            not real numbers.
+        ValueError: a map is given an array whose last axis is not of length 2.
     """
 
     def __init__(self, config: CameraConfig | None = None) -> None:
         self._config = CameraConfig() if config is None else config
         if not isinstance(self._config, CameraConfig):
-            raise ValueError(f"config must be a CameraConfig, got {type(config).__name__}")
+            raise TypeError(f"config must be a CameraConfig or None, got {type(config).__name__}")
         self._scale = float(self._config.px_per_m)
         self._height = float(self._config.height_px)
 

@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from shapeservo_gym.features import resample_contour, validate_contour
+from shapeservo_gym.validation import check_int
 from shapeservo_gym.vision.mask import render_mask_roi
 
 __all__ = ["extract_contour", "geometric_contour", "image_contour"]
@@ -92,9 +93,13 @@ def image_contour(
     visible part. Returns ``None`` (no contour: out of view) when the mask is empty or its largest blob is a
     single pixel. A blob of two pixels (contour out and back) is read as the closed polyline through its two
     centres.
+
+    Raises:
+        TypeError: ``polygons_px`` does not hold real numbers, ``image_size`` not ints, ``n`` not an int.
+        ValueError: bad ``polygons_px`` or ``image_size`` (see :func:`~shapeservo_gym.vision.render_mask`)
+            or ``n < 3``.
     """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3:
-        raise ValueError(f"n must be an int >= 3, got {n!r}")
+    n = check_int(n, "n", low=3)
     roi = render_mask_roi(polygons_px, image_size)
     if roi is None:
         return None
@@ -111,9 +116,12 @@ def image_contour(
 def geometric_contour(polygon_px: np.ndarray, n: int = 300) -> np.ndarray:
     """The exact outline (one closed (N, 2) polygon, float px) resampled to ``n`` points, counter-clockwise.
 
-    Starts at ``polygon_px[0]``; a clockwise polygon is traversed backwards from that vertex. Raises
-    ``ValueError`` for bad arguments, :class:`shapeservo_gym.features.DegenerateContourError` for a polygon
-    of zero perimeter.
+    Starts at ``polygon_px[0]``; a clockwise polygon is traversed backwards from that vertex.
+
+    Raises:
+        TypeError: ``polygon_px`` does not hold real numbers, or ``n`` is not an int.
+        ValueError: bad arguments (see :func:`shapeservo_gym.features.resample_contour`);
+            :class:`shapeservo_gym.features.DegenerateContourError` for a polygon of zero perimeter.
     """
     p = validate_contour(polygon_px, "polygon_px")
     q = p - p[0]

@@ -14,11 +14,12 @@ would use the even-odd rule and punch holes where they overlap).
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Sequence
 
 import cv2
 import numpy as np
+
+from shapeservo_gym.validation import check_int, real_array
 
 __all__ = ["COORD_LIMIT", "SHIFT", "image_shape", "render_mask", "render_mask_roi"]
 
@@ -32,30 +33,41 @@ _CLIP_MARGIN = 8.0
 
 
 def image_shape(image_size: object) -> tuple[int, int]:
-    """Validate ``image_size = (W, H)`` (two ints > 0, px) and return it."""
+    """Validate ``image_size = (W, H)`` (two ints > 0, px) and return it as Python ints.
+
+    Raises:
+        TypeError: ``image_size`` is not a pair, or not of ints (NumPy integers count; bools do not).
+        ValueError: ``image_size`` has not two entries, or one is not > 0.
+    """
     try:
-        W, H = (operator.index(x) for x in image_size)  # type: ignore[union-attr]
-    except (TypeError, ValueError):
+        W, H = image_size  # type: ignore[misc]
+    except TypeError:  # not iterable
+        raise TypeError(
+            f"image_size must be a pair (W, H) of ints > 0 (px), got {type(image_size).__name__} {image_size!r}"
+        ) from None
+    except ValueError:  # not two of them
         raise ValueError(f"image_size must be a pair (W, H) of ints > 0 (px), got {image_size!r}") from None
-    if W <= 0 or H <= 0:
-        raise ValueError(f"image_size must be a pair (W, H) of ints > 0 (px), got {image_size!r}")
-    return W, H
+    return check_int(W, "image_size W", low=1), check_int(H, "image_size H", low=1)
 
 
 def _polygon_arrays(polygons_px: object) -> list[np.ndarray]:
     """One (N, 2) array, an (M, N, 2) array or a sequence of (N_k, 2) arrays -> list of float64 arrays."""
+    name = "polygons_px"
     if type(polygons_px) is np.ndarray and polygons_px.ndim == 2:  # the common case, without the ABC checks
-        polys = [polygons_px.astype(np.float64, copy=False)]
+        polys = [real_array(polygons_px, name, finite=False)]
     elif isinstance(polygons_px, np.ndarray) and polygons_px.ndim == 3:
-        polys = list(polygons_px.astype(np.float64, copy=False))
+        polys = list(real_array(polygons_px, name, finite=False))
     elif isinstance(polygons_px, np.ndarray) or (
         isinstance(polygons_px, Sequence) and len(polygons_px) > 0 and np.ndim(polygons_px[0]) == 1
     ):
-        polys = [np.asarray(polygons_px, dtype=np.float64)]
-    elif isinstance(polygons_px, Sequence):
-        polys = [np.asarray(p, dtype=np.float64) for p in polygons_px]
+        polys = [real_array(polygons_px, name, finite=False)]
+    elif isinstance(polygons_px, Sequence) and not isinstance(polygons_px, str):
+        polys = [real_array(p, f"{name}[{k}]", finite=False) for k, p in enumerate(polygons_px)]
     else:
-        raise ValueError(f"polygons_px must be an (N, 2) array or a sequence of them, got {polygons_px!r}")
+        raise TypeError(
+            f"polygons_px must be an (N, 2) array or a sequence of them, got {type(polygons_px).__name__} "
+            f"{polygons_px!r}"
+        )
     for k, p in enumerate(polys):
         if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3:
             raise ValueError(f"polygons_px[{k}] must be an (N, 2) array with N >= 3, got shape {p.shape}")
@@ -126,7 +138,12 @@ def render_mask(polygons_px: np.ndarray | Sequence[np.ndarray], image_size: tupl
     """Rasterise the union of closed polygons (float px, (N, 2) each) into an (H, W) uint8 mask of 0 / 255.
 
     ``polygons_px`` is one (N, 2) array, an (M, N, 2) array or a sequence of (N_k, 2) arrays with N >= 3;
-    ``image_size = (W, H)``. Parts outside the image are clipped away. Bad arguments raise ``ValueError``.
+    ``image_size = (W, H)``. Parts outside the image are clipped away.
+
+    Raises:
+        TypeError: ``polygons_px`` is not an array or a sequence of them, or does not hold real numbers;
+            ``image_size`` is not a pair of ints (see :func:`image_shape`).
+        ValueError: a polygon is not (N, 2) with N >= 3 or not finite; ``image_size`` is not > 0.
     """
     W, H = image_shape(image_size)
     return _fill(np.zeros((H, W), dtype=np.uint8), _fixed_point(polygons_px, W, H))
@@ -140,6 +157,9 @@ def render_mask_roi(
     The window is the pixel bounding box of every pixel the polygons can fill, grown by ``pad`` px and
     clipped to the image. Returns ``(crop, j0, i0)`` with ``crop == render_mask(...)[i0:i0 + h, j0:j0 + w]``
     bit for bit, or ``None`` when the window is empty (everything lies outside the image).
+
+    Raises:
+        TypeError, ValueError: as :func:`render_mask`.
     """
     W, H = image_shape(image_size)
     fixed = _fixed_point(polygons_px, W, H)

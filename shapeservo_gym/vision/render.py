@@ -43,12 +43,8 @@ def draw_frame(
     radius_px = marker_radius * camera.px_per_m
     for x, y, theta in np.asarray(gripper_poses):
         centre = camera.world_to_pixel(np.array([x, y]))
-        tip = camera.world_to_pixel(
-            np.array([x, y]) + 1.8 * marker_radius * np.array([np.cos(theta), np.sin(theta)])
-        )
+        tip = camera.world_to_pixel(np.array([x, y]) + 1.8 * marker_radius * np.array([np.cos(theta), np.sin(theta)]))
         c = tuple(int(v) for v in np.round(centre * (1 << _SHIFT)))
         cv2.circle(frame, c, int(round(radius_px * (1 << _SHIFT))), GRIPPER_RGB, -1, cv2.LINE_AA, _SHIFT)
-        cv2.line(
-            frame, c, tuple(int(v) for v in np.round(tip * (1 << _SHIFT))), (90, 0, 0), 2, cv2.LINE_AA, _SHIFT
-        )
+        cv2.line(frame, c, tuple(int(v) for v in np.round(tip * (1 << _SHIFT))), (90, 0, 0), 2, cv2.LINE_AA, _SHIFT)
     return frame

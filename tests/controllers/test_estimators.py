@@ -202,3 +202,72 @@ def test_levant_differentiator_tracks_derivatives_of_a_sine():
     late = t > 3
     assert np.max(np.abs(est[late, 0, 0] - np.cos(t[late]))) < 0.02
     assert np.max(np.abs(est[late, 1, 0] + np.sin(t[late]))) < 0.2
+
+
+# ---------------------------------------------------------------- arguments (shapeservo_gym.validation's rule)
+NAN, INF = float("nan"), float("inf")
+
+
+@pytest.mark.parametrize("cls", [RLSEstimator, KalmanEstimator])
+@pytest.mark.parametrize(
+    ("kwargs", "error", "name"),
+    [
+        ({"n_features": True}, TypeError, "n_features"),
+        ({"n_inputs": 6.0}, TypeError, "n_inputs"),
+        ({"n_inputs": 0}, ValueError, "n_inputs"),
+        ({"p0": True}, TypeError, "p0"),
+        ({"p0": NAN}, ValueError, "p0"),
+        ({"p0": INF}, ValueError, "p0"),
+        ({"trace_max": "1e5"}, TypeError, "trace_max"),
+        ({"trace_max": 0.0}, ValueError, "trace_max"),
+        ({"trace_max": NAN}, ValueError, "trace_max"),
+        ({"min_step": True}, TypeError, "min_step"),
+        ({"min_step": -1e-6}, ValueError, "min_step"),
+        ({"min_step": INF}, ValueError, "min_step"),
+    ],
+)
+def test_estimator_arguments_follow_the_rule(cls, kwargs, error, name):
+    with pytest.raises(error, match=f"^{name} "):
+        cls(**{"n_features": P, "n_inputs": N, **kwargs})
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "name"),
+    [
+        (lambda: RLSEstimator(P, N, forgetting=True), TypeError, "forgetting"),
+        (lambda: RLSEstimator(P, N, forgetting=NAN), ValueError, "forgetting"),
+        (lambda: RLSEstimator(P, N, forgetting=0.0), ValueError, "forgetting"),
+        (lambda: KalmanEstimator(P, N, process_noise=True), TypeError, "process_noise"),
+        (lambda: KalmanEstimator(P, N, process_noise=-1.0), ValueError, "process_noise"),
+        (lambda: KalmanEstimator(P, N, measurement_noise="4e-6"), TypeError, "measurement_noise"),
+        (lambda: RLSEstimator(P, N).update(np.ones(P, complex), np.ones(N)), TypeError, "ds"),
+        (lambda: KalmanEstimator(P, N).update(np.ones(P), np.ones(N, bool)), TypeError, "dr"),
+        (lambda: RLSEstimator(P, N).reset(np.zeros((P, N), complex)), TypeError, "jacobian"),
+        (lambda: KalmanEstimator(P, N).reset(np.full((P, N), NAN)), ValueError, "jacobian"),
+        (lambda: RLSEstimator(P, N).reset(None, np.eye(N + 1)), ValueError, "covariance"),
+        (lambda: fit_jacobian_least_squares(np.ones((3, 2), complex), np.ones((3, 2))), TypeError, "dS"),
+        (lambda: fit_jacobian_least_squares(np.ones((3, 2)), np.ones((3, 2), bool)), TypeError, "dR"),
+        (lambda: fit_jacobian_least_squares(np.full((3, 2), NAN), np.ones((3, 2))), ValueError, "dS"),
+        (lambda: fit_jacobian_least_squares(np.ones((3, 2)), np.ones((3, 2)), ridge=True), TypeError, "ridge"),
+        (lambda: fit_jacobian_least_squares(np.ones((3, 2)), np.ones((3, 2)), ridge=NAN), ValueError, "ridge"),
+        (lambda: lowpass_alpha(True, 0.1), TypeError, "dt"),
+        (lambda: lowpass_alpha(0.1, "0"), TypeError, "tau"),
+        (lambda: lowpass_alpha(NAN, 0.1), ValueError, "dt"),
+        (lambda: LowPass(0.1, INF), ValueError, "tau"),
+        (lambda: LowPassDifferentiator(True, 0.1), TypeError, "dt"),
+        (lambda: LevantDifferentiator(0.01, True), TypeError, "lipschitz"),
+        (lambda: LevantDifferentiator(NAN, 1.0), ValueError, "dt"),
+        (lambda: LowPass(0.1, 0.0).update(np.ones(2, complex)), TypeError, "x"),
+        (lambda: LevantDifferentiator(0.01, 1.0).update(["1"]), TypeError, "x"),
+    ],
+)
+def test_estimator_and_filter_arguments_follow_the_rule(call, error, name):
+    with pytest.raises(error, match=f"^{name} "):
+        call()
+
+
+def test_nonfinite_samples_are_still_skipped_not_rejected():
+    """ds, dr and a filter's input are checked for type and shape only: a NaN sample is skipped, not an error."""
+    for est in (RLSEstimator(P, N), KalmanEstimator(P, N)):
+        assert est.update(np.full(P, np.nan), np.ones(N)) is False
+    assert np.isnan(LowPass(0.1, 0.0).update(np.array([np.nan]))).all()  # the filters pass NaN through

@@ -439,3 +439,121 @@ def test_slew_rate_limits_the_change_of_velocity():
     _, actions, _ = rollout(policy, J, s0, s_d, steps=300, noise=5e-4)
     control = actions[len(policy._schedule) + 1 :].astype(np.float64)
     assert np.max(np.abs(np.diff(control, axis=0))) <= 2.0 * DT + 1e-6
+
+
+# ---------------------------------------------------------------- arguments (shapeservo_gym.validation's rule)
+NAN, INF = float("nan"), float("inf")
+BASE_ARGUMENTS = [
+    ({"control_dt": True}, TypeError, "control_dt"),
+    ({"control_dt": "0.03"}, TypeError, "control_dt"),
+    ({"control_dt": NAN}, ValueError, "control_dt"),
+    ({"control_dt": -0.1}, ValueError, "control_dt"),
+    ({"velocity_limits": np.ones(6, complex)}, TypeError, "velocity_limits"),
+    ({"velocity_limits": [True] * 6}, TypeError, "velocity_limits"),
+    ({"velocity_limits": np.full(6, NAN)}, ValueError, "velocity_limits"),
+    ({"velocity_limits": -np.ones(6)}, ValueError, "velocity_limits"),
+    ({"exploration_amplitude": True}, TypeError, "exploration_amplitude"),
+    ({"exploration_amplitude": 0.0}, ValueError, "exploration_amplitude"),
+    ({"exploration_amplitude": 1.5}, ValueError, "exploration_amplitude"),
+    ({"exploration_steps": True}, TypeError, "exploration_steps"),
+    ({"exploration_steps": 3.0}, TypeError, "exploration_steps"),
+    ({"exploration_steps": -1}, ValueError, "exploration_steps"),
+    ({"initial_jacobian": np.zeros((10, 6), complex)}, TypeError, "initial_jacobian"),
+    ({"initial_jacobian": np.full((10, 6), NAN)}, ValueError, "initial_jacobian"),
+    ({"damping": True}, TypeError, "damping"),
+    ({"damping": -0.1}, ValueError, "damping"),
+    ({"pinv_rcond": "0"}, TypeError, "pinv_rcond"),
+    ({"pinv_rcond": NAN}, ValueError, "pinv_rcond"),
+    ({"exploration_basis": None}, TypeError, "exploration_basis"),
+    ({"exploration_basis": "dul"}, ValueError, "exploration_basis"),
+    ({"derivative_tau": True}, TypeError, "derivative_tau"),
+    ({"derivative_tau": INF}, ValueError, "derivative_tau"),
+    ({"jump_threshold": True}, TypeError, "jump_threshold"),
+    ({"jump_threshold": 0.0}, ValueError, "jump_threshold"),
+    ({"hold_band": True}, TypeError, "hold_band"),
+    ({"release_band": NAN}, ValueError, "release_band"),
+    ({"slew_rate": "1"}, TypeError, "slew_rate"),
+]
+
+
+@pytest.mark.parametrize("cls", list(CONTROLLERS.values()))
+@pytest.mark.parametrize(("kwargs", "error", "name"), BASE_ARGUMENTS)
+def test_base_arguments_follow_the_rule(cls, kwargs, error, name):
+    """A wrong type raises TypeError, a bad value ValueError; the message starts with the name."""
+    with pytest.raises(error, match=f"^{name} "):
+        cls(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("cls", "kwargs", "error", "name"),
+    [
+        (LSMC, {"k1": True}, TypeError, "k1"),
+        (LSMC, {"k1": np.full(10, NAN)}, ValueError, "k1"),
+        (LSMC, {"k2": 1j}, TypeError, "k2"),
+        (LSMC, {"chi": True}, TypeError, "chi"),
+        (LSMC, {"gamma": "1"}, TypeError, "gamma"),
+        (LSMC, {"beta0": -1.0}, ValueError, "beta0"),
+        (LSMC, {"u_min": NAN}, ValueError, "u_min"),
+        (LSMC, {"u_reg": True}, TypeError, "u_reg"),
+        (LSMC, {"sigma2_min": -1}, ValueError, "sigma2_min"),
+        (LSMC, {"sigma2_damping": "0.2"}, TypeError, "sigma2_damping"),
+        (LSMC, {"max_jacobian_step": 0.0}, ValueError, "max_jacobian_step"),
+        (FTSMC, {"a1": True}, TypeError, "a1"),
+        (FTSMC, {"b2": NAN}, ValueError, "b2"),
+        (FTSMC, {"p1": "1.5"}, TypeError, "p1"),
+        (FTSMC, {"q2": NAN}, ValueError, "q2"),
+        (FTSMC, {"eps1": INF}, ValueError, "eps1"),
+        (FTSMC, {"phi2": True}, TypeError, "phi2"),
+        (RLS, {"gain": True}, TypeError, "gain"),
+        (RLS, {"gain": NAN}, ValueError, "gain"),
+        (RLS, {"forgetting": True}, TypeError, "forgetting"),
+        (RLS, {"trace_max": -1.0}, ValueError, "trace_max"),
+        (LKF, {"measurement_noise": "4e-6"}, TypeError, "measurement_noise"),
+        (LKF, {"process_noise": NAN}, ValueError, "process_noise"),
+        (LKF, {"min_step": True}, TypeError, "min_step"),
+    ],
+)
+def test_law_arguments_follow_the_rule(cls, kwargs, error, name):
+    with pytest.raises(error, match=f"^{name} "):
+        cls(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("oracle", "kwargs", "error", "name"),
+    [
+        ("Oracle-J", {"gain": True}, TypeError, "gain"),
+        ("Oracle-J", {"gain": 0.0}, ValueError, "gain"),
+        ("Oracle-J", {"damping": NAN}, ValueError, "damping"),
+        ("Oracle-J", {"refresh": 10.0}, TypeError, "refresh"),
+        ("Oracle-J", {"refresh": True}, TypeError, "refresh"),
+        ("Oracle-J", {"refresh": 0}, ValueError, "refresh"),
+        ("Oracle-J", {"hold_band": "0"}, TypeError, "hold_band"),
+        ("Oracle-pose", {"gain": "3"}, TypeError, "gain"),
+        ("Oracle-pose", {"gain": -1.0}, ValueError, "gain"),
+    ],
+)
+def test_oracle_arguments_follow_the_rule(oracle, kwargs, error, name):
+    from baselines.controllers.oracles import ORACLES
+
+    with pytest.raises(error, match=f"^{name} "):
+        ORACLES[oracle](None, **kwargs)  # checked before the env is read
+
+
+@pytest.mark.parametrize("cls", list(CONTROLLERS.values()))
+def test_observations_and_velocities_must_be_real(cls):
+    policy = cls()
+    good = obs(np.zeros(10), np.ones(10))
+    with pytest.raises(TypeError, match=r"^observation\['achieved_goal'\] must be real"):
+        policy.predict({**good, "achieved_goal": np.zeros(10, complex)})
+    with pytest.raises(TypeError, match=r"^observation\['desired_goal'\] must be real"):
+        policy.predict({**good, "desired_goal": ["0"] * 10})
+    with pytest.raises(TypeError, match="^velocity must be real"):
+        policy.observe(good, np.zeros(6, complex))
+    with pytest.raises(ValueError, match="^velocity must be finite"):
+        policy.observe(good, np.full(6, np.nan))
+
+
+def test_numpy_scalars_are_accepted_as_their_python_kind():
+    policy = FTSMC(exploration_steps=np.int64(2), control_dt=np.float32(0.05), p1=np.float64(1.4))
+    assert type(policy.exploration_steps) is int and type(policy.control_dt) is float
+    assert policy.exploration_steps == 2 and policy.p1 == 1.4

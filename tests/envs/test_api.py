@@ -121,15 +121,51 @@ def test_unknown_kwarg_raises_type_error():
         ({"goal_difficulty": "insane"}, "goal_difficulty"),
         ({"render_mode": "ansi"}, "render_mode"),
         ({"start_offset": -0.1}, "start_offset"),
-        ({"scene_config": {"substeps": 3}}, "scene_config"),
         ({"features": "fourier"}, "features.*moments.*moments_reflection"),
-        ({"features": ["moments"]}, "features"),
+        ({"features": "moment"}, "did you mean 'moments'"),
+        ({"start_rotation": float("inf")}, "start_rotation"),
     ],
 )
 def test_bad_values_raise_value_error(kwargs, name):
     kwargs = {"object_name": "ElasticCable", **kwargs}
     with pytest.raises(ValueError, match=name):
         ShapeServoEnv(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"object_name": 3}, "object_name"),
+        ({"features": ["moments"]}, "features"),
+        ({"reward_type": None}, "reward_type"),
+        ({"success_tolerance": "0.03"}, "success_tolerance"),
+        ({"success_tolerance": True}, "success_tolerance"),
+        ({"n_contour_points": 300.0}, "n_contour_points"),
+        ({"n_contour_points": True}, "n_contour_points"),
+        ({"start_offset": True}, "start_offset"),
+        ({"start_deformation": 1}, "start_deformation"),
+        ({"terminate_on_success": "no"}, "terminate_on_success"),
+        ({"scene_config": {"substeps": 3}}, "scene_config"),
+        ({"goal_config": "hard"}, "goal_config"),
+        ({"camera_noise": 0.5}, "camera_noise"),
+        ({"object_overrides": [("mass", 1.0)]}, "object_overrides"),
+    ],
+)
+def test_wrong_types_raise_type_error(kwargs, name):
+    kwargs = {"object_name": "ElasticCable", **kwargs}
+    with pytest.raises(TypeError, match=f"^{name}"):
+        ShapeServoEnv(**kwargs)
+
+
+def test_settable_task_properties_are_validated():
+    env = ShapeServoEnv("ElasticCable")
+    env.success_tolerance = 0.05
+    assert env.task.tolerance == 0.05
+    with pytest.raises(ValueError, match="success_tolerance"):
+        env.success_tolerance = 0.0
+    with pytest.raises(TypeError, match="terminate_on_success"):
+        env.terminate_on_success = 0
+    assert env.success_tolerance == 0.05 and env.terminate_on_success is True
 
 
 def test_reflection_aware_feature_set():

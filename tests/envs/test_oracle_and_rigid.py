@@ -180,29 +180,29 @@ def test_quasi_static_repeatable_between_probe_sizes():
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "name"),
+    ("kwargs", "error", "name"),
     [
-        ({"method": "static"}, "method"),
-        ({"method": None}, "method"),
-        ({"delta": 0.0}, "delta"),
-        ({"delta": -0.5}, "delta"),
-        ({"delta": 1.5}, "delta"),
-        ({"delta": float("nan")}, "delta"),
-        ({"delta": True}, "delta"),
-        ({"delta": "0.5"}, "delta"),
-        ({"steps": 0}, "steps"),
-        ({"steps": 2.0}, "steps"),
-        ({"steps": True}, "steps"),
-        ({"steps": 0, "method": "quasi_static"}, "steps"),
-        ({"settle_steps": -1, "method": "quasi_static"}, "settle_steps"),
-        ({"settle_steps": 10.0, "method": "quasi_static"}, "settle_steps"),
-        ({"settle_steps": True, "method": "quasi_static"}, "settle_steps"),
-        ({"settle_steps": 10}, "settle_steps"),  # meaningless for the dynamic method
-        ({"source": "pixels"}, "source"),
+        ({"method": "static"}, ValueError, "method"),
+        ({"method": None}, TypeError, "method"),
+        ({"delta": 0.0}, ValueError, "delta"),
+        ({"delta": -0.5}, ValueError, "delta"),
+        ({"delta": 1.5}, ValueError, "delta"),
+        ({"delta": float("nan")}, ValueError, "delta"),
+        ({"delta": True}, TypeError, "delta"),
+        ({"delta": "0.5"}, TypeError, "delta"),
+        ({"steps": 0}, ValueError, "steps"),
+        ({"steps": 2.0}, TypeError, "steps"),
+        ({"steps": True}, TypeError, "steps"),
+        ({"steps": 0, "method": "quasi_static"}, ValueError, "steps"),
+        ({"settle_steps": -1, "method": "quasi_static"}, ValueError, "settle_steps"),
+        ({"settle_steps": 10.0, "method": "quasi_static"}, TypeError, "settle_steps"),
+        ({"settle_steps": True, "method": "quasi_static"}, TypeError, "settle_steps"),
+        ({"settle_steps": 10}, ValueError, "settle_steps"),  # meaningless for the dynamic method
+        ({"source": "pixels"}, ValueError, "source"),
     ],
 )
-def test_oracle_rejects_bad_arguments(box_env, kwargs, name):
-    with pytest.raises(ValueError, match=name):
+def test_oracle_rejects_bad_arguments(box_env, kwargs, error, name):
+    with pytest.raises(error, match=f"^{name}"):
         box_env.deformation_jacobian(**kwargs)
 
 

@@ -144,9 +144,24 @@ def test_unknown_or_bad_arguments_raise_before_any_process_starts():
         ShapeServoVectorEnv(2, rewrd_type="dense")
     with pytest.raises(ValueError, match="unknown environment"):
         ShapeServoVectorEnv(2, object_name="Cable")
-    for bad in ({"num_envs": 0}, {"num_envs": 1.5}, {"spin_s": -1.0}, {"context": "thread"}, {"pin": "yes"},
-                {"max_episode_steps": 0}):
-        with pytest.raises(ValueError, match=next(iter(bad))):
+    with pytest.raises(TypeError, match="^env must be a str"):
+        ShapeServoVectorEnv(2, object_name=None)
+    for bad, error in [
+        ({"num_envs": 0}, ValueError),
+        ({"num_envs": 1.5}, TypeError),
+        ({"num_envs": True}, TypeError),
+        ({"max_episode_steps": 0}, ValueError),
+        ({"max_episode_steps": "450"}, TypeError),
+        ({"spin_s": -1.0}, ValueError),
+        ({"spin_s": float("nan")}, ValueError),
+        ({"spin_s": False}, TypeError),
+        ({"context": "thread"}, ValueError),
+        ({"context": 1}, TypeError),
+        ({"pin": "yes"}, TypeError),
+        ({"pin": 1}, TypeError),
+        ({"main_process_env": 0}, TypeError),
+    ]:
+        with pytest.raises(error, match=f"^{next(iter(bad))} must"):
             ShapeServoVectorEnv(**{"num_envs": 2, **bad})
     with pytest.raises(ValueError, match="next step only"):
         ShapeServoVectorEnv(2, autoreset_mode=AutoresetMode.SAME_STEP)
@@ -161,8 +176,11 @@ def test_bad_actions_raise_and_lose_nothing():
     assert_same(vec.reset(seed=9), ref.reset(seed=9))
     nan = np.zeros((2, 6))
     nan[1, 4] = np.nan
-    for bad, match in [(np.zeros((2, 5)), r"shape \(2, 6\)"), (np.zeros(6), r"shape \(2, 6\)"),
-                       (nan, r"finite.*\[1\]")]:
+    for bad, match in [
+        (np.zeros((2, 5)), r"shape \(2, 6\)"),
+        (np.zeros(6), r"shape \(2, 6\)"),
+        (nan, r"finite.*\[1\]"),
+    ]:
         with pytest.raises(ValueError, match=match):
             vec.step(bad)
     for bad in ([["a"] * 6] * 2, np.zeros((2, 6), np.complex64), np.zeros((2, 6), bool)):
@@ -207,7 +225,7 @@ def test_errors_in_an_env_are_raised_and_the_envs_stay_in_step(main_process_env)
     vec.reset(seed=2)
     # raised in every env: the caller's env 0 raises it as such, a worker's as a RuntimeError naming it
     error = ValueError if main_process_env else RuntimeError
-    with pytest.raises(error, match="delta must be in"):
+    with pytest.raises(error, match="delta must be"):
         vec.call("deformation_jacobian", delta=5.0)
     vec.step(np.zeros((2, 6)))  # every reply was collected: the protocol is still in step
     vec.close()
@@ -284,8 +302,17 @@ def _gymnasium_batch(infos):
 
 
 def test_info_layout_batches_exactly_like_add_info():
-    template = {"f": 1.5, "i": 3, "b": True, "n32": np.float32(2.0), "arr": np.arange(6.0).reshape(2, 3),
-                "mask": np.array([True, False]), "npbool": np.bool_(True), "none": None, "text": "x"}
+    template = {
+        "f": 1.5,
+        "i": 3,
+        "b": True,
+        "n32": np.float32(2.0),
+        "arr": np.arange(6.0).reshape(2, 3),
+        "mask": np.array([True, False]),
+        "npbool": np.bool_(True),
+        "none": None,
+        "text": "x",
+    }
     infos = [template, {**template, "f": -2.0, "arr": np.ones((2, 3)), "none": "out_of_view", "npbool": np.False_}]
     layout = InfoLayout(template, 2)
     assert [k for k, *_ in layout.slots] == ["f", "i", "b", "n32", "arr", "mask"]
@@ -298,8 +325,14 @@ def test_info_layout_batches_exactly_like_add_info():
         objects.append(layout.write(views, i, info))
     assert_same(layout.batch(views, objects), _gymnasium_batch(infos))
     assert_same(layout.read(views, 1, objects[1]), infos[1])
-    for misfit in ({**template, "f": 1}, {**template, "arr": np.ones(6)}, {**template, "arr": np.ones((2, 3), int)},
-                   {k: template[k] for k in reversed(template)}, {**template, "extra": 0}, {**template, "none": {}}):
+    for misfit in (
+        {**template, "f": 1},
+        {**template, "arr": np.ones(6)},
+        {**template, "arr": np.ones((2, 3), int)},
+        {k: template[k] for k in reversed(template)},
+        {**template, "extra": 0},
+        {**template, "none": {}},
+    ):
         assert not layout.fits(misfit)
 
 

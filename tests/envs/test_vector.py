@@ -63,11 +63,23 @@ def test_pin_to_core_pins_a_child_to_one_of_its_cores():
     assert sorted(os.sched_getaffinity(0)) == cores  # the parent is untouched
 
 
-@pytest.mark.parametrize("bad", [-0.1, 2.0, "0.1", True, float("nan")])
-def test_make_worker_rejects_bad_spin_times(bad):
-    with pytest.raises(ValueError, match="spin_s"):
+@pytest.mark.parametrize(
+    ("bad", "error"),
+    [
+        (-0.1, ValueError),
+        (2.0, ValueError),
+        (float("nan"), ValueError),
+        (float("inf"), ValueError),
+        ("0.1", TypeError),
+        (True, TypeError),
+        (None, TypeError),
+    ],
+)
+def test_make_worker_rejects_bad_spin_times(bad, error):
+    with pytest.raises(error, match="^spin_s must"):
         make_worker(bad)
     assert 0.0 < SPIN_S <= 1.0
+    assert make_worker(0).keywords["spin_s"] == 0.0 and make_worker(np.float32(0.5)).keywords["spin_s"] == 0.5
 
 
 def test_benchmark_worker_variants_and_timeline():
@@ -85,8 +97,16 @@ def test_benchmark_worker_variants_and_timeline():
 
 def test_benchmark_lockstep_profile_and_vector_rate_modes():
     t = lockstep_profile(ENV, steps=30)
-    assert set(t) == {"before", "to_worker", "env0_step", "worker_step", "slower_step", "after", "vector_step",
-                      "single_step"}
+    assert set(t) == {
+        "before",
+        "to_worker",
+        "env0_step",
+        "worker_step",
+        "slower_step",
+        "after",
+        "vector_step",
+        "single_step",
+    }
     assert all(np.isfinite(v) and v > 0 for v in t.values())
     assert t["slower_step"] >= max(t["env0_step"], t["worker_step"]) - 1e-9
     assert t["before"] + t["after"] < t["vector_step"]
@@ -129,5 +149,13 @@ def test_private_gymnasium_api_is_the_pinned_one():
         "shapeservo_gym.vector.workers was written against: check _async_worker and update the pin"
     )
     params = list(inspect.signature(_async_worker).parameters)
-    assert params == ["index", "env_fn", "pipe", "parent_pipe", "shared_memory", "error_queue", "autoreset_mode",
-                      "semaphore"], params
+    assert params == [
+        "index",
+        "env_fn",
+        "pipe",
+        "parent_pipe",
+        "shared_memory",
+        "error_queue",
+        "autoreset_mode",
+        "semaphore",
+    ], params

@@ -27,11 +27,11 @@ from baselines.rl import (
     train,
 )
 from baselines.rl.agent import AgentPolicy
-from baselines.rl.callbacks import EVAL_COLUMNS
+from baselines.rl.callbacks import EVAL_COLUMNS, CheckpointSaver, TaskEvalCallback, TqdmProgress
 from baselines.rl.envs import train_env_seed
 from baselines.rl.hyperparams import check_algo
 from baselines.rl.layout import RunLayout
-from baselines.rl.training import algo_kwargs
+from baselines.rl.training import algo_kwargs, make_action_noise
 
 ENV = "ShapeServo/ElasticCable-v1"
 EPISODE = 50  # max_episode_steps of the training envs in these tests
@@ -49,9 +49,19 @@ REPO = Path(__file__).resolve().parents[2]
 
 def tiny_config(algo, out, **kwargs):
     defaults = dict(
-        algo=algo, env_id="ElasticCable", steps=STEPS, seed=0, out=out, vec_env="dummy",
-        hyperparams=TINY[algo], env_kwargs={"max_episode_steps": EPISODE}, eval_freq=150, n_eval_seeds=2,
-        eval_max_steps=5, checkpoint_freq=100, progress=False,
+        algo=algo,
+        env_id="ElasticCable",
+        steps=STEPS,
+        seed=0,
+        out=out,
+        vec_env="dummy",
+        hyperparams=TINY[algo],
+        env_kwargs={"max_episode_steps": EPISODE},
+        eval_freq=150,
+        n_eval_seeds=2,
+        eval_max_steps=5,
+        checkpoint_freq=100,
+        progress=False,
     )
     defaults.update(kwargs)
     return TrainConfig(**defaults)
@@ -66,18 +76,82 @@ def trained(tmp_path_factory):
 
 # ---------------------------------------------------------------------------------------------- validation
 def test_unknown_algo_or_env_raises_value_error(tmp_path):
-    with pytest.raises(ValueError, match="unknown algorithm 'a2c'"):
+    with pytest.raises(ValueError, match="^algo must be one of .*, got 'a2c'"):
         TrainConfig(algo="a2c", env_id="ElasticCable", steps=10, out=tmp_path)
     with pytest.raises(ValueError, match="unknown environment 'Rope'"):
         TrainConfig(algo="sac", env_id="Rope", steps=10, out=tmp_path)
-    with pytest.raises(ValueError, match="unknown algorithm"):
+    with pytest.raises(ValueError, match="^algo must be one of"):
         get_hyperparams("dqn", ENV)
+    with pytest.raises(TypeError, match="^algo must be a str"):
+        check_algo(None)
     with pytest.raises(ValueError, match="unknown environment"):
         get_hyperparams("sac", "ShapeServo/Rope-v1")
     with pytest.raises(ValueError, match="unknown hyperparameter"):
         algo_kwargs("sac", {**get_hyperparams("sac", ENV), "n_step": 3}, 6)
     with pytest.raises(ValueError, match="steps"):
         TrainConfig(algo="sac", env_id="ElasticCable", steps=0, out=tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "name"),
+    [
+        ({"steps": True}, TypeError, "steps"),
+        ({"steps": 10.0}, TypeError, "steps"),
+        ({"steps": 0}, ValueError, "steps"),
+        ({"n_eval_seeds": 0}, ValueError, "n_eval_seeds"),
+        ({"seed": -1}, ValueError, "seed"),
+        ({"seed": "0"}, TypeError, "seed"),
+        ({"eval_freq": -1}, ValueError, "eval_freq"),
+        ({"checkpoint_freq": 1.5}, TypeError, "checkpoint_freq"),
+        ({"n_envs": 0}, ValueError, "n_envs"),
+        ({"n_envs": True}, TypeError, "n_envs"),
+        ({"eval_max_steps": 0}, ValueError, "eval_max_steps"),
+        ({"torch_threads": -1}, ValueError, "torch_threads"),
+        ({"verbose": True}, TypeError, "verbose"),
+        ({"resume": 1}, TypeError, "resume"),
+        ({"progress": "no"}, TypeError, "progress"),
+        ({"vec_env": "fork"}, ValueError, "vec_env"),
+        ({"vec_env": None}, TypeError, "vec_env"),
+    ],
+)
+def test_train_config_arguments_follow_the_rule(tmp_path, kwargs, error, name):
+    with pytest.raises(error, match=f"^{name}"):
+        TrainConfig(**{"algo": "sac", "env_id": "ElasticCable", "steps": 10, "out": tmp_path, **kwargs})
+
+
+def test_train_config_keeps_python_ints():
+    config = TrainConfig(algo="sac", env_id="ElasticCable", steps=np.int64(10), seed=np.int32(2), n_envs=np.int64(1))
+    assert (config.steps, config.seed, config.n_envs) == (10, 2, 1)
+    assert type(config.steps) is int and type(config.seed) is int and type(config.n_envs) is int
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "name"),
+    [
+        (lambda: make_action_noise("uniform", 0.1, 6), ValueError, "noise_type"),
+        (lambda: make_action_noise(1, 0.1, 6), TypeError, "noise_type"),
+        (lambda: make_action_noise("normal", True, 6), TypeError, "noise_std"),
+        (lambda: make_action_noise("normal", float("nan"), 6), ValueError, "noise_std"),
+        (lambda: make_action_noise("normal", -0.1, 6), ValueError, "noise_std"),
+        (lambda: make_action_noise("normal", 0.1, 6.0), TypeError, "n_actions"),
+        (lambda: train_env_seed(True), TypeError, "seed"),
+        (lambda: train_env_seed(-1), ValueError, "seed"),
+        (lambda: train_env_seed(0, 1.0), TypeError, "start_timestep"),
+        (lambda: make_vec_env(ENV, 0), ValueError, "n_envs"),
+        (lambda: make_vec_env(ENV, 2.0), TypeError, "n_envs"),
+        (lambda: make_vec_env(ENV, 1, vec_env="fork"), ValueError, "vec_env"),
+        (lambda: TaskEvalCallback(None, [], -1, Path("eval.csv")), ValueError, "eval_freq"),
+        (lambda: TaskEvalCallback(None, [], 10, Path("eval.csv"), max_steps=0), ValueError, "max_steps"),
+        (lambda: TaskEvalCallback(None, [], 10, Path("eval.csv"), wall_offset="1"), TypeError, "wall_offset"),
+        (lambda: CheckpointSaver(RunLayout(Path("run")), 1.5, False), TypeError, "save_freq"),
+        (lambda: CheckpointSaver(RunLayout(Path("run")), -1, False), ValueError, "save_freq"),
+        (lambda: CheckpointSaver(RunLayout(Path("run")), 10, 1), TypeError, "save_replay_buffer"),
+        (lambda: TqdmProgress(disable=0), TypeError, "disable"),
+    ],
+)
+def test_rl_helpers_arguments_follow_the_rule(call, error, name):
+    with pytest.raises(error, match=f"^{name}"):
+        call()
 
 
 def test_env_ids_resolve_both_ways():
@@ -186,11 +260,19 @@ def test_compute_reward_on_a_batch_equals_the_step_rewards(reward_type):
 
 @pytest.mark.parametrize("reward_type", ["dense", "sparse"])
 def test_her_relabels_with_the_env_compute_reward(reward_type):
-    venv = make_vec_env(ENV, 1, env_kwargs={"reward_type": reward_type, "max_episode_steps": 30},
-                        vec_env="dummy", normalize=True)
-    model = SAC("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer,
-                replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
-                learning_starts=10_000, buffer_size=1_000, policy_kwargs=dict(NET), seed=0)
+    venv = make_vec_env(
+        ENV, 1, env_kwargs={"reward_type": reward_type, "max_episode_steps": 30}, vec_env="dummy", normalize=True
+    )
+    model = SAC(
+        "MultiInputPolicy",
+        venv,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        learning_starts=10_000,
+        buffer_size=1_000,
+        policy_kwargs=dict(NET),
+        seed=0,
+    )
     venv.seed(train_env_seed(0))
     model.learn(120)  # collect four episodes, no gradient step
     buffer = model.replay_buffer
@@ -207,9 +289,11 @@ def test_her_relabels_with_the_env_compute_reward(reward_type):
     np.testing.assert_array_equal(normed.rewards.numpy(), raw.rewards.numpy())
     np.testing.assert_allclose(
         normed.observations["desired_goal"].numpy(),
-        venv.normalize_obs({"desired_goal": desired, "achieved_goal": achieved,
-                            "observation": raw.observations["observation"].numpy()})["desired_goal"],
-        rtol=1e-5, atol=1e-5,
+        venv.normalize_obs(
+            {"desired_goal": desired, "achieved_goal": achieved, "observation": raw.observations["observation"].numpy()}
+        )["desired_goal"],
+        rtol=1e-5,
+        atol=1e-5,
     )
     # SB3 puts the real transitions first, then the relabelled ones, whose desired goals are achieved goals
     # of the buffer; "future" may pick the transition's own next state, a success (reward exactly 0)
@@ -230,8 +314,9 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path):
         train(tiny_config("sac", tmp_path, steps=300))
     with pytest.raises(ValueError, match="fixed when a run starts"):
         train(tiny_config("sac", tmp_path, steps=300, resume=True))
-    second = train(tiny_config("sac", tmp_path, steps=300, eval_freq=100, resume=True, hyperparams=None,
-                               env_kwargs=None))
+    second = train(
+        tiny_config("sac", tmp_path, steps=300, eval_freq=100, resume=True, hyperparams=None, env_kwargs=None)
+    )
     assert (second.start_timestep, second.timesteps) == (200, 300)
     layout = second.layout
     assert json.loads(layout.config.read_text())["steps"] == 300
@@ -284,8 +369,7 @@ def test_subproc_vec_env_with_normalisation():
     assert obs["observation"].shape == (2, 16)
     obs, rewards, dones, infos = venv.step(np.zeros((2, 6), dtype=np.float32))
     raw = venv.get_original_obs()
-    np.testing.assert_allclose(rewards, -np.linalg.norm(raw["achieved_goal"] - raw["desired_goal"], axis=1),
-                               rtol=1e-5)
+    np.testing.assert_allclose(rewards, -np.linalg.norm(raw["achieved_goal"] - raw["desired_goal"], axis=1), rtol=1e-5)
     batch = venv.env_method("compute_reward", raw["achieved_goal"], raw["desired_goal"], {}, indices=[0])[0]
     np.testing.assert_allclose(batch, rewards, rtol=1e-5)
     venv.close()
@@ -315,8 +399,12 @@ def test_verdict_names_the_best_of_each_side():
     def cell(held, iae, final=0.01):
         return {"held": (held, 0.0, 3), "IAE": (iae, 0.0, 3), "final_error": (final, 0.0, 3)}
 
-    stats = {(ENV, "FTSMC"): cell(1.0, 0.5), (ENV, "RLS"): cell(0.5, 0.4), (ENV, "SAC"): cell(0.6, 0.9),
-             (ENV, "PPO"): cell(0.0, 3.0)}
+    stats = {
+        (ENV, "FTSMC"): cell(1.0, 0.5),
+        (ENV, "RLS"): cell(0.5, 0.4),
+        (ENV, "SAC"): cell(0.6, 0.9),
+        (ENV, "PPO"): cell(0.0, 3.0),
+    }
     runs = [{"algo": a, "timesteps": 200_000, "wall_s": 600.0, "env_kwargs": {}} for a in ("sac", "ppo")]
     text = verdict_text(stats, [ENV], ["FTSMC", "RLS"], ["SAC", "PPO"], runs)
     assert "FTSMC: 100%, 0.500, 0.0100" in text and "SAC: 60%, 0.900" in text and "trails the controllers |" in text
@@ -338,37 +426,87 @@ def test_report_scores_agents_beside_a_controller(trained, tmp_path):
 
     runs_root = trained["sac"].layout.root.parents[2]
     report = tmp_path / "rl.md"
-    result = run_report(runs_root, tmp_path / "rl", report, n_seeds=1, controllers=["RLS"], max_steps=6,
-                        progress=False)
+    result = run_report(runs_root, tmp_path / "rl", report, n_seeds=1, controllers=["RLS"], max_steps=6, progress=False)
     policies = {row["policy"] for row in result["rows"]}
     assert policies == {"RLS", "PPO", "SAC", "TD3", "SAC+HER"}
     assert {row["seed"] for row in result["rows"]} == set(task_seeds(1))
     text = report.read_text()
-    for needle in ("| SAC+HER |", "| RLS |", "Budget:", "Training machine", "capped at 6 steps",
-                   "learning_ElasticCable.png", "## Verdict", "the best agent", "- SAC: ", "`train_freq=4`"):
+    for needle in (
+        "| SAC+HER |",
+        "| RLS |",
+        "Budget:",
+        "Training machine",
+        "capped at 6 steps",
+        "learning_ElasticCable.png",
+        "## Verdict",
+        "the best agent",
+        "- SAC: ",
+        "`train_freq=4`",
+    ):
         assert needle in text
     assert (tmp_path / "rl" / "learning_ElasticCable.png").stat().st_size > 0
     assert (tmp_path / "rl" / "errors_ElasticCable.png").stat().st_size > 0
     assert (tmp_path / "rl" / "metrics.csv").exists()
     with pytest.raises(FileNotFoundError, match="no finished runs"):
         run_report(tmp_path / "empty", tmp_path / "x", None, controllers=[])
+    for kwargs, error, name in (
+        ({"algos": ["a2c"]}, ValueError, "algos"),
+        ({"n_seeds": True}, TypeError, "n_seeds"),
+        ({"workers": -1}, ValueError, "workers"),
+        ({"max_steps": 0}, ValueError, "max_steps"),
+        ({"progress": 0}, TypeError, "progress"),
+        ({"controllers": ["PID"]}, ValueError, "controllers"),
+    ):
+        with pytest.raises(error, match=f"^{name}"):
+            run_report(runs_root, tmp_path / "x", None, **kwargs)
 
 
 def test_scripts_train_then_report(tmp_path):
     runs = tmp_path / "runs"
-    train_cmd = [sys.executable, str(REPO / "scripts" / "train.py"), "--algo", "sac", "--env", "ElasticCable",
-                 "--steps", "150", "--out", str(runs), "--eval-freq", "100", "--eval-seeds", "1",
-                 "--eval-max-steps", "5", "--no-progress", "--set", 'policy_kwargs={"net_arch": [16, 16]}',
-                 "learning_starts=50", "batch_size=16"]
+    train_cmd = [
+        sys.executable,
+        str(REPO / "scripts" / "train.py"),
+        "--algo",
+        "sac",
+        "--env",
+        "ElasticCable",
+        "--steps",
+        "150",
+        "--out",
+        str(runs),
+        "--eval-freq",
+        "100",
+        "--eval-seeds",
+        "1",
+        "--eval-max-steps",
+        "5",
+        "--no-progress",
+        "--set",
+        'policy_kwargs={"net_arch": [16, 16]}',
+        "learning_starts=50",
+        "batch_size=16",
+    ]
     done = subprocess.run(train_cmd, capture_output=True, text=True, cwd=REPO, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "final model:" in done.stdout and "tensorboard --logdir" in done.stdout
-    bad = subprocess.run(train_cmd[:4] + ["--env", "Rope"], capture_output=True, text=True, cwd=REPO,
-                         timeout=120)
+    bad = subprocess.run(train_cmd[:4] + ["--env", "Rope"], capture_output=True, text=True, cwd=REPO, timeout=120)
     assert bad.returncode != 0 and "unknown environment 'Rope'" in bad.stderr
-    report_cmd = [sys.executable, str(REPO / "scripts" / "rl_report.py"), "--runs", str(runs),
-                  "--out", str(tmp_path / "rl"), "--report", str(tmp_path / "rl.md"), "--seeds", "1",
-                  "--max-steps", "5", "--controllers", "--no-progress"]
+    report_cmd = [
+        sys.executable,
+        str(REPO / "scripts" / "rl_report.py"),
+        "--runs",
+        str(runs),
+        "--out",
+        str(tmp_path / "rl"),
+        "--report",
+        str(tmp_path / "rl.md"),
+        "--seeds",
+        "1",
+        "--max-steps",
+        "5",
+        "--controllers",
+        "--no-progress",
+    ]
     done = subprocess.run(report_cmd, capture_output=True, text=True, cwd=REPO, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "| SAC |" in (tmp_path / "rl.md").read_text()
@@ -376,9 +514,26 @@ def test_scripts_train_then_report(tmp_path):
 
 def test_rl_study_runs_the_grid_then_skips_finished_runs(tmp_path):
     runs = tmp_path / "runs"
-    cmd = [sys.executable, str(REPO / "scripts" / "rl_study.py"), "--algos", "sac", "--objects", "ElasticCable",
-           "--seeds", "1", "--steps", "120", "--jobs", "1", "--out", str(runs), "--eval-freq", "0",
-           "--eval-seeds", "1"]
+    cmd = [
+        sys.executable,
+        str(REPO / "scripts" / "rl_study.py"),
+        "--algos",
+        "sac",
+        "--objects",
+        "ElasticCable",
+        "--seeds",
+        "1",
+        "--steps",
+        "120",
+        "--jobs",
+        "1",
+        "--out",
+        str(runs),
+        "--eval-freq",
+        "0",
+        "--eval-seeds",
+        "1",
+    ]
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     layout = RunLayout.of(runs, "sac", "ElasticCable", 0)

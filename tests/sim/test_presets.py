@@ -1,6 +1,7 @@
 import dataclasses
 import re
 
+import numpy as np
 import pytest
 
 import shapeservo_gym
@@ -47,8 +48,12 @@ def test_sizes_match_the_spec_table():
 
 def test_make_preset_overrides_and_errors():
     assert make_preset("ElasticCable", n_links=20).n_links == 20
-    with pytest.raises(ValueError, match="ElasticCable.*LinearSponge"):
+    with pytest.raises(ValueError, match="^name must be one of.*ElasticCable.*LinearSponge"):
         make_preset("Rope")
+    with pytest.raises(ValueError, match="did you mean 'RigidBox'"):
+        make_preset("RigidBx")
+    with pytest.raises(TypeError, match="^name must be a str"):
+        make_preset(None)
     with pytest.raises(TypeError, match="lenght"):
         make_preset("ElasticCable", lenght=0.4)
 
@@ -64,7 +69,6 @@ def test_presets_are_frozen():
         (ElasticCable, {"length": -0.5}, "length"),
         (ElasticCable, {"width": float("nan")}, "width"),
         (ElasticCable, {"n_links": 0}, "n_links"),
-        (ElasticCable, {"n_links": 2.0}, "n_links"),
         (ElasticCable, {"bend_stiffness": -1.0}, "bend_stiffness"),
         (ElasticCable, {"rest_curvature": float("inf")}, "rest_curvature"),
         (ElasticCable, {"grasp_inset": 0.3}, "grasp_inset"),
@@ -82,8 +86,68 @@ def test_presets_are_frozen():
     ],
 )
 def test_validation_names_the_field(cls, kwargs, field):
-    with pytest.raises(ValueError, match=field):
+    with pytest.raises(ValueError, match=f"^{cls.__name__}.{field}"):
         cls(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("cls", "field"),
+    [
+        (ElasticCable, "length"),
+        (ElasticCable, "grasp_inset"),
+        (ElasticCable, "bend_damping"),
+        (ElasticCable, "rest_curvature"),
+        (RigidBox, "chamfer"),
+        (NHBeam, "stiff_damping"),
+        (ArticulatedWallet, "hinge_rest_angle"),
+        (LinearSponge, "max_spacing"),
+        (LinearSponge, "diagonal_damping"),
+    ],
+)
+@pytest.mark.parametrize(
+    ("bad", "error"),
+    [(True, TypeError), ("0.1", TypeError), (None, TypeError), (0.1j, TypeError), (float("nan"), ValueError)],
+    ids=["bool", "str", "None", "complex", "nan"],
+)
+def test_real_fields_follow_the_validation_rule(cls, field, bad, error):
+    with pytest.raises(error, match=f"^{cls.__name__}.{field} must"):
+        cls(**{field: bad})
+
+
+@pytest.mark.parametrize(
+    ("cls", "field"), [(ElasticCable, "n_links"), (ArticulatedWallet, "n_panels"), (LinearSponge, "n_rungs")]
+)
+@pytest.mark.parametrize("bad", [2.0, True, "3", None])
+def test_int_fields_reject_other_types(cls, field, bad):
+    with pytest.raises(TypeError, match=f"^{cls.__name__}.{field} must be an int"):
+        cls(**{field: bad})
+
+
+def test_fields_are_stored_in_their_canonical_type():
+    cable = ElasticCable(length=np.float32(0.5), n_links=np.int64(20), bend_damping=0)
+    assert type(cable.length) is float and type(cable.n_links) is int and type(cable.bend_damping) is float
+    assert cable == ElasticCable(length=float(np.float32(0.5)), n_links=20, bend_damping=0.0)
+    with pytest.raises(TypeError, match="^NHBeam.joint_pattern must be a str"):
+        NHBeam(joint_pattern=list("SSSFFFSSFFFSSS"))
+    with pytest.raises(ValueError, match=r"^ArticulatedWallet.n_panels must be an int >= 2 and <= 3"):
+        ArticulatedWallet(n_panels=1)
+
+
+@pytest.mark.parametrize(
+    ("bad", "error"),
+    [
+        (0.0, ValueError),
+        (-DT, ValueError),
+        (float("inf"), ValueError),
+        (True, TypeError),
+        ("1/300", TypeError),
+        (None, TypeError),
+    ],
+)
+def test_bad_substep_raises(bad, error):
+    for call in (stability_numbers, check_stability):
+        with pytest.raises(error, match="^substep_dt must"):
+            call(ElasticCable(), bad)
 
 
 def test_spec_example_chain_is_rejected():

@@ -140,3 +140,11 @@ def test_the_switch_binds_once_and_fast_snapshots_stay_exact(restore_switch, mon
     monkeypatch.setenv(pymunk_fast.ENV_VAR, "0")
     pymunk_fast.use_fallback(None)
     assert pymunk_fast.fast_path_enabled()
+
+
+@pytest.mark.parametrize("bad", [1, 0, "yes", 1.0])
+def test_use_fallback_takes_a_bool_or_none(restore_switch, bad):
+    with pytest.raises(TypeError, match="^flag must be a bool"):
+        pymunk_fast.use_fallback(bad)
+    assert pymunk_fast.fast_path_enabled()  # a rejected flag changes nothing
+    assert pymunk_fast.use_fallback(np.bool_(True)) is False and not pymunk_fast.fast_path_enabled()

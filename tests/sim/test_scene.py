@@ -81,8 +81,13 @@ def test_pose_moves_and_turns_the_object():
     c, s = 0.0, 1.0
     expected = (base - [0.4, 0.3]) @ np.array([[c, -s], [s, c]]).T + [0.3, 0.25]
     np.testing.assert_allclose(turned, expected, atol=1e-12)
-    with pytest.raises(ValueError, match="pose"):
+    with pytest.raises(ValueError, match="^pose must have shape"):
         Scene(preset, pose=(0.1, 0.2))
+    with pytest.raises(ValueError, match="^pose must be finite"):
+        Scene(preset, pose=(0.1, np.nan, 0.0))
+    for bad in (("0.1", "0.2", "0"), (0.1, 0.2, 1j), (True, False, True), [0.1, 0.2, None]):
+        with pytest.raises(TypeError, match="^pose must be"):
+            Scene(preset, pose=bad)
 
 
 def test_outline_is_the_exact_box_and_keypoints_follow_the_bodies():
@@ -101,9 +106,20 @@ def test_step_rejects_bad_velocities_without_side_effects():
     scene = Scene(make_preset("ElasticCable"))
     before = scene.get_state()
     for bad in (np.zeros(5), np.zeros((2, 3)), [0, 0, np.nan, 0, 0, 0], [np.inf, 0, 0, 0, 0, 0]):
-        with pytest.raises(ValueError, match="velocity"):
+        with pytest.raises(ValueError, match="^velocity must"):
+            scene.step(bad)
+    for bad in (np.zeros(6, complex), np.zeros(6, bool), ["0"] * 6, [0.0] * 5 + [None]):
+        with pytest.raises(TypeError, match="^velocity must be real numbers"):
             scene.step(bad)
     assert_states_equal(before, scene.get_state())
+
+
+def test_step_does_not_write_into_the_callers_velocity():
+    scene = Scene(make_preset("ElasticCable"))
+    v = np.array([-5.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # gripper 1 would leave the view: the clamp zeroes vx1
+    for _ in range(30):
+        scene.step(v)
+    assert scene.applied_velocity[0] == 0.0 and v[0] == -5.0
 
 
 @pytest.mark.parametrize("name", ["ElasticCable", "RigidBox"])
@@ -267,6 +283,11 @@ def test_set_state_rejects_malformed_states():
         scene.set_state({**state, "velocities": np.full_like(state["velocities"], np.nan)})
     with pytest.raises(ValueError, match="failure"):
         scene.set_state({**state, "failure": np.array("melted")})
+    with pytest.raises(TypeError, match=r"^state\['angles'\] must be real numbers"):
+        scene.set_state({**state, "angles": state["angles"].astype(complex)})
+    with pytest.raises(TypeError, match=r"^state\['applied_velocity'\] must be real numbers"):
+        scene.set_state({**state, "applied_velocity": np.zeros(6, bool)})
+    assert_states_equal(state, scene.get_state())
 
 
 def test_grasp_strain_matches_the_anchor_geometry_and_slip_flag():
@@ -300,6 +321,46 @@ def test_control_dt_and_substeps_follow_the_config():
     assert scene.gripper_poses()[0, 0] == pytest.approx(x0 + 0.06 * config.control_dt)
     with pytest.raises(TypeError, match="scene_config"):
         Scene(make_preset("PlasticFolder"), scene_config={"substeps": 3})  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("cls", "field", "bad", "error"),
+    [
+        (SceneConfig, "substep_dt", 0.0, ValueError),
+        (SceneConfig, "substep_dt", np.nan, ValueError),
+        (SceneConfig, "substep_dt", True, TypeError),
+        (SceneConfig, "substep_dt", "1/300", TypeError),
+        (SceneConfig, "substeps", 0, ValueError),
+        (SceneConfig, "substeps", 10.0, TypeError),
+        (SceneConfig, "substeps", True, TypeError),
+        (SceneConfig, "iterations", None, TypeError),
+        (SceneConfig, "velocity_retention", 0.0, ValueError),
+        (SceneConfig, "velocity_retention", 1.5, ValueError),
+        (SceneConfig, "workspace_margin", -0.01, ValueError),
+        (SceneConfig, "workspace_margin", np.inf, ValueError),
+        (SceneConfig, "max_speed", 0, ValueError),
+        (SceneConfig, "max_angular_speed", "100", TypeError),
+        (GripperConfig, "v_max", 0.0, ValueError),
+        (GripperConfig, "w_max", np.nan, ValueError),
+        (GripperConfig, "grasp_max_force", True, TypeError),
+        (GripperConfig, "slip_distance", "0.01", TypeError),
+        (GripperConfig, "marker_radius", -1.0, ValueError),
+    ],
+)
+def test_scene_and_gripper_config_validation(cls, field, bad, error):
+    with pytest.raises(error, match=f"^{cls.__name__}.{field} must"):
+        cls(**{field: bad})
+
+
+def test_configs_store_canonical_types_and_reject_unknown_keys():
+    config = SceneConfig(substeps=np.int64(10), velocity_retention=1, workspace_margin=0)
+    assert type(config.substeps) is int and type(config.velocity_retention) is float
+    assert config == SceneConfig(substeps=10, velocity_retention=1.0, workspace_margin=0.0)
+    assert GripperConfig(v_max=np.float64(0.06)) == GripperConfig()
+    with pytest.raises(TypeError, match="substep"):
+        SceneConfig(substep=1 / 300)  # type: ignore[call-arg]
+    with pytest.raises(TypeError, match="vmax"):
+        GripperConfig(vmax=0.1)  # type: ignore[call-arg]
 
 
 @pytest.mark.parametrize(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shapeservo_gym.config import CameraConfig
+from shapeservo_gym.config import CameraConfig, CameraNoiseConfig
 from shapeservo_gym.vision import Camera
 
 
@@ -57,6 +57,69 @@ def test_bad_shapes_raise(bad):
         cam.pixel_to_world(bad)
 
 
+@pytest.mark.parametrize("bad", [np.zeros(2, complex), np.array(["0.1", "0.2"]), np.zeros(2, bool), [0.1, None]])
+def test_non_real_points_raise_type_error(bad):
+    cam = Camera()
+    with pytest.raises(TypeError, match="^xy must be real numbers"):
+        cam.world_to_pixel(bad)
+    with pytest.raises(TypeError, match="^uv must be real numbers"):
+        cam.pixel_to_world(bad)
+
+
 def test_bad_config_raises():
-    with pytest.raises(ValueError, match="config"):
+    with pytest.raises(TypeError, match="^config must be a CameraConfig"):
         Camera(config={"width_px": 640})
+
+
+# ---------------------------------------------------------------------------------------------- the configs
+@pytest.mark.parametrize(
+    ("kwargs", "error", "field"),
+    [
+        ({"width_px": 0}, ValueError, "width_px"),
+        ({"height_px": -480}, ValueError, "height_px"),
+        ({"width_px": 640.0}, TypeError, "width_px"),
+        ({"height_px": True}, TypeError, "height_px"),
+        ({"width_px": "640"}, TypeError, "width_px"),
+        ({"width_m": 0.0}, ValueError, "width_m"),
+        ({"height_m": float("nan")}, ValueError, "height_m"),
+        ({"width_m": float("inf")}, ValueError, "width_m"),
+        ({"width_m": True}, TypeError, "width_m"),
+        ({"height_m": "0.6"}, TypeError, "height_m"),
+        ({"width_m": None}, TypeError, "width_m"),
+    ],
+)
+def test_camera_config_validation(kwargs, error, field):
+    with pytest.raises(error, match=f"^CameraConfig.{field} must"):
+        CameraConfig(**kwargs)
+
+
+def test_camera_config_keeps_its_rules():
+    with pytest.raises(ValueError, match="square pixels"):
+        CameraConfig(width_px=640, height_px=640)
+    with pytest.raises(TypeError, match="widht_px"):
+        CameraConfig(widht_px=640)  # type: ignore[call-arg]
+    config = CameraConfig(width_px=np.int64(320), height_px=240, width_m=np.float64(0.4), height_m=0.3)
+    assert type(config.width_px) is int and type(config.width_m) is float  # canonical types are stored
+    assert Camera(config).px_per_m == pytest.approx(800.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "field"),
+    [
+        ({"pixel_jitter": -0.1}, ValueError, "pixel_jitter"),
+        ({"pixel_jitter": float("nan")}, ValueError, "pixel_jitter"),
+        ({"pixel_jitter": True}, TypeError, "pixel_jitter"),
+        ({"pixel_jitter": "0.5"}, TypeError, "pixel_jitter"),
+        ({"drop_probability": 1.0}, ValueError, "drop_probability"),
+        ({"drop_probability": -0.5}, ValueError, "drop_probability"),
+        ({"drop_probability": float("nan")}, ValueError, "drop_probability"),
+        ({"drop_probability": False}, TypeError, "drop_probability"),
+        ({"drop_probability": None}, TypeError, "drop_probability"),
+    ],
+)
+def test_camera_noise_config_validation(kwargs, error, field):
+    with pytest.raises(error, match=f"^CameraNoiseConfig.{field} must"):
+        CameraNoiseConfig(**kwargs)
+    assert CameraNoiseConfig(pixel_jitter=0, drop_probability=0.99).enabled
+    with pytest.raises(TypeError, match="pixel_jiter"):
+        CameraNoiseConfig(pixel_jiter=0.1)  # type: ignore[call-arg]

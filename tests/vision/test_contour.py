@@ -39,9 +39,7 @@ def l_shape(s: float, t: float, centre=(320.0, 240.0), angle: float = 0.0) -> np
     return transform(p - p.mean(axis=0), centre, angle)
 
 
-def bent_strip(
-    length=400.0, width=16.0, amp=60.0, skew=25.0, centre=(320.0, 240.0), angle=0.0, m=80
-) -> np.ndarray:
+def bent_strip(length=400.0, width=16.0, amp=60.0, skew=25.0, centre=(320.0, 240.0), angle=0.0, m=80) -> np.ndarray:
     """Outline of a strip (a buckled cable) of the given length and width, bent by the first two buckling
     modes (``skew = 0``: a mirror-symmetric arch)."""
     t = np.linspace(0.0, 1.0, m)
@@ -287,28 +285,68 @@ def test_image_path_matches_exact_outline(name):
         np.zeros((2, 2)),
         [np.zeros((4, 2)), np.zeros(4)],
         np.array([[0, 0], [1, np.nan], [2, 0]]),
-        3.0,
     ],
-    ids=["3cols", "2points", "second-bad", "nan", "scalar"],
+    ids=["3cols", "2points", "second-bad", "nan"],
 )
 def test_bad_polygons_raise(polys):
     for call in (render_mask, image_contour):
-        with pytest.raises(ValueError, match="polygons_px"):
+        with pytest.raises(ValueError, match="^polygons_px"):
             call(polys, SIZE)
 
 
-@pytest.mark.parametrize("size", [(0, 480), (640,), (640.5, 480), "ab", (640, -2)])
-def test_bad_image_size_raises(size):
+@pytest.mark.parametrize(
+    "polys",
+    [
+        3.0,
+        None,
+        "abc",
+        np.zeros((4, 2), complex),
+        np.zeros((4, 2), bool),
+        np.zeros((2, 4, 2), complex),
+        [[0, 0], [1, "1"], [2, 0]],
+        [np.zeros((4, 2)), np.zeros((4, 2), complex)],
+    ],
+    ids=["scalar", "None", "str", "complex", "bool", "complex-3d", "str-point", "second-complex"],
+)
+def test_non_real_polygons_raise_type_error(polys):
     for call in (render_mask, image_contour):
-        with pytest.raises(ValueError, match="image_size"):
+        with pytest.raises(TypeError, match="^polygons_px"):
+            call(polys, SIZE)
+
+
+@pytest.mark.parametrize(
+    ("size", "error"),
+    [
+        ((0, 480), ValueError),
+        ((640,), ValueError),
+        ((640, -2), ValueError),
+        ((640, 480, 3), ValueError),
+        ((640.5, 480), TypeError),
+        ((640.0, 480), TypeError),
+        ((True, 480), TypeError),
+        ("ab", TypeError),
+        (None, TypeError),
+    ],
+)
+def test_bad_image_size_raises(size, error):
+    for call in (render_mask, image_contour):
+        with pytest.raises(error, match="^image_size"):
             call(rect(10.0, 10.0), size)
+    assert render_mask(rect(10.0, 10.0), (np.int64(64), np.int32(48))).shape == (48, 64)
 
 
 def test_other_bad_arguments_raise():
     with pytest.raises(ValueError, match="mask"):
         extract_contour(np.zeros((4, 4, 3), np.uint8))
-    with pytest.raises(ValueError, match="n must"):
+    with pytest.raises(ValueError, match="^n must"):
         image_contour(rect(10.0, 10.0), SIZE, n=2)
+    for bad in (300.0, True, "300", None):
+        with pytest.raises(TypeError, match="^n must be an int"):
+            image_contour(rect(10.0, 10.0), SIZE, n=bad)
+        with pytest.raises(TypeError, match="^n must be an int"):
+            geometric_contour(rect(10.0, 10.0), n=bad)
+    with pytest.raises(TypeError, match="^polygon_px must be real numbers"):
+        geometric_contour(rect(10.0, 10.0).astype(complex))
     with pytest.raises(ValueError, match="polygon_px"):
         geometric_contour(np.zeros((2, 2)))
     with pytest.raises(ValueError, match="n must"):
