@@ -45,14 +45,9 @@ Decisions (SPEC section 5 leaves them open):
   raises :class:`DegenerateContourError` (a ``ValueError``); nothing ever returns NaN or inf.
   Collinear contours (a one-pixel-wide line, traversed out and back) have a positive perimeter and finite
   features.
-* **Accuracy of the image path** (measured at 640 x 480, max over random in-view poses of the max abs
-  difference per component between :func:`shapeservo_gym.vision.image_contour` and the exact outline):
-  about 0.003 for asymmetric shapes of 100-400 px (a bent 400 x 16 px strip, L-shapes), 0.007 for a
-  50 px L-shape. Features built on Hu invariants that vanish by symmetry are ill-conditioned, because the
-  image path takes the log of pixel noise where the exact path hits the floor: for a mirror-symmetric
-  shape (phi_7 = 0) s7 differs by about 0.05 and, through the max-min normalisation, s1..s6 by about 0.008;
-  for a centrally symmetric one (rectangle: phi_3..phi_7 = 0) s1..s7 differ by O(1). s8..s10 stay within
-  0.002 (0.01 for s10 of a 50 px rectangle).
+* **Accuracy of the image path.** Features built on Hu invariants that vanish by symmetry are
+  ill-conditioned, because the image path takes the log of pixel noise where the exact path hits the
+  floor; asymmetric shapes agree with the exact outline to a few thousandths (``docs/design_notes.md``).
 
 Reflection-aware variant (``contour_features(..., variant="reflection_aware")``, SPEC section 5, issue 11)
 ------------------------------------------------------------------------------------------------------------
@@ -89,12 +84,8 @@ phi_7::
   ``REFLECTION_SCALE = 1e-10`` is the image-path noise of ``x`` for an exactly mirror-symmetric object at
   rest (std 1e-10 for the straight cable): below it, ``x`` is noise and ``s7`` is linear. Near a
   mirror-symmetric configuration ``x`` is quartic in the asymmetry ``eps`` (``s7 ~ 4 log eps / 40``), so
-  ``s7`` is continuous there but steep (a large, finite gain for a Jacobian-based law). Measured on
-  20 goals per object (``reset(seed=2000..2019)``, image path): a goal and its mirror
-  (:func:`mirror_contour`) differ by 0.12-0.77 in the variant's ``s`` (all 120 above 0.1, four times the
-  0.03 success tolerance; in the paper's features by at most 0.002), while the variant's feature noise
-  floor at rest (sub-pixel shifts, 3 x 3 grid, 6 starts per object) is 0.002-0.007 per object (median;
-  at most 0.009), the paper's 0.002-0.005 (at most 0.007).
+  ``s7`` is continuous there but steep (a large, finite gain for a Jacobian-based law). How far a goal
+  and its mirror end up apart, and the variant's noise floor, are measured in ``docs/design_notes.md``.
 """
 
 from __future__ import annotations

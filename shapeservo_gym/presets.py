@@ -368,8 +368,7 @@ class RigidBox(ChainPreset):
     """One rigid box, 0.3 m x 0.1 m, 200 g, grasped 3 cm in from each end (a one-link chain).
 
     One corner is clipped (``chamfer``, 4 cm): an exact rectangle is mirror-symmetric, so its odd Hu
-    invariants vanish and the paper's s1..s7 would be logs of pixel noise (measured: a feature jitter of
-    0.04 under sub-pixel shifts, ten times the success tolerance's margin).
+    invariants vanish and the paper's s1..s7 would be logs of pixel noise (``docs/design_notes.md``).
     """
 
     name: ClassVar[str] = "RigidBox"

@@ -36,10 +36,8 @@ class GoalConfig:
     motion of the object about its centre. ``speed_fraction`` of the velocity limits is used to drive a
     copy of the scene there, then it is left at rest (zero velocity) for at least ``settle_steps``
     control steps and until the object is at rest: every body slower than ``rest_speed`` for
-    ``rest_steps`` consecutive steps, or ``max_settle_steps`` in all (:func:`settle`). A fixed 15 steps
-    (0.5 s, v0) left the drag-dominated cable moving at 20-45 mm/s: its "goal" kept creeping by 0.07 in
-    the features (11 px) over the next 5 s, so no policy could hold it. At rest the residual creep is
-    below 0.1 px.
+    ``rest_steps`` consecutive steps, or ``max_settle_steps`` in all (:func:`settle`); v0's fixed 15
+    steps left goals that crept on (``docs/design_notes.md``).
     """
 
     max_translation: float = 0.06  #: per-axis gripper displacement bound (m)

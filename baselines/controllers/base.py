@@ -24,12 +24,10 @@ through the start, the other way and back to the start. The directions are the s
 common and the differential motion of the two grippers along each axis, ``(e_j + e_{j+3})`` and
 ``(e_j - e_{j+3})`` for x, y and the angle: the same span, hence the same ``J(0)`` on a linear plant,
 but an object held rigidly by both grippers (the RigidBox) responds only to their common motion,
-so one-gripper strokes of a few millimetres move it by nothing or by a solver artefact and leave
-its ``J(0)`` wrong, whereas the common strokes measure it (measured on the default tasks, seeds
-1000-1019: RigidBox success 50-65 % with the axes, 90-100 % with the dual basis, for all four laws;
-the deformables within the seed-to-seed spread). The default stroke is ``1.0 * limit`` for 3
+so one-gripper strokes of a few millimetres move it by nothing or by a solver artefact, whereas the
+common strokes measure it. The default stroke is ``1.0 * limit`` for 3
 steps (6 mm, 0.02 rad per stroke), which moves the features by several times the image-noise floor
-(feature noise 0.002-0.009 in norm); ``0.5 * limit`` for 2 steps (2 mm) was at the noise floor.
+(``docs/design_notes.md`` records the measurements behind these defaults).
 ``J(0)`` is the least-squares fit of the observed features on the commanded displacement with an
 intercept (``s_k - mean(s)`` on ``r_k - mean(r)``): regressing levels rather than per-step
 differences uses the white frame noise optimally (a difference doubles its variance).
@@ -40,8 +38,7 @@ coordinates, ``J^+ b = L (J L)^+_damped b`` with ``L = diag(velocity_limits)``: 
 solution is measured in action units (metres and radians made commensurate by their limits), and the
 damping (:func:`damped_pinv_solve`) keeps it bounded when ``J`` is rank-deficient (the RigidBox); an
 optional relative singular-value cutoff ``pinv_rcond`` truncates it (off by default: on the
-deformables it discards weak but real directions the goal needs; at 0.1, RLS lost 15-45 points of
-success on the cable, the sponge and the wallet, and the RigidBox needed no cutoff once explored well).
+deformables it discards weak but real directions the goal needs).
 Finally ``u`` is scaled down uniformly (direction kept) into the limits and mapped through
 ``velocity_to_action``; the velocity the env will apply is remembered as ``u_{k-1}`` for the next step.
 
@@ -51,21 +48,14 @@ Discrete-time safeguard shared by the four laws, the **hold band** (SPEC section
 resumes the law once ``||e1_f|| > release_band`` (hysteresis; defaults 0.4 and 0.8 times the env's
 success tolerance, 0.012 and 0.024). Why: inside the tolerance ``e1`` is a few times the image-noise
 floor (0.002-0.008), and every law maps it through ``J^+``, whose weak directions (gripper rotations)
-amplify noise into full-scale motion. Measured on the tuning tasks (seeds 2000-2011, settled goals;
-``python scripts/tune_controllers.py --seeds 12`` with ``--kwargs`` switching the band off):
-after the first reach FTSMC had a velocity component at its limit on a median 68 % of the steps on
-the cable and 22-33 % on the sponge, the beam, the wallet and the box (bang-bang in the angular
-velocities), and held 50-75 % of the tasks on four objects; with the band (and ``phi1 = 0.1``) the
-saturation fell to 33, 8, 22, 4 and 2 % and the held rate rose on four objects (cable 50 -> 75 %,
-sponge 58 -> 83, wallet 75 -> 83, box 75 -> 100), stayed at 100 % on the folder and fell on the beam
-(58 -> 50, one task in twelve). An object that is at rest when the band is entered stays there
-(the goals are settled, at rest); one reached while still moving creeps on with the grippers still
-(the beam at 6-10 mm/s, seed 2011), and the law resumes once it leaves the release band. The hold
+amplify noise into full-scale motion (without the band FTSMC saturated a velocity component on most
+steps after the first reach). An object at rest when the band is entered stays there; one reached
+while still moving creeps on, and the law resumes once it leaves the release band. The hold
 decision reads the low-passed error because single frames spike: near a mirror-symmetric shape
-phi_7 -> 0 and the log-Hu s7 jumps by up to 0.08 from one frame to the next. The band acts in closed loop
+phi_7 -> 0 and the log-Hu s7 jumps from one frame to the next. The band acts in closed loop
 only: :meth:`observe` (an imposed motion) keeps estimating. Optional, off by default: a slew-rate
-limit ``|u_k - u_{k-1}| <= slew_rate * dt * limit`` per axis (``slew_rate`` in 1/s; 3/s removed the
-remaining saturation on the tuning tasks but cost holds on the cable and the beam, so it stays off).
+limit ``|u_k - u_{k-1}| <= slew_rate * dt * limit`` per axis (``slew_rate`` in 1/s).
+The measurements behind the band, the cutoff and the slew-rate default: ``docs/design_notes.md``.
 """
 
 from __future__ import annotations

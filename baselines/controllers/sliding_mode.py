@@ -239,11 +239,8 @@ class FTSMC(_AdaptiveSlidingMode):
     from the goal and ``eps1 / phi1`` the rate close to it (2 /s by default). The boundary layer
     ``phi1 = 0.2`` is wider than the feature errors of most components, so the ten components are
     weighed by their size rather than by their sign alone (with ``phi1 = 0.03`` the reaching law
-    pushed a 0.04 error of a shape feature as hard as a 0.18 centroid error). ``phi1 = 0.1`` (4 /s
-    near the goal) chattered: on the tuning tasks (seeds 2000-2011, ``scripts/tune_controllers.py``) a
-    velocity component sat at its limit on a median 33 % of the steps after the first reach on the
-    cable and 22 % on the beam, even with the hold band; ``phi1 = 0.2`` gave 8 % and 16 %, and held
-    as many tasks or more on five objects (the wallet one task fewer).
+    pushed a 0.04 error of a shape feature as hard as a 0.18 centroid error); ``phi1 = 0.1`` chattered
+    (``docs/design_notes.md``).
 
     Args:
         a1: ``alpha_1`` (> 0); default 0.02.

@@ -6,8 +6,7 @@ built from its preset (:mod:`shapeservo_gym.sim.objects`); each of the two **kin
 grasp point and holds the object through a ``PivotJoint`` there (force capped at ``grasp_max_force``, N) and
 a ``GearJoint`` (torque capped at ``grasp_max_force * grasp_span``, N m), so an impossible motion (pulling an
 inextensible object apart, twisting the box) makes the grasp strain instead of exploding. The object's own
-joints are uncapped, hence stronger than the grasp. (Two force-capped pivots at offset anchors were tried
-first: once both saturate they act like a stiff explicit spring on the light end link and blow it up.)
+joints are uncapped, hence stronger than the grasp (why not two force-capped pivots: ``docs/design_notes.md``).
 Strain is reported as the larger error of two virtual anchors ``grasp_span`` apart (m); the grasp counts as
 slipping above ``slip_distance``. A saturated grasp keeps its error while the motion stays impossible and
 pulls the object back (with at most ``grasp_max_force``) once it is possible again, so strain returns to

@@ -13,9 +13,8 @@ Both return closed contours in continuous pixel coordinates (u right, v down, px
   single pixel.
 * :func:`geometric_contour` resamples the exact outline polygon (no rasterisation): the noise-free reference.
 
-Measured at 640 x 480, the features of the two paths agree to about 0.003 (max abs per component) for
-asymmetric shapes of 100-400 px and 0.007 at 50 px; features of Hu invariants that vanish by symmetry are
-ill-conditioned (see :mod:`shapeservo_gym.features`).
+The features of the two paths agree to a few thousandths for asymmetric shapes; features of Hu invariants
+that vanish by symmetry are ill-conditioned (:mod:`shapeservo_gym.features`, ``docs/design_notes.md``).
 """
 
 from __future__ import annotations
