@@ -446,6 +446,9 @@ def step_breakdown(env_id: str, calls: int = 500) -> dict[str, float]:
     goal = unwrapped.goal.contour
     zero6, action = np.zeros(6), np.zeros(6, dtype=np.float32)
 
+    def _goal_copies() -> tuple[np.ndarray, np.ndarray]:
+        return unwrapped.goal.contour.copy(), unwrapped.goal.features.copy()
+
     def timed(fn: Callable[[], Any]) -> float:
         fn()
         best = []
@@ -463,13 +466,19 @@ def step_breakdown(env_id: str, calls: int = 500) -> dict[str, float]:
         "features": timed(lambda: contour_features(contour, image_size=observer.image_size)),
         "contour_distance": timed(lambda: contour_distance(contour, goal)),
         "step": timed(lambda: env.step(action)),
+        # what a v0 step did on top (issue 12): an exact contour distance and the goal copied into every info
+        "step, v0 info": timed(lambda: (env.step(action), contour_distance(unwrapped._contour, goal), _goal_copies())),
     }
     env.close()
     return out
 
 
-def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dict[str, Any]:
-    """All the suite's speed figures as a JSON-able dict."""
+def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False, peer: str | None = None) -> dict[str, Any]:
+    """All the suite's speed figures as a JSON-able dict; with ``peer``, first the comparison with it.
+
+    ``peer`` is a key of :data:`baselines.peer.PEERS` (``"pusht"``): :func:`baselines.peer.peer_comparison`
+    runs first, alternating the peer and every id, and its ratios lead the page.
+    """
     from baselines.controllers import CONTROLLERS
 
     env_ids = env_ids or list(shapeservo_gym.ENV_IDS)
@@ -478,6 +487,10 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False) -> dic
     out: dict[str, Any] = {"machine": machine_description(), "load_at_start": load, "envs": {}, "predict_ms": {}}
     # a check of the host: on a virtual machine other tenants can slow both cores without any load in here
     out["host_check"] = {"start": parallel_efficiency()["median"]}
+    if peer is not None:
+        from baselines.peer import peer_comparison
+
+        out["peer"] = peer_comparison(env_ids, peer, rounds=1 if quick else 3, steps=300 if quick else 1000)
     # the host's speed drifts over minutes: the step rates are pooled from `rounds` rounds spread over the
     # run (every id in each round), so one slow spell does not decide an id's figure
     rounds = 1 if quick else 3
@@ -540,6 +553,10 @@ def markdown(results: dict[str, Any]) -> str:
         ),
         "",
     ]
+    if "peer" in results:
+        from baselines.peer import peer_markdown
+
+        lines += [peer_markdown(results["peer"]), ""]
     if "host_check" in results:
         h = results["host_check"]
         lines += [
@@ -610,11 +627,16 @@ def markdown(results: dict[str, Any]) -> str:
         lines.append(f"| {name} | {p['median']:.3f} ({p['min']:.3f}-{p['max']:.3f}) |")
     if "breakdown_us" in results:
         stages = ("physics", "outline", "contour+features", "features", "contour_distance", "step")
+        if all("step, v0 info" in row for row in results["breakdown_us"].values()):
+            stages += ("step, v0 info",)
         lines += [
             "",
             "Step profile, us per call (median); `contour+features` includes `features`; `contour_distance` is "
             "not part of a step (on demand, `env.contour_distance()`, since v1); `step` is the whole `env.step` "
-            "through the registered wrappers, the rest of it is validation and assembling obs and info:",
+            "through the registered wrappers, the rest of it is validation and assembling obs and info. "
+            "`step, v0 info` is the step *before* the lean-step change (issue 12), measured in this run: "
+            "`env.step` plus what a v0 step added to every info (the exact contour distance to the goal and "
+            "copies of the goal contour and features):",
             "",
             *_columns_table("env id", stages, results["breakdown_us"]),
         ]
