@@ -91,6 +91,44 @@ def reset_time(env_id: str, resets: int = 10, repeats: int = 5) -> dict[str, flo
     return _stats(times)
 
 
+def reset_anatomy(env_id: str, resets: int = 10) -> dict[str, float]:
+    """What one reset is made of: control periods of physics (start drive, goal drives, settles) and their share.
+
+    Counts every ``Scene.step`` during ``resets`` seeded resets (scene copies of the goal sampler included)
+    and times them, so ``physics_ms / reset_ms`` is the part of a reset that is physics stepping; the rest
+    is building scenes, copying them, observing candidates and their noise floors. ``physics_steps`` is
+    the floor of a reset at this task distribution (starts and goals recorded at rest, SPEC section 7).
+    """
+    from shapeservo_gym.sim import scene as scene_module
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    original = scene_module.Scene.step
+    count, spent = [0], [0.0]
+
+    def counted(self: Any, velocity: Any) -> None:
+        t0 = time.perf_counter()
+        original(self, velocity)
+        spent[0] += time.perf_counter() - t0
+        count[0] += 1
+
+    scene_module.Scene.step = counted
+    try:
+        t0 = time.perf_counter()
+        for k in range(resets):
+            env.reset(seed=7000 + k)
+        total = time.perf_counter() - t0
+    finally:
+        scene_module.Scene.step = original
+    env.close()
+    return {
+        "reset_ms": total / resets * 1e3,
+        "physics_steps": count[0] / resets,
+        "physics_ms": spent[0] / resets * 1e3,
+        "physics_share": spent[0] / total,
+    }
+
+
 #: Worker variants of the async vector env: Gymnasium's, pinned, pinned and spin-waiting.
 WORKERS = ("default", "pinned", "pinned+spin")
 
@@ -526,6 +564,7 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False, peer: 
     for name, cls in CONTROLLERS.items():
         out["predict_ms"][name] = predict_time(cls.from_env, repeats=repeats)
     out["breakdown_us"] = {env_id: step_breakdown(env_id, calls=200 if quick else 500) for env_id in env_ids}
+    out["reset_anatomy"] = {env_id: reset_anatomy(env_id, resets=3 if quick else 10) for env_id in env_ids}
     out["host_check"]["end"] = parallel_efficiency()["median"]
     return out
 
@@ -640,6 +679,22 @@ def markdown(results: dict[str, Any]) -> str:
             "",
             *_columns_table("env id", stages, results["breakdown_us"]),
         ]
+    if "reset_anatomy" in results:
+        lines += [
+            "",
+            "What a reset is made of (`baselines.benchmarking.reset_anatomy`, 10 seeded resets): the control "
+            "periods of physics it steps (start drive, goal-candidate drives and the settles to rest, scene "
+            "copies included), their time, and that time in env steps (the `step` column of the profile above):",
+            "",
+            "| env id | reset (ms) | physics periods | physics (ms) | physics share | physics, in env steps |",
+            "|---|---|---|---|---|---|",
+        ]
+        for env_id, r in results["reset_anatomy"].items():
+            step_us = results.get("breakdown_us", {}).get(env_id, {}).get("step", float("nan"))
+            lines.append(
+                f"| {env_id} | {r['reset_ms']:.1f} | {r['physics_steps']:.0f} | {r['physics_ms']:.1f} | "
+                f"{r['physics_share']:.0%} | {r['physics_ms'] * 1e3 / step_us:.0f} |"
+            )
     if "evaluation_s" in results:
         e = results["evaluation_s"]
         lines += [
