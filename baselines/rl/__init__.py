@@ -2,6 +2,8 @@
 
 - :mod:`baselines.rl.hyperparams`: hyperparameters per algorithm and env id.
 - :mod:`baselines.rl.envs`: env ids, Monitor / vectorised / ``VecNormalize`` factories, training seeds.
+- :mod:`baselines.rl.vec_env`: :class:`ShapeServoSB3VecEnv`, the fast vector env behind SB3's ``VecEnv`` API
+  (``n_envs > 1``), and :func:`~baselines.rl.vec_env.ppo_rollout_rate`, its benchmark.
 - :mod:`baselines.rl.training`: :func:`train` with evaluation on the task seeds, checkpoints and resume.
 - :mod:`baselines.rl.agent`: :func:`load_agent` -> a ``predict()`` policy for :mod:`baselines.evaluation`.
 - :mod:`baselines.rl.report`: agents beside the controllers, learning curves, ``docs/rl.md``.
@@ -13,6 +15,7 @@ from baselines.rl.envs import make_env, make_vec_env, resolve_env_id
 from baselines.rl.hyperparams import ALGO_NAMES, HYPERPARAMS, get_hyperparams
 from baselines.rl.layout import RunLayout, find_runs
 from baselines.rl.training import TrainConfig, TrainResult, train
+from baselines.rl.vec_env import ShapeServoSB3VecEnv
 
 __all__ = [
     "ALGOS",
@@ -21,6 +24,7 @@ __all__ = [
     "HYPERPARAMS",
     "AgentPolicy",
     "RunLayout",
+    "ShapeServoSB3VecEnv",
     "TrainConfig",
     "TrainResult",
     "find_runs",

@@ -18,10 +18,12 @@ import numpy as np
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize
 
+from baselines.rl.vec_env import ShapeServoSB3VecEnv
 from shapeservo_gym import object_name, resolve_env_id  # noqa: F401  (re-exported for the RL tools)
 from shapeservo_gym.validation import check_choice, check_int
 
-VEC_ENV_KINDS = ("auto", "dummy", "subproc")
+#: ``vec_env`` choices of :func:`make_vec_env`; ``"shapeservo"`` is :class:`~baselines.rl.vec_env.ShapeServoSB3VecEnv`.
+VEC_ENV_KINDS = ("auto", "dummy", "subproc", "shapeservo")
 #: Observation keys normalised by ``normalize=True`` (all of them; see :mod:`baselines.rl.hyperparams`).
 NORM_OBS_KEYS = ("observation", "achieved_goal", "desired_goal")
 
@@ -86,9 +88,12 @@ def make_vec_env(
     normalize: bool | dict[str, Any] = False,
     gamma: float = 0.99,
 ) -> VecEnv:
-    """``n_envs`` Monitor-wrapped envs in a ``DummyVecEnv`` or ``SubprocVecEnv``, optionally normalised.
+    """``n_envs`` Monitor-wrapped envs in a vectorised env, optionally normalised.
 
-    ``vec_env="auto"`` picks ``SubprocVecEnv`` when ``n_envs > 1``. ``normalize=True`` means
+    ``vec_env`` picks the vectorised env: ``"shapeservo"`` is :class:`~baselines.rl.vec_env.ShapeServoSB3VecEnv`
+    (the ids' shared-memory vector env behind SB3's API, env 0 in this process; the same transitions as
+    ``"dummy"``, faster), ``"dummy"`` SB3's ``DummyVecEnv``, ``"subproc"`` its ``SubprocVecEnv``; ``"auto"``
+    (the default) is ``"shapeservo"`` when ``n_envs > 1``, else ``"dummy"``. ``normalize=True`` means
     ``VecNormalize(norm_obs=True, norm_reward=False, norm_obs_keys=NORM_OBS_KEYS, gamma=gamma)``; a dict
     overrides those keyword arguments. The envs are not seeded here: call ``venv.seed(...)`` before reset.
 
@@ -98,14 +103,21 @@ def make_vec_env(
     """
     n_envs = check_int(n_envs, "n_envs", low=1)
     vec_env = check_choice(vec_env, "vec_env", VEC_ENV_KINDS)
-    thunks = [
-        make_env(env_id, rank, env_kwargs=env_kwargs, monitor_dir=monitor_dir, append_monitor=append_monitor)
-        for rank in range(n_envs)
-    ]
+    if vec_env == "auto":
+        vec_env = "shapeservo" if n_envs > 1 else "dummy"
     if monitor_dir is not None:
         Path(monitor_dir).mkdir(parents=True, exist_ok=True)
-    subproc = vec_env == "subproc" or (vec_env == "auto" and n_envs > 1)
-    venv: VecEnv = SubprocVecEnv(thunks) if subproc else DummyVecEnv(thunks)
+    venv: VecEnv
+    if vec_env == "shapeservo":
+        venv = ShapeServoSB3VecEnv(
+            env_id, n_envs, env_kwargs=env_kwargs, monitor_dir=monitor_dir, append_monitor=append_monitor
+        )
+    else:
+        thunks = [
+            make_env(env_id, rank, env_kwargs=env_kwargs, monitor_dir=monitor_dir, append_monitor=append_monitor)
+            for rank in range(n_envs)
+        ]
+        venv = SubprocVecEnv(thunks) if vec_env == "subproc" else DummyVecEnv(thunks)
     return normalize_vec_env(venv, normalize, gamma) if normalize else venv
 
 

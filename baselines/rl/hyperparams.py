@@ -9,7 +9,8 @@ Besides the constructor arguments of the stable-baselines3 class, a block may ho
 :mod:`baselines.rl.training` consumes itself:
 
 ``n_envs``
-    parallel training envs (``SubprocVecEnv`` when > 1, else ``DummyVecEnv``).
+    parallel training envs (:class:`~baselines.rl.vec_env.ShapeServoSB3VecEnv` when > 1, else ``DummyVecEnv``;
+    ``vec_env`` of :func:`~baselines.rl.envs.make_vec_env` picks another).
 ``normalize``
     ``False``, ``True`` or a dict of :class:`~stable_baselines3.common.vec_env.VecNormalize` keyword
     arguments. ``True`` normalises all three observation keys with running statistics and leaves the
