@@ -7,6 +7,7 @@ reset time is then excluded from the step rate).
 
 from __future__ import annotations
 
+import importlib.metadata
 import os
 import platform
 import statistics
@@ -26,8 +27,12 @@ def _stats(values: list[float]) -> dict[str, Any]:
             "values": values}
 
 
-def machine_description() -> str:
-    """CPU model (from /proc/cpuinfo where available), core count and Python version."""
+def machine_description(*packages: str) -> str:
+    """One line: CPU model (from /proc/cpuinfo where available), core count, Python version, then the version of
+    each distribution in ``packages`` (e.g. ``machine_description("torch", "stable-baselines3")``).
+
+    The one description of the machine in every output of the project (benchmarks, evaluation, training, reports).
+    """
     model = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as fh:
@@ -37,7 +42,13 @@ def machine_description() -> str:
                     break
     except OSError:
         pass
-    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    parts = [model, f"{os.cpu_count()} cores", f"Python {platform.python_version()}"]
+    for name in packages:
+        try:
+            parts.append(f"{name} {importlib.metadata.version(name)}")
+        except importlib.metadata.PackageNotFoundError:
+            parts.append(f"{name} not installed")
+    return ", ".join(parts)
 
 
 def benchmark_actions(steps: int, num_envs: int = 1) -> np.ndarray:

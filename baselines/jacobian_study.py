@@ -19,16 +19,12 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from baselines.controllers import CONTROLLERS  # noqa: E402
-from baselines.reporting import POLICY_COLORS  # noqa: E402
-from shapeservo_gym import metrics  # noqa: E402
-from shapeservo_gym.validation import check_choice, check_int, check_real  # noqa: E402
+from baselines.controllers import CONTROLLERS
+from baselines.reporting import POLICY_COLORS, subplots
+from shapeservo_gym import metrics
+from shapeservo_gym.validation import check_choice, check_int, check_real
 
 
 def prescribed_velocity(t: float, limits: np.ndarray) -> np.ndarray:
@@ -125,7 +121,7 @@ def summary_table(curves: dict[str, dict[str, Any]]) -> str:
 
 def plot_curves(curves: dict[str, dict[str, Any]], env_id: str, path: Path) -> None:
     """Fig. 3/9: T1, ||e2|| and the relative error to the oracle over time."""
-    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    fig, axes = subplots(1, 3, figsize=(14, 3.8))
     for name, c in curves.items():
         color = POLICY_COLORS.get(name)
         axes[0].plot(c["t"], c["T1"], label=name, color=color)
@@ -141,7 +137,6 @@ def plot_curves(curves: dict[str, dict[str, Any]], env_id: str, path: Path) -> N
     fig.suptitle(f"Jacobian estimation on a prescribed trajectory, {env_id}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 #: Comparisons of :func:`oracle_repeatability`: (key, Markdown header).

@@ -18,14 +18,22 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure  # figures without pyplot: importing this module leaves the backend alone
 
 #: Marks a privileged policy (an oracle) in tables and figures.
 ORACLE_MARK = "†"
+
+
+def subplots(*args: Any, figsize: tuple[float, float], **kwargs: Any) -> tuple[Figure, Any]:
+    """``matplotlib.pyplot.subplots`` without pyplot: a :class:`~matplotlib.figure.Figure` and its axes.
+
+    The figure belongs to no pyplot figure manager (nothing to close) and ``fig.savefig`` renders it with the
+    Agg canvas of the file's format, whatever the process's backend is: no module of :mod:`baselines` selects a
+    backend.
+    """
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*args, **kwargs)
 
 #: Columns of the per-object table: (row key, header, format, aggregate). Aggregates: ``rate`` (mean of a
 #: 0/1 column), ``mean`` (mean ± std, with the count when not every episode has a value), ``median``,
@@ -176,7 +184,7 @@ def _style(policy: str, oracle: bool) -> dict[str, Any]:
 def plot_error_curves(env_id: str, episodes: dict[str, dict], path: Path) -> None:
     """Fig. 5/15: ||e1|| of each policy (top; oracles dashed, marked †) and its velocity commands (bottom)."""
     policies = list(episodes)
-    fig, axes = plt.subplots(
+    fig, axes = subplots(
         2, max(1, len(policies)), figsize=(3.6 * max(1, len(policies)), 6.0), squeeze=False
     )
     gs = axes[0, 0].get_gridspec()
@@ -204,7 +212,6 @@ def plot_error_curves(env_id: str, episodes: dict[str, dict], path: Path) -> Non
     axes[1, 0].legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def plot_contour_trajectories(
@@ -212,7 +219,7 @@ def plot_contour_trajectories(
 ) -> None:
     """Fig. 6/10: contours over an episode, initial black, intermediate green, target red."""
     policies = list(episodes)
-    fig, axes = plt.subplots(1, len(policies), figsize=(3.8 * len(policies), 3.4), squeeze=False)
+    fig, axes = subplots(1, len(policies), figsize=(3.8 * len(policies), 3.4), squeeze=False)
     for ax, (policy, ep) in zip(axes[0], episodes.items()):
         contours = ep["contours"]
         for c in contours[1:-1]:
@@ -232,7 +239,6 @@ def plot_contour_trajectories(
     fig.suptitle(f"{env_id}: initial (black), intermediate (green), target (red dashed)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _status(ep: dict[str, Any]) -> str:
@@ -264,7 +270,7 @@ def plot_final_contours(
     policies = list(dict.fromkeys(p for eps in episodes.values() for p in eps))
     oracles = {p for eps in episodes.values() for p, ep in eps.items() if ep.get("oracle")}
     policies = order_policies(policies, oracles)
-    fig, axes = plt.subplots(
+    fig, axes = subplots(
         max(1, len(objects)), max(1, len(policies)),
         figsize=(2.6 * max(1, len(policies)), 1.9 * max(1, len(objects))), squeeze=False,
     )
@@ -300,7 +306,6 @@ def plot_final_contours(
     fig.suptitle(f"{title}: {legend}" if title else legend, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 #: The held figure's log axis shows final contour distances below this (px) at this value.
@@ -324,7 +329,7 @@ def plot_held_and_distance(
     oracles = {p for (_, p), g in groups.items() if any(is_oracle_row(r) for r in g)}
     policies = order_policies([p for p in policies if any((o, p) in groups for o in objects)], oracles)
     width = 0.8 / max(1, len(policies))
-    fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(max(8.0, 1.6 * len(objects) * max(1, len(policies)) / 4), 7.0),
+    fig, (ax0, ax1) = subplots(2, 1, figsize=(max(8.0, 1.6 * len(objects) * max(1, len(policies)) / 4), 7.0),
                                    sharex=True)
     x = np.arange(len(objects))
     for j, policy in enumerate(policies):
@@ -359,12 +364,11 @@ def plot_held_and_distance(
         fig.suptitle(title, fontsize=10, y=0.995)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def plot_feature_profiles(features: np.ndarray, embedding: np.ndarray, method: str, path: Path) -> None:
     """Fig. 41/44: the 10 features over a motion, and a 2-D embedding coloured by time."""
-    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (ax0, ax1) = subplots(1, 2, figsize=(11, 4))
     k = np.arange(len(features))
     for i in range(features.shape[1]):
         ax0.plot(k, features[:, i], label=f"s{i + 1}", lw=1.0)
@@ -378,4 +382,3 @@ def plot_feature_profiles(features: np.ndarray, embedding: np.ndarray, method: s
     ax1.set_title(f"{method} of {len(features)} shapes")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

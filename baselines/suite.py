@@ -42,7 +42,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import platform
 import time
 from collections import defaultdict
 from concurrent.futures import ProcessPoolExecutor
@@ -56,6 +55,7 @@ from tqdm import tqdm
 
 import shapeservo_gym
 from baselines import reporting, statistics
+from baselines.benchmarking import machine_description
 from baselines.controllers import CONTROLLERS
 from baselines.controllers.oracles import ORACLES
 from baselines.evaluation import EVAL_ENV_KWARGS, REPORTING_SEED_BASE, TUNING_SEED_BASE, run_episode, task_seeds
@@ -295,7 +295,7 @@ def run_evaluation(
         "n_seeds": n_seeds,
         "seeds": seeds,
         "tuning_seed_base": TUNING_SEED_BASE,
-        "machine": machine(),
+        "machine": machine_description(),
         "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "episodes": len(rows),
         "conditions": [c.name for c in conditions],
@@ -360,20 +360,6 @@ def timing(rows: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]
             "total_cpu_s": float(cpu.sum()),
         }
     return dict(out)
-
-
-def machine() -> str:
-    """A one-line description of this machine: CPU model (where Linux says it), cores, Python."""
-    impl = f"{platform.python_implementation()} {platform.python_version()}"
-    cpu = platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = f"{line.split(':', 1)[1].strip()} ({platform.machine()})"
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, {impl}"
 
 
 # ---------------------------------------------------------------------- the written report

@@ -114,9 +114,7 @@ def plot_learning_curves(
     Both quantities mean the same in the training-time evaluation (episodes ending at the first success)
     as in the table (full-length episodes): whether and when ``||e1||`` first reaches the tolerance.
     """
-    import matplotlib.pyplot as plt  # reporting has already selected the Agg backend
-
-    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (ax0, ax1) = reporting.subplots(1, 2, figsize=(11, 4))
     for label, runs in curves.items():
         for ax, key in ((ax0, "success"), (ax1, "T_max")):
             grid, mean, std = learning_curve(runs, key)
@@ -140,7 +138,6 @@ def plot_learning_curves(
     fig.suptitle(f"{env_id}: learning curves (mean ± std over training seeds)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _load_runs(runs_root: Path, objects: list[str] | None, algos: list[str] | None) -> list[dict[str, Any]]:

@@ -15,8 +15,6 @@ from __future__ import annotations
 import copy
 import inspect
 import json
-import os
-import platform
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -26,7 +24,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import stable_baselines3
 import torch
 from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -34,6 +31,7 @@ from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from baselines.benchmarking import machine_description
 from baselines.evaluation import task_seeds
 from baselines.rl.agent import ALGOS, is_off_policy
 from baselines.rl.callbacks import CheckpointSaver, TaskEvalCallback, TqdmProgress, truncate_eval_csv
@@ -54,17 +52,8 @@ NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
 
 def machine() -> str:
-    """One line: CPU, core count, Python, torch and SB3 versions."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), cpu)
-    except OSError:
-        pass
-    return (
-        f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, torch {torch.__version__}, "
-        f"stable-baselines3 {stable_baselines3.__version__}"
-    )
+    """CPU, core count, Python, torch and SB3 versions (:func:`~baselines.benchmarking.machine_description`)."""
+    return machine_description("torch", "stable-baselines3")
 
 
 @dataclass(frozen=True)

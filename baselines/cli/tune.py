@@ -1,0 +1,100 @@
+"""Score controller settings on the *tuning* tasks (seeds 2000+), never the reporting ones (1000+).
+
+The measurements quoted in the controllers' docstrings (hold band, FTSMC's phi1) come from this command:
+
+    shapeservo tune --controllers FTSMC --seeds 12                  # the defaults
+    shapeservo tune --controllers FTSMC --seeds 12 --kwargs '{"phi1": 0.1}'
+    shapeservo tune --seeds 12 --kwargs '{"hold_band": 0, "release_band": 0}'  # all four
+    shapeservo tune --controllers FTSMC RLS --seeds 12 --oracle-j0   # J(0) from the oracle
+
+(``python scripts/tune_controllers.py`` takes the same options.) Per object and controller: reached and held
+rates, the median share of saturated steps after the first reach, the median and 90th percentile of the final
+contour distance (px), and the seeds not held; prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import gymnasium as gym
+import numpy as np
+
+import shapeservo_gym
+from baselines.cli import options
+from baselines.controllers import CONTROLLERS
+from baselines.controllers.oracles import ORACLES
+from baselines.evaluation import EVAL_ENV_KWARGS, run_episode, tuning_seeds
+
+POLICIES = {**CONTROLLERS, **ORACLES}
+
+
+def _job(job: tuple[str, str, int, dict, dict, bool]) -> tuple:
+    env_id, name, seed, kwargs, env_kwargs, oracle_j0 = job
+    env = gym.make(env_id, **EVAL_ENV_KWARGS, **env_kwargs)
+    if oracle_j0:  # a diagnosis, not a controller: J(0) from the simulator instead of the exploration
+        env.reset(seed=seed)
+        kwargs = {**kwargs, "initial_jacobian": env.unwrapped.deformation_jacobian(method="quasi_static")}
+    record = run_episode(env, POLICIES[name].from_env(env, **kwargs), seed, policy_name=name)
+    env.close()
+    row = record.summary()
+    share = row.get("saturation_share")
+    return env_id, name, seed, row["reached"], row["held"], share, row["final_contour_distance"]
+
+
+def _json_object(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not JSON ({exc}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object such as '{{\"phi1\": 0.1}}', got {text!r}")
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``shapeservo tune`` / ``scripts/tune_controllers.py``."""
+    parser.add_argument("--controllers", nargs="+", choices=sorted(POLICIES), default=list(CONTROLLERS),
+                        metavar="NAME", help=f"policies, of {', '.join(sorted(POLICIES))} (default: the four "
+                        "controllers)")
+    options.add_objects(parser, list(shapeservo_gym.OBJECT_NAMES), "objects (default: all six)")
+    options.add_seeds(parser, 12, "tuning tasks per object (2000, 2001, ...)", high=options.MAX_SEEDS)
+    parser.add_argument("--kwargs", type=_json_object, default={}, metavar="JSON",
+                        help="controller options, as a JSON object (default {})")
+    parser.add_argument("--difficulty", choices=("default", "hard"), default="default",
+                        help="goal difficulty (default default)")
+    parser.add_argument("--features", default="moments", help="env feature set (default moments)")
+    options.add_workers(parser, None)
+    parser.add_argument("--oracle-j0", action="store_true",
+                        help="diagnosis: start the controllers from the quasi-static oracle Jacobian, no exploration")
+
+
+def run(args: argparse.Namespace, invocation: options.Invocation, parser: argparse.ArgumentParser) -> None:
+    """Run the tuning episodes of ``args`` and print the table."""
+    env_kwargs = {"goal_difficulty": args.difficulty, "features": args.features}
+    jobs = [
+        (shapeservo_gym.resolve_env_id(obj), name, seed, args.kwargs, env_kwargs, args.oracle_j0)
+        for obj in args.objects
+        for name in args.controllers
+        for seed in tuning_seeds(args.seeds)
+    ]
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(args.workers) as pool:
+        results = list(pool.map(_job, jobs, chunksize=1))
+    print(f"{len(jobs)} episodes, options {args.kwargs}, {env_kwargs}, {time.perf_counter() - t0:.0f} s")
+    print("| object | policy | reached | held | saturated after reach (median) | contour px (median, p90) "
+          "| not held |")
+    print("|---|---|---|---|---|---|---|")
+    for obj in args.objects:
+        for name in args.controllers:
+            rows = [r for r in results if r[0] == shapeservo_gym.resolve_env_id(obj) and r[1] == name]
+            shares = [r[5] for r in rows if r[5] is not None]
+            cd = np.array([r[6] for r in rows])
+            print(
+                f"| {obj} | {name} | {np.mean([r[3] for r in rows]):.0%} | {np.mean([r[4] for r in rows]):.0%} | "
+                f"{np.median(shares) if shares else float('nan'):.0%} | "
+                f"{np.median(cd):.1f}, {np.percentile(cd, 90):.1f} | "
+                f"{[r[2] for r in rows if not r[4]]} |"
+            )
