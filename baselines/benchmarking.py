@@ -23,8 +23,13 @@ import shapeservo_gym
 
 def _stats(values: list[float]) -> dict[str, Any]:
     values = [float(v) for v in values]
-    return {"median": statistics.median(values), "min": min(values), "max": max(values), "n": len(values),
-            "values": values}
+    return {
+        "median": statistics.median(values),
+        "min": min(values),
+        "max": max(values),
+        "n": len(values),
+        "values": values,
+    }
 
 
 def machine_description(*packages: str) -> str:
@@ -415,7 +420,7 @@ def lockstep_profile(env_id: str, steps: int = 600) -> dict[str, float]:
     def timed(runner: Any) -> bytes:
         t0 = time.perf_counter()
         reply = untimed(runner)
-        stamps[2 * runner.index: 2 * runner.index + 2] = (t0, time.perf_counter())
+        stamps[2 * runner.index : 2 * runner.index + 2] = (t0, time.perf_counter())
         return reply
 
     sve._EnvRunner.step = timed  # the forked worker keeps it
@@ -572,6 +577,13 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False, peer: 
     vec["timeline_us"] = {w: vector_timeline(vec_id, steps // 2, worker=w) for w in ("default", "pinned+spin")}
     vec["lockstep_us"] = lockstep_profile(vec_id, steps // 2)
     out["vector"] = vec
+    try:  # the SB3 face of the vector env, if the `rl` extra is installed
+        from baselines.rl.vec_env import ppo_rollout_rate
+    except ImportError:
+        pass
+    else:
+        n_steps, reps = (128, 1) if quick else (512, repeats)
+        out["ppo_rollout"] = {"env_id": vec_id, "n_envs": 2, **ppo_rollout_rate(vec_id, n_steps=n_steps, repeats=reps)}
     for name, cls in CONTROLLERS.items():
         out["predict_ms"][name] = predict_time(cls.from_env, repeats=repeats)
     out["breakdown_us"] = {env_id: step_breakdown(env_id, calls=200 if quick else 500) for env_id in env_ids}
@@ -584,6 +596,49 @@ def _columns_table(label: str, columns: tuple[str, ...], rows: dict[str, dict[st
     """Markdown lines of a table: one row per ``rows`` key, one integer-rounded column per ``columns`` key."""
     lines = [f"| {label} | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
     return lines + [f"| {name} | " + " | ".join(f"{row[c]:.0f}" for c in columns) + " |" for name, row in rows.items()]
+
+
+def _ppo_lines(results: dict[str, Any]) -> list[str]:
+    """The PPO rollout table (empty without ``results['ppo_rollout']``)."""
+    lines: list[str] = []
+    if "ppo_rollout" not in results:
+        return lines
+    pr = results["ppo_rollout"]
+    base = pr["subproc"]
+    lines += [
+        "",
+        f"PPO rollout collection (`baselines.rl.vec_env.ppo_rollout_rate`: `collect_rollouts` only, no gradient "
+        f"update), {pr['env_id']}, {pr['n_envs']} envs, env steps/s (median), and the ratio to SB3's "
+        "`SubprocVecEnv`; `shapeservo` is `ShapeServoSB3VecEnv`, the SB3 face of `ShapeServoVectorEnv`:",
+        "",
+        "| vec env | steps/s | vs SubprocVecEnv |",
+        "|---|---|---|",
+        *(f"| {k} | {pr[k]:.0f} | {pr[k] / base:.2f}x |" for k in ("shapeservo", "subproc", "dummy") if k in pr),
+    ]
+    return lines
+
+
+def _reset_lines(results: dict[str, Any]) -> list[str]:
+    """The reset anatomy table (empty without ``results['reset_anatomy']``)."""
+    lines: list[str] = []
+    if "reset_anatomy" not in results:
+        return lines
+    lines += [
+        "",
+        "What a reset is made of (`baselines.benchmarking.reset_anatomy`, 10 seeded resets): the control "
+        "periods of physics it steps (start drive, goal-candidate drives and the settles to rest, scene "
+        "copies included), their time, and that time in env steps (the `step` column of the profile above):",
+        "",
+        "| env id | reset (ms) | physics periods | physics (ms) | physics share | physics, in env steps |",
+        "|---|---|---|---|---|---|",
+    ]
+    for env_id, r in results["reset_anatomy"].items():
+        step_us = results.get("breakdown_us", {}).get(env_id, {}).get("step", float("nan"))
+        lines.append(
+            f"| {env_id} | {r['reset_ms']:.1f} | {r['physics_steps']:.0f} | {r['physics_ms']:.1f} | "
+            f"{r['physics_share']:.0%} | {r['physics_ms'] * 1e3 / step_us:.0f} |"
+        )
+    return lines
 
 
 def markdown(results: dict[str, Any]) -> str:
@@ -661,8 +716,16 @@ def markdown(results: dict[str, Any]) -> str:
         *_columns_table("worker", parts, v["timeline_us"]),
     ]
     if "lockstep_us" in v:
-        parts = ("before", "to_worker", "env0_step", "worker_step", "slower_step", "after", "vector_step",
-                 "single_step")
+        parts = (
+            "before",
+            "to_worker",
+            "env0_step",
+            "worker_step",
+            "slower_step",
+            "after",
+            "vector_step",
+            "single_step",
+        )
         lines += [
             "",
             "Where one step of `ShapeServoVectorEnv` goes (us, median; `baselines.benchmarking.lockstep_profile`): "
@@ -672,6 +735,7 @@ def markdown(results: dict[str, Any]) -> str:
             "",
             *_columns_table("vector env", parts, {"ShapeServoVectorEnv": v["lockstep_us"]}),
         ]
+    lines += _ppo_lines(results)
     lines += ["", "| controller | predict (ms) |", "|---|---|"]
     for name, p in results["predict_ms"].items():
         lines.append(f"| {name} | {p['median']:.3f} ({p['min']:.3f}-{p['max']:.3f}) |")
@@ -690,22 +754,7 @@ def markdown(results: dict[str, Any]) -> str:
             "",
             *_columns_table("env id", stages, results["breakdown_us"]),
         ]
-    if "reset_anatomy" in results:
-        lines += [
-            "",
-            "What a reset is made of (`baselines.benchmarking.reset_anatomy`, 10 seeded resets): the control "
-            "periods of physics it steps (start drive, goal-candidate drives and the settles to rest, scene "
-            "copies included), their time, and that time in env steps (the `step` column of the profile above):",
-            "",
-            "| env id | reset (ms) | physics periods | physics (ms) | physics share | physics, in env steps |",
-            "|---|---|---|---|---|---|",
-        ]
-        for env_id, r in results["reset_anatomy"].items():
-            step_us = results.get("breakdown_us", {}).get(env_id, {}).get("step", float("nan"))
-            lines.append(
-                f"| {env_id} | {r['reset_ms']:.1f} | {r['physics_steps']:.0f} | {r['physics_ms']:.1f} | "
-                f"{r['physics_share']:.0%} | {r['physics_ms'] * 1e3 / step_us:.0f} |"
-            )
+    lines += _reset_lines(results)
     if "evaluation_s" in results:
         e = results["evaluation_s"]
         lines += [

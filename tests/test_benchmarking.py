@@ -76,3 +76,32 @@ def test_reset_anatomy_counts_the_physics_and_restores_the_scene():
     # a start drive and at least one goal drive, each settled for at least GoalConfig.settle_steps (15)
     assert r["physics_steps"] >= 30
     assert 0.0 < r["physics_ms"] < r["reset_ms"] and 0.0 < r["physics_share"] < 1.0
+
+
+def test_markdown_has_the_peer_ppo_and_reset_tables():
+    results = fake_results()
+    results["breakdown_us"][ENV_ID]["step, v0 info"] = 150.0
+    results["ppo_rollout"] = {"env_id": ENV_ID, "n_envs": 2, "shapeservo": 900.0, "subproc": 600.0, "dummy": 700.0}
+    results["reset_anatomy"] = {
+        ENV_ID: {"reset_ms": 50.0, "physics_steps": 400.0, "physics_ms": 40.0, "physics_share": 0.8}
+    }
+    results["peer"] = {
+        "peer": {"name": "pusht", "env_id": "gym_pusht/PushT-v0", "gym-pusht": "0.1.8", "pymunk": "6.11.1"},
+        "ids": {
+            ENV_ID: {
+                "excl": {"ours": 2000.0, "peer": 2500.0, "ratio": 0.8, "ratios": [0.8]},
+                "incl": {"ours": 1000.0, "peer": 2500.0, "ratio": 0.4, "ratios": [0.4]},
+                "reset": {"ours_ms": 50.0, "peer_ms": 0.5, "in_steps": 100.0},
+            }
+        },
+    }
+    text = markdown(results)
+    assert text.index("gym_pusht/PushT-v0") < text.index("Host check")  # the ratios lead the page
+    for needle in (
+        f"| {ENV_ID} | **0.80x** | **0.40x** | 2000 (2500) | 1000 (2500) | 50.0 (0.50) | 100 |",
+        "| shapeservo | 900 | 1.50x |",
+        "| dummy | 700 | 1.17x |",
+        f"| {ENV_ID} | 50.0 | 400 | 40.0 | 80% | 400 |",
+        "step, v0 info",
+    ):
+        assert needle in text, needle
