@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -38,6 +39,13 @@ class GoalConfig:
     control steps and until the object is at rest: every body slower than ``rest_speed`` for
     ``rest_steps`` consecutive steps, or ``max_settle_steps`` in all (:func:`settle`); v0's fixed 15
     steps left goals that crept on (``docs/design_notes.md``).
+
+    The two feature-space thresholds are in the units of a feature set, so by default (None) they are the
+    env's feature set's (:mod:`shapeservo_gym.feature_sets`): ``min_feature_distance`` is then
+    ``min_distance_factor`` times the feature set's ``min_feature_distance``, ``max_noise_floor`` its
+    ``max_noise_floor`` (for the paper's moments 0.08 and 0.01, as in v0 and v1). :meth:`for_feature_set`
+    fills them in; the env does so for its own feature set (``env.goal_config`` shows the values used), and
+    :func:`sample_goal`, called on its own, for the default one (``"moments"``). A number given is used as is.
     """
 
     max_translation: float = 0.06  #: per-axis gripper displacement bound (m)
@@ -47,32 +55,59 @@ class GoalConfig:
     rest_speed: float = 2e-4  #: the object is at rest once every body is slower than this (m/s) ...
     rest_steps: int = 10  #: ... for this many consecutive control steps
     max_settle_steps: int = 400  #: most control steps at rest after the drive (then taken as it is)
-    min_feature_distance: float = 0.08  #: a goal must be at least this far from the start in feature space
-    max_noise_floor: float = 0.01  #: a goal's feature noise floor (sub-pixel shifts) must stay below this
+    #: a goal must be at least this far from the start in feature space (None: the feature set's, see above)
+    min_feature_distance: float | None = None
+    #: a goal's feature noise floor (sub-pixel shifts) must stay below this (None: the feature set's)
+    max_noise_floor: float | None = None
     max_tries: int = 12  #: candidates before giving up (each retry shrinks the displacement by 0.85)
+    #: multiplies the feature set's ``min_feature_distance`` when ``min_feature_distance`` is None (> 0)
+    min_distance_factor: float = 1.0
 
     def __post_init__(self) -> None:
         positive = {"low": 0.0, "low_open": True}
-        check_fields(self, check_real, "max_translation", "max_rotation", "max_noise_floor", "rest_speed", **positive)
+        check_fields(self, check_real, "max_translation", "max_rotation", "rest_speed", **positive)
+        check_fields(self, check_real, "min_distance_factor", **positive)
+        if self.max_noise_floor is not None:
+            check_fields(self, check_real, "max_noise_floor", **positive)
         check_fields(self, check_real, "speed_fraction", high=1.0, **positive)
-        check_fields(self, check_real, "min_feature_distance", low=0.0)
+        if self.min_feature_distance is not None:
+            check_fields(self, check_real, "min_feature_distance", low=0.0)
         check_fields(self, check_int, "settle_steps", "rest_steps", "max_settle_steps", "max_tries", low=1)
         if self.max_settle_steps < self.settle_steps:
             raise ValueError(
                 f"GoalConfig.max_settle_steps ({self.max_settle_steps}) must be >= settle_steps ({self.settle_steps})"
             )
 
+    def for_feature_set(self, feature_set: Any = None) -> GoalConfig:
+        """This config with the thresholds left None filled in from ``feature_set`` (None: the default set's).
+
+        ``feature_set`` is a :class:`~shapeservo_gym.feature_sets.FeatureSet` (anything with
+        ``min_feature_distance`` and ``max_noise_floor``). Returns ``self`` when nothing is left to fill in.
+        """
+        if self.min_feature_distance is not None and self.max_noise_floor is not None:
+            return self
+        if feature_set is None:
+            from shapeservo_gym.feature_sets import DEFAULT_FEATURE_SET, make_feature_set
+
+            feature_set = make_feature_set(DEFAULT_FEATURE_SET)
+        distance = self.min_feature_distance
+        if distance is None:
+            distance = self.min_distance_factor * float(feature_set.min_feature_distance)
+        floor = self.max_noise_floor if self.max_noise_floor is not None else float(feature_set.max_noise_floor)
+        return replace(self, min_feature_distance=distance, max_noise_floor=floor)
+
 
 #: Named task difficulties for ``ShapeServoEnv(goal_difficulty=...)``.
 GOAL_DIFFICULTIES: dict[str, GoalConfig] = {
     "default": GoalConfig(),
-    "hard": GoalConfig(max_translation=0.10, max_rotation=math.radians(35.0), min_feature_distance=0.15),
+    # min_distance_factor 1.875: 0.15 for the paper's moments (0.08 x 1.875, exactly), as in v0 and v1
+    "hard": GoalConfig(max_translation=0.10, max_rotation=math.radians(35.0), min_distance_factor=1.875),
 }
 
 
 @dataclass(frozen=True)
 class Goal:
-    """A settled target: gripper poses (2, 3) SI, the contour (N, 2) px and its features (10,)."""
+    """A settled target: gripper poses (2, 3) SI, the contour (N, 2) px and its features (dim,)."""
 
     gripper_poses: np.ndarray
     contour: np.ndarray
@@ -191,11 +226,13 @@ def sample_goal(
 
     ``observe(scene)`` returns ``(contour, features)`` or None when the object is not fully in view;
     ``noise_floor(scene)``, if given, the feature noise floor of the settled candidate.
+    Thresholds of ``config`` left None are those of the default feature set (:meth:`GoalConfig.for_feature_set`).
     Returns the goal and the settled scene copy that produced it. When no candidate out of
     ``config.max_tries`` passes every test, the physically valid candidate (in view, not clamped, not
     slipping) with the best margins is returned (the distance and noise tests are soft); only when no
     candidate is physically valid does it raise ``RuntimeError``.
     """
+    config = config.for_feature_set()
     poses = scene.gripper_poses()
     scale = 1.0
     fallback: tuple[float, Goal, Scene] | None = None

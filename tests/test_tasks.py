@@ -90,7 +90,10 @@ _REAL_FIELDS = [
     "rest_speed",
     "min_feature_distance",
     "max_noise_floor",
+    "min_distance_factor",
 ]
+#: None is a valid value of these: "the feature set's" (GoalConfig.for_feature_set).
+_OPTIONAL_FIELDS = {"min_feature_distance", "max_noise_floor"}
 _INT_FIELDS = ["settle_steps", "rest_steps", "max_settle_steps", "max_tries"]
 
 
@@ -110,8 +113,33 @@ _INT_FIELDS = ["settle_steps", "rest_steps", "max_settle_steps", "max_tries"]
 def test_goal_config_fields_follow_the_validation_rule(field, bad, error):
     if field in _INT_FIELDS and isinstance(bad, float):  # NaN: a float is the wrong type for an int field
         error = TypeError
+    if bad is None and field in _OPTIONAL_FIELDS:
+        assert getattr(GoalConfig(**{field: None}), field) is None
+        return
     with pytest.raises(error, match=f"^GoalConfig.{field} must"):
         GoalConfig(**{field: bad})
+
+
+def test_goal_config_thresholds_follow_the_feature_set():
+    from shapeservo_gym.feature_sets import make_feature_set
+    from shapeservo_gym.tasks import GOAL_DIFFICULTIES
+
+    default = GoalConfig()
+    assert default.min_feature_distance is None and default.max_noise_floor is None
+    # unset: the default feature set's (the paper's moments): v1's values, exactly
+    assert default.for_feature_set() == GoalConfig(min_feature_distance=0.08, max_noise_floor=0.01)
+    assert GOAL_DIFFICULTIES["hard"].for_feature_set().min_feature_distance == 0.15
+    points = make_feature_set("points", {"n_points": 64})
+    resolved = GOAL_DIFFICULTIES["hard"].for_feature_set(points)
+    assert resolved.min_feature_distance == 1.875 * points.min_feature_distance
+    assert resolved.max_noise_floor == points.max_noise_floor
+    # given values are kept as they are
+    mine = GoalConfig(min_feature_distance=0.5, max_noise_floor=0.2)
+    assert mine.for_feature_set(points) is mine
+    partly = GoalConfig(max_noise_floor=0.2, min_distance_factor=2.0).for_feature_set(points)
+    assert (partly.max_noise_floor, partly.min_feature_distance) == (0.2, 2.0 * points.min_feature_distance)
+    with pytest.raises(ValueError, match="^GoalConfig.min_distance_factor"):
+        GoalConfig(min_distance_factor=0.0)
 
 
 def test_goal_config_stores_canonical_types():

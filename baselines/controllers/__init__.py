@@ -1,7 +1,8 @@
 """Model-based shape-servoing policies (paper Sect. IV and VI) and their Jacobian estimators.
 
 Every policy has SB3's ``predict(observation, state, episode_start, deterministic)`` and is built
-from the env's control period and velocity limits only::
+from the env's feature dimension, control period and velocity limits only (any feature set: the
+Jacobian is n x 6)::
 
     policy = CONTROLLERS["FTSMC"].from_env(env)
     action, _ = policy.predict(observation)
@@ -16,6 +17,7 @@ from baselines.controllers.base import (
     N_INPUTS,
     ShapeServoController,
     damped_pinv_solve,
+    env_feature_dim,
 )
 from baselines.controllers.estimators import KalmanEstimator, RLSEstimator, fit_jacobian_least_squares
 from baselines.controllers.filters import LevantDifferentiator, LowPass, LowPassDifferentiator, lowpass_alpha
@@ -42,6 +44,7 @@ __all__ = [
     "RLSEstimator",
     "ShapeServoController",
     "damped_pinv_solve",
+    "env_feature_dim",
     "fit_jacobian_least_squares",
     "lowpass_alpha",
     "sig",

@@ -70,7 +70,8 @@ from baselines.controllers.filters import lowpass_alpha
 from shapeservo_gym.actions import ACTION_DIM, velocity_to_action
 from shapeservo_gym.validation import check_choice, check_int, check_real, real_array
 
-#: Dimension of the contour-moment feature vector ``s``.
+#: Default dimension of the feature vector ``s``: the paper's 10 contour moments. A controller built by
+#: :meth:`ShapeServoController.from_env` takes the env's (``observation_space["achieved_goal"]``).
 N_FEATURES = 10
 #: Dimension of the velocity command ``u = [vx1, vy1, w1, vx2, vy2, w2]``.
 N_INPUTS = ACTION_DIM
@@ -145,19 +146,36 @@ def as_gain_matrix(value: object, n: int, name: str) -> np.ndarray:
     return K
 
 
+def env_feature_dim(env: Any) -> int:
+    """The feature dimension of ``env``: ``observation_space["achieved_goal"].shape[0]``.
+
+    Read from ``env`` (a wrapper forwards its space), else ``env.unwrapped``; :data:`N_FEATURES` when
+    neither has a Dict observation space with an ``"achieved_goal"`` entry.
+    """
+    for holder in (env, getattr(env, "unwrapped", None)):
+        space = getattr(holder, "observation_space", None)
+        try:
+            return int(space["achieved_goal"].shape[0])
+        except (TypeError, KeyError, IndexError, AttributeError):
+            continue
+    return N_FEATURES
+
+
 class ShapeServoController:
     """Base class: observation parsing, exploration, derivative filters, saturation, ``predict``.
 
     Public: :meth:`predict` (SB3 protocol), :meth:`observe` (open loop: impose the velocity, keep
     estimating), :meth:`reset`, :meth:`from_env`, and the read-only :attr:`jacobian` (``J_hat``,
-    10 x 6), :attr:`last_velocity` (``u_{k-1}``, SI) and :attr:`is_exploring`. Signals of the last
-    step (``e1``, ``e2 = sdot - J u_f``, ``sdot``, ``sddot``, ``u_f``, ``udot``, ``ds``, ``dr``) are
+    n x 6, n = :attr:`n_features`), :attr:`last_velocity` (``u_{k-1}``, SI) and :attr:`is_exploring`.
+    Signals of the last step (``e1``, ``e2 = sdot - J u_f``, ``sdot``, ``sddot``, ``u_f``, ``udot``, ``ds``, ``dr``) are
     attributes.
 
     Subclasses implement ``_initialise(J0, dR)`` (start the estimator from the exploration fit),
     ``_update_estimate()`` (learn from the signals of this step) and ``_control() -> u`` (SI).
 
     Args:
+        n_features: Dimension n of the features ``s`` (the goals of the observation), an int >= 1; default 10
+            (the paper's moments; :meth:`from_env` reads the env's). The Jacobian is n x 6.
         control_dt: Control period ``dt`` (s), > 0; default 1/30.
         velocity_limits: Per-axis limits, a positive (6,) array (m/s, rad/s); default
             ``[0.06, 0.06, 0.2, 0.06, 0.06, 0.2]``. ``u`` is scaled down uniformly (direction kept) to respect
@@ -165,7 +183,7 @@ class ShapeServoController:
         exploration_amplitude: Exploratory speed as a fraction of each axis limit, in (0, 1]; default 1.0.
         exploration_steps: Steps per exploratory stroke (each direction takes 4 strokes), an int >= 0;
             default 3; 0 disables exploration (then ``initial_jacobian`` is required).
-        initial_jacobian: A finite (10, 6) array or None. If given, ``J(0)`` is this matrix and no
+        initial_jacobian: A finite (n, 6) array or None. If given, ``J(0)`` is this matrix and no
             exploration is done.
         damping: Relative damping (>= 0) of the pseudo-inverse of ``J L`` (see :func:`damped_pinv_solve`);
             default 0.05 (singular values below 5 % of the RMS one are attenuated).
@@ -195,6 +213,7 @@ class ShapeServoController:
     def __init__(
         self,
         *,
+        n_features: int = N_FEATURES,
         control_dt: float = DEFAULT_CONTROL_DT,
         velocity_limits: np.ndarray | tuple[float, ...] = DEFAULT_VELOCITY_LIMITS,
         exploration_amplitude: float = 1.0,
@@ -209,6 +228,7 @@ class ShapeServoController:
         release_band: float = 0.024,
         slew_rate: float = 0.0,
     ) -> None:
+        self.n_features = check_int(n_features, "n_features", low=1)
         self.control_dt = check_real(control_dt, "control_dt", low=0.0, low_open=True)
         limits = real_array(velocity_limits, "velocity_limits", shape=(N_INPUTS,))
         if not np.all(limits > 0):
@@ -219,7 +239,7 @@ class ShapeServoController:
         )
         self.exploration_steps = check_int(exploration_steps, "exploration_steps", low=0)
         if initial_jacobian is not None:
-            J0 = real_array(initial_jacobian, "initial_jacobian", shape=(N_FEATURES, N_INPUTS)).copy(order="K")
+            J0 = real_array(initial_jacobian, "initial_jacobian", shape=(self.n_features, N_INPUTS)).copy(order="K")
             self.initial_jacobian: np.ndarray | None = J0
         else:
             if self.exploration_steps == 0:
@@ -244,17 +264,19 @@ class ShapeServoController:
     # ------------------------------------------------------------------ construction helpers
     @classmethod
     def from_env(cls, env: Any, **kwargs: Any) -> ShapeServoController:
-        """Build from the env's control period, velocity limits and success tolerance only.
+        """Build from the env's feature dimension, control period, velocity limits and success tolerance only.
 
-        ``env.unwrapped.control_dt`` and ``velocity_limits`` set the loop; the hold and release bands
-        default to 0.4 and 0.8 times ``env.unwrapped.success_tolerance`` (a task parameter a user knows,
-        not simulator state).
+        ``n_features`` is ``env.observation_space["achieved_goal"].shape[0]`` (10 when the env has no
+        observation space, as a bare stand-in); ``env.unwrapped.control_dt`` and ``velocity_limits`` set the
+        loop; the hold and release bands default to 0.4 and 0.8 times ``env.unwrapped.success_tolerance``
+        (a task parameter a user knows, not simulator state; the feature set's by default).
         """
         base = env.unwrapped
         tol = float(getattr(base, "success_tolerance", DEFAULT_SUCCESS_TOLERANCE))
         kwargs.setdefault("hold_band", HOLD_FRACTION * tol)
         kwargs.setdefault("release_band", RELEASE_FRACTION * tol)
         return cls(
+            n_features=env_feature_dim(env),
             control_dt=float(base.control_dt),
             velocity_limits=np.asarray(base.velocity_limits, dtype=np.float64),
             **kwargs,
@@ -285,26 +307,27 @@ class ShapeServoController:
         self._s_prev: np.ndarray | None = None
         self._r = np.zeros(N_INPUTS)  # commanded displacement since the episode start
         self._u1 = np.zeros(N_INPUTS)  # u_{k-1}
-        # derivative filter states for x = [s, r] (16): last sample, first and second derivative
+        # derivative filter states for x = [s, r] (n + 6): last sample, first and second derivative
+        p = self.n_features
         self._x_last: np.ndarray | None = None
-        self._d1 = np.zeros(N_FEATURES + N_INPUTS)
-        self._d1_last = np.zeros(N_FEATURES + N_INPUTS)
-        self._d2 = np.zeros(N_FEATURES + N_INPUTS)
+        self._d1 = np.zeros(p + N_INPUTS)
+        self._d1_last = np.zeros(p + N_INPUTS)
+        self._d2 = np.zeros(p + N_INPUTS)
         self._explore_s: list[np.ndarray] = []
         self._explore_r: list[np.ndarray] = []
-        self._J = np.zeros((N_FEATURES, N_INPUTS))
+        self._J = np.zeros((p, N_INPUTS))
         self._controlling = False
         self._e1_f: np.ndarray | None = None  # low-passed e1 (the hold decision)
         self.holding = False
         # signals of the current step (see module docstring)
-        self.e1 = np.zeros(N_FEATURES)
-        self.ds = np.zeros(N_FEATURES)
+        self.e1 = np.zeros(p)
+        self.ds = np.zeros(p)
         self.dr = np.zeros(N_INPUTS)
-        self.sdot = np.zeros(N_FEATURES)
-        self.sddot = np.zeros(N_FEATURES)
+        self.sdot = np.zeros(p)
+        self.sddot = np.zeros(p)
         self.u_f = np.zeros(N_INPUTS)
         self.udot = np.zeros(N_INPUTS)
-        self.e2 = np.zeros(N_FEATURES)  # sdot - J u_f with the J of the previous step
+        self.e2 = np.zeros(p)  # sdot - J u_f with the J of the previous step
         self._reset_law()
 
     def _reset_law(self) -> None:
@@ -312,7 +335,7 @@ class ShapeServoController:
 
     @property
     def jacobian(self) -> np.ndarray:
-        """The current estimate ``J_hat`` (10, 6), a copy (zeros before initialisation)."""
+        """The current estimate ``J_hat`` (n, 6), a copy (zeros before initialisation)."""
         return self._J.copy()
 
     @property
@@ -335,10 +358,11 @@ class ShapeServoController:
             if key not in observation:
                 raise ValueError(f"observation is missing {key!r}")
             v = real_array(observation[key], f"observation[{key!r}]")
-            if v.shape == (1, N_FEATURES):
+            p = self.n_features
+            if v.shape == (1, p):
                 v, batched = v[0], True
-            if v.shape != (N_FEATURES,):
-                raise ValueError(f"observation[{key!r}] must have {N_FEATURES} components, got shape {v.shape}")
+            if v.shape != (p,):
+                raise ValueError(f"observation[{key!r}] must have {p} components, got shape {v.shape}")
             out.append(v)
         return out[0], out[1], batched
 
@@ -423,7 +447,7 @@ class ShapeServoController:
         self.dr = self._u1 * self.control_dt
         x = np.concatenate((s, self._r))
         if self._x_last is None:
-            self.ds = np.zeros(N_FEATURES)
+            self.ds = np.zeros(self.n_features)
         else:
             a, dt = self._alpha, self.control_dt
             self.ds = s - self._s_prev
@@ -432,7 +456,7 @@ class ShapeServoController:
             self._d2 = self._d2 + a * ((self._d1 - self._d1_last) / dt - self._d2)
         self._x_last = x
         self._s_prev = s
-        p = N_FEATURES
+        p = self.n_features
         self.sdot, self.u_f = self._d1[:p], self._d1[p:]
         self.sddot, self.udot = self._d2[:p], self._d2[p:]
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.controllers.base import damped_pinv_solve
+from baselines.controllers.base import damped_pinv_solve, env_feature_dim
 from shapeservo_gym.actions import velocity_to_action
 from shapeservo_gym.tasks import project_to_closure
 from shapeservo_gym.validation import check_int, check_real
@@ -45,6 +45,7 @@ class _Oracle:
     def __init__(self, env: Any) -> None:
         self.env = env
         base = env.unwrapped
+        self.n_features = env_feature_dim(env)  #: the env's feature dimension n (the Jacobian is n x 6)
         self.control_dt = float(base.control_dt)
         self.velocity_limits = np.asarray(base.velocity_limits, dtype=np.float64)
         self.reset()
@@ -66,6 +67,10 @@ class _Oracle:
             self.reset()
         s = np.asarray(observation["achieved_goal"], dtype=np.float64).reshape(-1)
         s_d = np.asarray(observation["desired_goal"], dtype=np.float64).reshape(-1)
+        if s.shape != (self.n_features,) or s_d.shape != (self.n_features,):
+            raise ValueError(
+                f"observation goals must have {self.n_features} components (the env's), got {s.shape} and {s_d.shape}"
+            )
         u = _saturate(self._velocity(s - s_d), self.velocity_limits)
         self.step_count += 1
         action = velocity_to_action(u, self.velocity_limits)

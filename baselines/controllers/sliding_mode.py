@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from baselines.controllers.base import N_FEATURES, ShapeServoController, as_gain_matrix
-from shapeservo_gym.validation import check_real
+from shapeservo_gym.validation import check_int, check_real
 
 __all__ = ["FTSMC", "LSMC"]
 
@@ -83,11 +83,12 @@ class _AdaptiveSlidingMode(ShapeServoController):
 
     def _reset_law(self) -> None:
         self.beta_hat = self.beta0
-        self.e2 = np.zeros(N_FEATURES)
-        self.e2dot = np.zeros(N_FEATURES)
-        self.e2ddot = np.zeros(N_FEATURES)
-        self.sigma1 = np.zeros(N_FEATURES)
-        self.sigma2 = np.zeros(N_FEATURES)
+        p = self.n_features
+        self.e2 = np.zeros(p)
+        self.e2dot = np.zeros(p)
+        self.e2ddot = np.zeros(p)
+        self.sigma1 = np.zeros(p)
+        self.sigma2 = np.zeros(p)
         self._e2_last: np.ndarray | None = None
         self._J_scale = 0.0
 
@@ -156,7 +157,7 @@ class LSMC(_AdaptiveSlidingMode):
     ``J`` law corrects ``e2`` at 1/s (``-K2^{-1} varpi = e2 + K2^{-1}(e2dot + e2ddot)``).
 
     Args:
-        k1: ``K1`` (1/s): a scalar, a (10,) diagonal or a (10, 10) SPD matrix; default 10.
+        k1: ``K1`` (1/s): a scalar, an (n,) diagonal or an (n, n) SPD matrix; default 10.
         k2: ``K2`` (1/s), like ``k1``; default 10.
         chi: ``chi`` (m^2/s^2), > 0; default 1e-3.
         gamma: ``gamma`` (1/s), > 0; default 1.
@@ -189,8 +190,9 @@ class LSMC(_AdaptiveSlidingMode):
         max_jacobian_step: float = 0.05,
         **kwargs: Any,
     ) -> None:
-        self.K1 = as_gain_matrix(k1, N_FEATURES, "k1")
-        self.K2 = as_gain_matrix(k2, N_FEATURES, "k2")
+        n = check_int(kwargs.get("n_features", N_FEATURES), "n_features", low=1)
+        self.K1 = as_gain_matrix(k1, n, "k1")
+        self.K2 = as_gain_matrix(k2, n, "k2")
         self._K1_inv = np.linalg.inv(self.K1)
         self._K2_inv = np.linalg.inv(self.K2)
         super().__init__(

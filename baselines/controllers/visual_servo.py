@@ -95,7 +95,7 @@ class RLS(_VisualServo):
         super().__init__(gain=gain, **kwargs)
 
     def _make_estimator(self) -> RLSEstimator:
-        return RLSEstimator(N_FEATURES, N_INPUTS, **self._est_kwargs)
+        return RLSEstimator(self.n_features, N_INPUTS, **self._est_kwargs)
 
 
 class LKF(_VisualServo):
@@ -146,7 +146,7 @@ class LKF(_VisualServo):
         super().__init__(gain=gain, **kwargs)
 
     def _make_estimator(self) -> KalmanEstimator:
-        return KalmanEstimator(N_FEATURES, N_INPUTS, **self._est_kwargs)
+        return KalmanEstimator(self.n_features, N_INPUTS, **self._est_kwargs)
 
     def _covariance_scale(self) -> float:
         return self.estimator.measurement_noise

@@ -1,4 +1,4 @@
-"""Scene -> contour (px) -> 10-D features: the camera model of the environment.
+"""Scene -> contour (px) -> features: the camera model of the environment.
 
 ``contour_source="image"`` (default) rasterises the object's outline into a binary mask at the camera
 resolution and extracts its contour with ``cv2.findContours`` (SPEC section 4); ``"geometric"``
@@ -6,23 +6,27 @@ resamples the exact outline polygon (the noise-free reference). Optional camera 
 object image by a Gaussian sub-pixel offset before rasterisation, adds independent Gaussian noise to each
 contour point, and drops frames (the previous contour is returned again).
 
-``features`` picks the feature set (:data:`FEATURE_SETS`): ``"moments"`` (default) the paper's 10 contour-moment
-features, ``"moments_reflection"`` the same with s7 the signed, reflection-aware phi_7 feature
-(``contour_features(..., variant="reflection_aware")``), so that a shape and its mirror image differ.
+``features`` picks the feature set by its name in the registry :data:`FEATURE_SETS`
+(:mod:`shapeservo_gym.feature_sets`: ``"moments"``, the paper's 10 contour-moment features, by default;
+``"moments_reflection"``, ``"fourier"``, ``"points"``), with ``feature_params`` for its parameters, or takes a
+built :class:`~shapeservo_gym.feature_sets.FeatureSet`.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from shapeservo_gym.config import CameraConfig, CameraNoiseConfig
-from shapeservo_gym.features import DegenerateContourError, contour_features
+from shapeservo_gym.feature_sets import FEATURE_SETS, FeatureSet, check_feature_set, make_feature_set
+from shapeservo_gym.features import DegenerateContourError
 from shapeservo_gym.validation import check_choice, check_int, real_array
 from shapeservo_gym.vision import Camera, geometric_contour, image_contour
 
+__all__ = ["CONTOUR_SOURCES", "FEATURE_SETS", "ContourObserver", "feature_noise_floor", "subpixel_grid"]
+
 CONTOUR_SOURCES = ("image", "geometric")
-#: Feature sets (``ShapeServoEnv(features=...)``) -> the :func:`contour_features` variant they compute.
-FEATURE_SETS: dict[str, str] = {"moments": "paper", "moments_reflection": "reflection_aware"}
 
 
 class ContourObserver:
@@ -34,7 +38,9 @@ class ContourObserver:
         n_points: points of the resampled contour (an int >= 3; the env's ``n_contour_points``, whose name
             the messages use).
         noise: camera noise (:class:`~shapeservo_gym.config.CameraNoiseConfig`); None for none.
-        features: the feature set, one of :data:`FEATURE_SETS`.
+        features: the feature set: a name in :data:`FEATURE_SETS` or a built
+            :class:`~shapeservo_gym.feature_sets.FeatureSet` (then ``feature_params`` must be None).
+        feature_params: the named feature set's parameters (a dict) or None for its defaults.
 
     Raises:
         TypeError: an argument of the wrong type.
@@ -47,17 +53,25 @@ class ContourObserver:
         contour_source: str = "image",
         n_points: int = 300,
         noise: CameraNoiseConfig | None = None,
-        features: str = "moments",
+        features: str | FeatureSet = "moments",
+        feature_params: dict[str, Any] | None = None,
     ) -> None:
         self.contour_source = check_choice(contour_source, "contour_source", CONTOUR_SOURCES)
-        self.features = check_choice(features, "features", FEATURE_SETS)
+        if isinstance(features, str) or not isinstance(features, FeatureSet):
+            feature_set = make_feature_set(features, feature_params)
+        elif feature_params is not None:
+            raise TypeError("feature_params must be None when features is a built FeatureSet")
+        else:
+            feature_set = check_feature_set(features, "features")
+        #: the feature set (a :class:`~shapeservo_gym.feature_sets.FeatureSet`) and its name
+        self.feature_set: FeatureSet = feature_set
+        self.features: str = feature_set.name
         self.n_points = check_int(n_points, "n_contour_points", low=3)
         self.camera = Camera(camera_config)
         self.image_size = camera_config.image_size
         if noise is not None and not isinstance(noise, CameraNoiseConfig):
             raise TypeError(f"noise must be a CameraNoiseConfig or None, got {type(noise).__name__}")
         self.noise = noise if noise is not None else CameraNoiseConfig()
-        self._variant = FEATURE_SETS[features]
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
 
     def reset(self) -> None:
@@ -73,7 +87,7 @@ class ContourObserver:
     def observe(
         self, outline_world: np.ndarray, rng: np.random.Generator | None = None
     ) -> tuple[np.ndarray, np.ndarray] | None:
-        """``(contour (n, 2) px, features (10,))``, or None when the object is not fully in view.
+        """``(contour (n, 2) px, features (dim,))``, or None when the object is not fully in view.
 
         ``rng`` drives the camera noise; without it (or with noise off) the observation is exact.
         """
@@ -95,7 +109,7 @@ class ContourObserver:
         if noisy and self.noise.pixel_jitter > 0.0:
             contour = contour + rng.normal(0.0, self.noise.pixel_jitter, size=contour.shape)
         try:
-            features = contour_features(contour, image_size=self.image_size, variant=self._variant)
+            features = self.feature_set(contour, self.image_size)
         except DegenerateContourError:
             return None
         self._previous = (contour, features)

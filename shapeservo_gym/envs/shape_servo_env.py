@@ -19,18 +19,20 @@ from shapeservo_gym.actions import (
     velocity_to_action,
 )
 from shapeservo_gym.config import CameraConfig, CameraNoiseConfig, GripperConfig, SceneConfig
-from shapeservo_gym.envs.observation import FEATURE_SETS, ContourObserver
+from shapeservo_gym.envs.observation import ContourObserver
 from shapeservo_gym.envs.task import ShapeServoTask
+from shapeservo_gym.feature_sets import FeatureSet, MomentFeatures, make_feature_set
 from shapeservo_gym.metrics import contour_distance
 from shapeservo_gym.presets import make_preset
 from shapeservo_gym.sim import Scene
 from shapeservo_gym.tasks import GOAL_DIFFICULTIES, Goal, GoalConfig
 from shapeservo_gym.validation import check_bool, check_choice, check_int, check_real, real_array
 
+#: Dimension and bounds of the default feature set (the paper's 10 moments): s1..s9 in [-1, 1], s10 in
+#: [-0.5, 0.5]. The env's own come from its feature set (``env.feature_set.dim``, ``.low``, ``.high``).
 N_FEATURES = 10
-#: Lower / upper bounds of the 10-D feature vector: s1..s9 in [-1, 1], s10 in [-0.5, 0.5].
-FEATURE_LOW = np.array([-1.0] * 9 + [-0.5], dtype=np.float32)
-FEATURE_HIGH = np.array([1.0] * 9 + [0.5], dtype=np.float32)
+FEATURE_LOW = MomentFeatures().low
+FEATURE_HIGH = MomentFeatures().high
 
 
 def _config(value: Any, kind: type, name: str) -> Any:
@@ -42,29 +44,30 @@ def _config(value: Any, kind: type, name: str) -> Any:
     return value
 
 
-def _observation_space() -> spaces.Dict:
-    """Features (10) + normalised gripper poses (6), and the achieved / desired goals (10 each); float32."""
+def _observation_space(feature_set: FeatureSet) -> spaces.Dict:
+    """Features (dim) + normalised gripper poses (6), and the achieved / desired goals (dim each); float32."""
+    low, high = feature_set.low, feature_set.high
     pose_low, pose_high = -np.ones(6, dtype=np.float32), np.ones(6, dtype=np.float32)
     return spaces.Dict(
         {
             "observation": spaces.Box(
-                np.concatenate([FEATURE_LOW, pose_low]), np.concatenate([FEATURE_HIGH, pose_high]), dtype=np.float32
+                np.concatenate([low, pose_low]), np.concatenate([high, pose_high]), dtype=np.float32
             ),
-            "achieved_goal": spaces.Box(FEATURE_LOW, FEATURE_HIGH, dtype=np.float32),
-            "desired_goal": spaces.Box(FEATURE_LOW, FEATURE_HIGH, dtype=np.float32),
+            "achieved_goal": spaces.Box(low, high, dtype=np.float32),
+            "desired_goal": spaces.Box(low, high, dtype=np.float32),
         }
     )
 
 
 class ShapeServoEnv(gym.Env):
-    r"""Dual-gripper shape servoing of a composite rigid-deformable object from contour moments.
+    r"""Dual-gripper shape servoing of a composite rigid-deformable object from contour features.
 
     ## Description
     Two kinematic grippers hold the two ends of an object lying on a table (Pymunk 2-D physics, top
     view). A fixed camera (640 x 480 px over 0.8 m x 0.6 m) sees the object; its contour, resampled to
-    300 points, is compressed into the 10 contour-moment features ``s`` of Qi et al. (Algorithm 1). The
-    task is to move the grippers until ``s`` matches the goal ``s_d``, the features of a reachable
-    target shape.
+    300 points, is compressed into the 10 contour-moment features ``s`` of Qi et al. (Algorithm 1), or
+    another feature set (``features=``). The task is to move the grippers until ``s`` matches the goal
+    ``s_d``, the features of a reachable target shape.
 
     ## Action Space
     ``Box(-1, 1, (6,), float32)``: ``[vx1, vy1, w1, vx2, vy2, w2]`` scaled by the limits
@@ -73,18 +76,24 @@ class ShapeServoEnv(gym.Env):
     ``action_to_velocity`` / ``velocity_to_action`` convert both ways.
 
     ## Observation Space
-    A ``Dict`` accepted by stable-baselines3's ``HerReplayBuffer`` (all float32):
+    A ``Dict`` accepted by stable-baselines3's ``HerReplayBuffer`` (all float32), over the feature set's
+    ``dim`` features (``features=``, :mod:`shapeservo_gym.feature_sets`; the paper's 10 by default):
 
     | key / index | meaning | min | max |
     |---|---|---|---|
     | ``observation[0:7]`` | s1..s7, normalised log Hu invariants | -1 | 1 |
     | ``observation[7:9]`` | s8, s9, normalised contour centroid (u, v) | -1 | 1 |
     | ``observation[9]`` | s10, principal angle / pi | -0.5 | 0.5 |
-    | ``observation[10:12]`` | gripper 1 position, ``2 x / width_m - 1``, ``2 y / height_m - 1`` | -1 | 1 |
-    | ``observation[12]`` | gripper 1 angle / pi (wrapped) | -1 | 1 |
-    | ``observation[13:16]`` | the same for gripper 2 | -1 | 1 |
-    | ``achieved_goal`` | s (10) | as above | as above |
-    | ``desired_goal`` | s_d (10) | as above | as above |
+    | ``observation[dim:dim+2]`` | gripper 1 position, ``2 x / width_m - 1``, ``2 y / height_m - 1`` | -1 | 1 |
+    | ``observation[dim+2]`` | gripper 1 angle / pi (wrapped) | -1 | 1 |
+    | ``observation[dim+3:dim+6]`` | the same for gripper 2 | -1 | 1 |
+    | ``achieved_goal`` | s (dim) | as above | as above |
+    | ``desired_goal`` | s_d (dim) | as above | as above |
+
+    The first three rows are the default set's; another set has its own components and bounds
+    (``env.feature_set.labels``, ``.low``, ``.high``): ``"fourier"`` 4 H + 1 (normalised elliptic Fourier
+    descriptors, size, centroid, axis angle), ``"points"`` 2 n (the contour's points in [-1, 1]). Features are
+    clipped to the bounds.
 
     ## Rewards
     ``"dense"`` (default): ``-||s - s_d||``. ``"sparse"``: 0 on success, -1 otherwise.
@@ -117,17 +126,21 @@ class ShapeServoEnv(gym.Env):
     ## Arguments
     ``object_name`` (one of :data:`shapeservo_gym.OBJECT_NAMES`), ``render_mode`` (``"rgb_array"``,
     ``"human"``), ``contour_source`` (``"image"``, ``"geometric"``), ``reward_type``,
-    ``success_tolerance`` (default 0.03), ``n_contour_points`` (300), ``goal_difficulty``
+    ``success_tolerance`` (default None: the feature set's, 0.03 for the paper's), ``n_contour_points`` (300),
+    ``goal_difficulty``
     (``"default"``, ``"hard"``) or ``goal_config`` (a :class:`GoalConfig`), ``camera_noise``
     (:class:`CameraNoiseConfig`), ``scene_config``, ``gripper_config``, ``camera_config``,
     ``object_overrides`` (dict of preset fields), ``start_offset`` (m), ``start_rotation`` (rad),
     ``start_deformation`` (bool), ``terminate_on_success`` (bool, default True), ``features`` (the
-    feature set, :data:`shapeservo_gym.envs.observation.FEATURE_SETS`): ``"moments"`` (default, the
-    paper's 10 features) or ``"moments_reflection"`` (the same, but s7 is the signed, reflection-aware
+    feature set, a name in :data:`shapeservo_gym.feature_sets.FEATURE_SETS`): ``"moments"`` (default, the
+    paper's 10 features), ``"moments_reflection"`` (the same, but s7 is the signed, reflection-aware
     phi_7 feature of :func:`shapeservo_gym.features.reflection_feature`, still in [-1, 1], so that a goal
-    and its mirror image about its principal axis differ; goal, noise-floor test of goal sampling,
-    observation, reward and :meth:`deformation_jacobian` all use it). Unknown keyword
-    arguments raise ``TypeError``.
+    and its mirror image about its principal axis differ), ``"fourier"`` (normalised elliptic Fourier
+    descriptors plus size and pose) or ``"points"`` (the resampled contour), and ``feature_params`` (a dict
+    of its parameters, e.g. ``{"harmonics": 10}`` or ``{"n_points": 64}``; an unknown one raises
+    ``TypeError``). The goal, the noise-floor test of goal sampling, the observation, the reward, the default
+    ``success_tolerance``, the goal thresholds left None in the ``GoalConfig`` and :meth:`deformation_jacobian`
+    all follow the feature set. Unknown keyword arguments raise ``TypeError``.
 
     ## Version History
     * v1: starts and goals are recorded **at rest**: after each drive the scene is held still until every
@@ -139,7 +152,10 @@ class ShapeServoEnv(gym.Env):
       in v0. The step ``info`` is leaner: ``goal_features`` and ``goal_contour`` come with the reset info
       only, and ``contour_distance`` is a method (:meth:`contour_distance`) instead of a per-step key. New
       option ``features="moments_reflection"`` (the default ``"moments"`` is v0's). The env pickles and
-      deep-copies mid-episode (the copy continues bit for bit; v0 raised ``TypeError``).
+      deep-copies mid-episode (the copy continues bit for bit; v0 raised ``TypeError``). Later, without a
+      version bump (the default env's episodes are unchanged bit for bit): feature sets ``"fourier"`` and
+      ``"points"`` and ``feature_params``; ``success_tolerance`` and the goal thresholds default to the
+      feature set's.
     * v0: initial release.
 
     Example:
@@ -165,8 +181,9 @@ class ShapeServoEnv(gym.Env):
         render_mode: str | None = None,
         contour_source: str = "image",
         features: str = "moments",
+        feature_params: dict[str, Any] | None = None,
         reward_type: str = "dense",
-        success_tolerance: float = 0.03,
+        success_tolerance: float | None = None,
         n_contour_points: int = 300,
         goal_difficulty: str = "default",
         goal_config: GoalConfig | None = None,
@@ -184,7 +201,10 @@ class ShapeServoEnv(gym.Env):
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
-        self.features = check_choice(features, "features", tuple(FEATURE_SETS))  #: the feature set's name
+        #: the feature set (:mod:`shapeservo_gym.feature_sets`) and its name
+        self.feature_set: FeatureSet = make_feature_set(features, feature_params)
+        self.features: str = self.feature_set.name
+        self.feature_params: dict[str, Any] = dict(self.feature_set.params)
         difficulty = GOAL_DIFFICULTIES[check_choice(goal_difficulty, "goal_difficulty", tuple(GOAL_DIFFICULTIES))]
         goal_config = difficulty if goal_config is None else _config(goal_config, GoalConfig, "goal_config")
         self.start_offset = check_real(start_offset, "start_offset", low=0.0)
@@ -199,10 +219,13 @@ class ShapeServoEnv(gym.Env):
         if camera_noise is not None:
             _config(camera_noise, CameraNoiseConfig, "camera_noise")
 
-        self.observer = ContourObserver(self.camera_config, contour_source, n_contour_points, camera_noise, features)
+        fs = self.feature_set
+        self.observer = ContourObserver(self.camera_config, contour_source, n_contour_points, camera_noise, fs)
         self.velocity_limits = velocity_limits(self.gripper_config)
-        floor_observer = ContourObserver(self.camera_config, "image", n_contour_points, features=features)
+        floor_observer = ContourObserver(self.camera_config, "image", n_contour_points, features=fs)
         rigid = bool(getattr(self.preset, "rigid", False))
+        if success_tolerance is None:
+            success_tolerance = fs.success_tolerance
         self.task = ShapeServoTask(
             goal_config, self.observer, floor_observer, self.velocity_limits, rigid,
             success_tolerance, reward_type, terminate_on_success,
@@ -211,7 +234,7 @@ class ShapeServoEnv(gym.Env):
         self._pose_scale = np.array([2.0 / cam.width_m, 2.0 / cam.height_m, 1.0 / np.pi])
         self._pose_offset = np.array([-1.0, -1.0, 0.0])
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
-        self.observation_space = _observation_space()
+        self.observation_space = _observation_space(fs)
         self.scene: Scene | None = None
         self._contour: np.ndarray | None = None
         self._features: np.ndarray | None = None
@@ -313,7 +336,7 @@ class ShapeServoEnv(gym.Env):
         if observed is None:
             raise RuntimeError("the start configuration is not in view; reduce start_offset")
         self.task.reset_goal(scene, rng, observed[1], self._poses_option(options, "goal_gripper_poses"))
-        self._goal_obs = np.clip(self.goal.features, FEATURE_LOW, FEATURE_HIGH).astype(np.float32)
+        self._goal_obs = self._clip_features(self.goal.features)
         self._contour, self._features = self._observe(scene)
         if self.render_mode == "human":
             self.render()
@@ -391,7 +414,7 @@ class ShapeServoEnv(gym.Env):
         method: str = "dynamic",
         settle_steps: int | None = None,
     ) -> np.ndarray:
-        r"""The true 10 x 6 deformation Jacobian ``ds/du`` (per m/s, per rad/s) by central differences.
+        r"""The true n x 6 deformation Jacobian ``ds/du`` (per m/s, per rad/s) by central differences.
 
         For each velocity axis j, two copies of the scene (:meth:`Scene.copy`) are driven ``steps``
         control periods at ``+delta * limit_j`` and ``-delta * limit_j`` on that axis (all other axes zero)
@@ -423,8 +446,9 @@ class ShapeServoEnv(gym.Env):
                 ``"dynamic"``.
 
         Returns:
-            The (10, 6) Jacobian, float64. It costs 12 scene copies and ``12 (steps + settle_steps)``
-            control steps; the env (its scene, observation and random generators) is untouched.
+            The (n, 6) Jacobian, float64, n the feature set's ``dim``. It costs 12 scene copies and
+            ``12 (steps + settle_steps)`` control steps; the env (its scene, observation and random generators)
+            is untouched.
 
         Raises:
             TypeError, ValueError: a bad argument (named in the message).
@@ -447,8 +471,10 @@ class ShapeServoEnv(gym.Env):
         """
         scene = self._require_scene()
         steps, settle = self._check_jacobian_args(delta, steps, source, method, settle_steps)
-        observer = ContourObserver(self.camera_config, source, self.observer.n_points, features=self.features)
-        jac = np.zeros((N_FEATURES, ACTION_DIM))
+        # the env's feature set; one named otherwise by assigning ``features`` (with its default parameters)
+        fs = self.feature_set if self.features == self.feature_set.name else make_feature_set(self.features)
+        observer = ContourObserver(self.camera_config, source, self.observer.n_points, features=fs)
+        jac = np.zeros((fs.dim, ACTION_DIM))
         for j in range(ACTION_DIM):
             speed = delta * self.velocity_limits[j]
             plus, minus = (self._probe(scene, observer, j, sign * speed, steps, settle) for sign in (1.0, -1.0))
@@ -501,7 +527,7 @@ class ShapeServoEnv(gym.Env):
         scene = self._require_scene()
         scene.set_state(state["scene"])
         self.task.goal = Goal(*(np.array(x) for x in state["goal"]))
-        self._goal_obs = np.clip(self.goal.features, FEATURE_LOW, FEATURE_HIGH).astype(np.float32)
+        self._goal_obs = self._clip_features(self.goal.features)
         self._contour = np.array(state["contour"])
         self._features = np.array(state["features"])
         self._velocity = np.array(state["velocity"])
@@ -533,6 +559,10 @@ class ShapeServoEnv(gym.Env):
     def _observe(self, scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
         return self.observer.observe(scene.outline(), self.np_random)
 
+    def _clip_features(self, features: np.ndarray) -> np.ndarray:
+        """Features clipped to the feature set's bounds, as float32 (the goal's observation)."""
+        return np.clip(features, self.feature_set.low, self.feature_set.high).astype(np.float32)
+
     def _normalised_poses(self, poses: np.ndarray) -> np.ndarray:
         """``[2x/W - 1, 2y/H - 1, wrap(theta)/pi]`` per gripper, (6,)."""
         out = (poses * self._pose_scale + self._pose_offset).reshape(6)
@@ -541,13 +571,15 @@ class ShapeServoEnv(gym.Env):
 
     def _obs(self, poses: np.ndarray) -> dict[str, np.ndarray]:
         """The Dict observation; ``poses`` are the current gripper poses (read once per step, not kept)."""
-        obs = np.empty(N_FEATURES + ACTION_DIM, dtype=np.float32)
+        fs = self.feature_set
+        n = fs.dim
+        obs = np.empty(n + ACTION_DIM, dtype=np.float32)
         # np.clip in float64, then cast (written as maximum/minimum: np.clip's dispatch costs ~5 us a call)
-        np.minimum(np.maximum(self._features, FEATURE_LOW), FEATURE_HIGH, out=obs[:N_FEATURES], casting="same_kind")
-        np.minimum(np.maximum(self._normalised_poses(poses), -1.0), 1.0, out=obs[N_FEATURES:], casting="same_kind")
+        np.minimum(np.maximum(self._features, fs.low), fs.high, out=obs[:n], casting="same_kind")
+        np.minimum(np.maximum(self._normalised_poses(poses), -1.0), 1.0, out=obs[n:], casting="same_kind")
         return {
             "observation": obs,
-            "achieved_goal": obs[:N_FEATURES].copy(),
+            "achieved_goal": obs[:n].copy(),
             "desired_goal": self._goal_obs.copy(),
         }
 

@@ -35,7 +35,9 @@ class ShapeServoTask:
     """Goals, success, reward and termination of shape servoing, vectorised as Gymnasium-Robotics expects.
 
     Args:
-        config: how starts and goals are drawn (:class:`~shapeservo_gym.tasks.GoalConfig`).
+        config: how starts and goals are drawn (:class:`~shapeservo_gym.tasks.GoalConfig`); its feature-space
+            thresholds left None are filled in from the observer's feature set (``task.config`` holds the result;
+            the default set's for an observer without one).
         observer: the env's observer; starts and goals are observed through it without camera noise.
         floor_observer: an image-path observer for the noise-floor test of candidate goals.
         velocity_limits: the (6,) gripper velocity limits (SI) the goal drives respect.
@@ -62,7 +64,7 @@ class ShapeServoTask:
         self.reward_type = check_choice(reward_type, "reward_type", REWARD_TYPES)
         self.tolerance = tolerance
         self.terminate_on_success = terminate_on_success
-        self.config = config
+        self.config = config.for_feature_set(getattr(observer, "feature_set", None))
         self.observer = observer
         self.floor_observer = floor_observer
         self.velocity_limits = np.asarray(velocity_limits, dtype=np.float64)

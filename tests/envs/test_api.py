@@ -121,7 +121,7 @@ def test_unknown_kwarg_raises_type_error():
         ({"goal_difficulty": "insane"}, "goal_difficulty"),
         ({"render_mode": "ansi"}, "render_mode"),
         ({"start_offset": -0.1}, "start_offset"),
-        ({"features": "fourier"}, "features.*moments.*moments_reflection"),
+        ({"features": "sift"}, "features.*moments.*moments_reflection.*fourier.*points"),
         ({"features": "moment"}, "did you mean 'moments'"),
         ({"start_rotation": float("inf")}, "start_rotation"),
     ],
