@@ -107,11 +107,16 @@ GOAL_DIFFICULTIES: dict[str, GoalConfig] = {
 
 @dataclass(frozen=True)
 class Goal:
-    """A settled target: gripper poses (2, 3) SI, the contour (N, 2) px and its features (dim,)."""
+    """A settled target: gripper poses (2, 3) SI, the contour (N, 2) px and its features (dim,).
+
+    ``outline`` is the settled object's exact outline polygon (M, 2), world m (what the goal image of
+    ``obs_mode="pixels"`` is rendered from), or None where it is not known.
+    """
 
     gripper_poses: np.ndarray
     contour: np.ndarray
     features: np.ndarray
+    outline: np.ndarray | None = None
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -246,7 +251,9 @@ def sample_goal(
         if observed is None:
             continue
         contour, features = observed
-        goal = Goal(gripper_poses=candidate.gripper_poses(), contour=contour, features=features)
+        goal = Goal(
+            gripper_poses=candidate.gripper_poses(), contour=contour, features=features, outline=candidate.outline()
+        )
         distance = np.inf if start_features is None else float(np.linalg.norm(features - start_features))
         floor = 0.0 if noise_floor is None else noise_floor(candidate)
         too_close = config.min_feature_distance * used

@@ -4,7 +4,9 @@
 resolution and extracts its contour with ``cv2.findContours`` (SPEC section 4); ``"geometric"``
 resamples the exact outline polygon (the noise-free reference). Optional camera noise shifts the whole
 object image by a Gaussian sub-pixel offset before rasterisation, adds independent Gaussian noise to each
-contour point, and drops frames (the previous contour is returned again).
+contour point, and drops frames (the previous contour is returned again). The last frame's shift and whether
+it was dropped are kept (``last_shift_px``, ``last_dropped``), so that the env's pixel observation shows the same
+frame.
 
 ``features`` picks the feature set by its name in the registry :data:`FEATURE_SETS`
 (:mod:`shapeservo_gym.feature_sets`: ``"moments"``, the paper's 10 contour-moment features, by default;
@@ -24,9 +26,12 @@ from shapeservo_gym.features import DegenerateContourError
 from shapeservo_gym.validation import check_choice, check_int, real_array
 from shapeservo_gym.vision import Camera, geometric_contour, image_contour
 
-__all__ = ["CONTOUR_SOURCES", "FEATURE_SETS", "ContourObserver", "feature_noise_floor", "subpixel_grid"]
+__all__ = ["CONTOUR_SOURCES", "FEATURE_SETS", "OBS_MODES", "ContourObserver", "feature_noise_floor", "subpixel_grid"]
 
 CONTOUR_SOURCES = ("image", "geometric")
+#: What the env's observation holds (``ShapeServoEnv(obs_mode=...)``): the features (default), a uint8 image of
+#: the object (:mod:`shapeservo_gym.vision.pixels`) in their place, or both; the goal keys are features in all.
+OBS_MODES = ("features", "pixels", "features+pixels")
 
 
 class ContourObserver:
@@ -73,6 +78,10 @@ class ContourObserver:
             raise TypeError(f"noise must be a CameraNoiseConfig or None, got {type(noise).__name__}")
         self.noise = noise if noise is not None else CameraNoiseConfig()
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        #: the last :meth:`observe` call's frame: whether it was dropped (the previous one returned again) and
+        #: the image-plane jitter (px, (2,)) shifted into it (None without jitter); read by the pixel observation
+        self.last_dropped: bool = False
+        self.last_shift_px: np.ndarray | None = None
 
     def reset(self) -> None:
         """Forget the previous frame (used for dropped frames)."""
@@ -94,10 +103,12 @@ class ContourObserver:
         outline_px = self.camera.world_to_pixel(outline_world)
         noisy = rng is not None and self.noise.enabled
         dropped = noisy and self._previous is not None and rng.random() < self.noise.drop_probability
+        self.last_dropped, self.last_shift_px = dropped, None
         if dropped:
             return self._previous
         if noisy and self.noise.pixel_jitter > 0.0:
-            outline_px = outline_px + rng.normal(0.0, self.noise.pixel_jitter, size=2)
+            self.last_shift_px = shift = rng.normal(0.0, self.noise.pixel_jitter, size=2)
+            outline_px = outline_px + shift
         if not self.in_view(outline_px):
             return None
         if self.contour_source == "image":

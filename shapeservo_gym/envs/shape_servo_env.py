@@ -19,7 +19,7 @@ from shapeservo_gym.actions import (
     velocity_to_action,
 )
 from shapeservo_gym.config import CameraConfig, CameraNoiseConfig, GripperConfig, SceneConfig
-from shapeservo_gym.envs.observation import ContourObserver
+from shapeservo_gym.envs.observation import OBS_MODES, ContourObserver
 from shapeservo_gym.envs.task import ShapeServoTask
 from shapeservo_gym.feature_sets import FeatureSet, MomentFeatures, make_feature_set
 from shapeservo_gym.metrics import contour_distance
@@ -27,6 +27,7 @@ from shapeservo_gym.presets import make_preset
 from shapeservo_gym.sim import Scene
 from shapeservo_gym.tasks import GOAL_DIFFICULTIES, Goal, GoalConfig
 from shapeservo_gym.validation import check_bool, check_choice, check_int, check_real, real_array
+from shapeservo_gym.vision.pixels import DEFAULT_PIXEL_SIZE, PixelRenderer
 
 #: Dimension and bounds of the default feature set (the paper's 10 moments): s1..s9 in [-1, 1], s10 in
 #: [-0.5, 0.5]. The env's own come from its feature set (``env.feature_set.dim``, ``.low``, ``.high``).
@@ -44,19 +45,44 @@ def _config(value: Any, kind: type, name: str) -> Any:
     return value
 
 
-def _observation_space(feature_set: FeatureSet) -> spaces.Dict:
-    """Features (dim) + normalised gripper poses (6), and the achieved / desired goals (dim each); float32."""
+def _observation_space(
+    feature_set: FeatureSet, obs_mode: str = "features", pixels: PixelRenderer | None = None
+) -> spaces.Dict:
+    """Features (dim) + normalised gripper poses (6), and the achieved / desired goals (dim each); float32.
+
+    ``obs_mode="pixels"``: the image (``pixels.shape``, uint8) instead of the features + poses vector;
+    ``"features+pixels"``: both.
+    """
     low, high = feature_set.low, feature_set.high
     pose_low, pose_high = -np.ones(6, dtype=np.float32), np.ones(6, dtype=np.float32)
-    return spaces.Dict(
-        {
-            "observation": spaces.Box(
-                np.concatenate([low, pose_low]), np.concatenate([high, pose_high]), dtype=np.float32
-            ),
-            "achieved_goal": spaces.Box(low, high, dtype=np.float32),
-            "desired_goal": spaces.Box(low, high, dtype=np.float32),
-        }
-    )
+    keys = {
+        "observation": spaces.Box(np.concatenate([low, pose_low]), np.concatenate([high, pose_high]), dtype=np.float32),
+        "achieved_goal": spaces.Box(low, high, dtype=np.float32),
+        "desired_goal": spaces.Box(low, high, dtype=np.float32),
+    }
+    if obs_mode != "features":
+        keys["pixels"] = spaces.Box(0, 255, shape=pixels.shape, dtype=np.uint8)
+        if obs_mode == "pixels":
+            del keys["observation"]
+    return spaces.Dict(keys)
+
+
+def _pixel_options(obs_mode: str, size: Any, channels: Any, antialias: Any) -> dict[str, Any] | None:
+    """The :class:`PixelRenderer` arguments of a pixel mode (defaults filled in); None for ``"features"``."""
+    given = {"pixel_size": size, "pixel_channels": channels, "pixel_antialias": antialias}
+    if obs_mode == "features":
+        named = [name for name, value in given.items() if value is not None]
+        if named:
+            raise ValueError(
+                f"{named[0]} applies to obs_mode 'pixels' or 'features+pixels' only, got {given[named[0]]!r} "
+                "with obs_mode='features'"
+            )
+        return None
+    return {
+        "size": DEFAULT_PIXEL_SIZE if size is None else size,
+        "channels": 3 if channels is None else channels,
+        "antialias": True if antialias is None else antialias,
+    }
 
 
 class ShapeServoEnv(gym.Env):
@@ -95,6 +121,27 @@ class ShapeServoEnv(gym.Env):
     descriptors, size, centroid, axis angle), ``"points"`` 2 n (the contour's points in [-1, 1]). Features are
     clipped to the bounds.
 
+    ``obs_mode`` (:data:`shapeservo_gym.envs.observation.OBS_MODES`) picks what the policy sees:
+
+    | ``obs_mode`` | keys |
+    |---|---|
+    | ``"features"`` (default) | ``observation``, ``achieved_goal``, ``desired_goal`` (the table above) |
+    | ``"pixels"`` | ``pixels``, ``achieved_goal``, ``desired_goal`` |
+    | ``"features+pixels"`` | ``observation``, ``achieved_goal``, ``desired_goal``, ``pixels`` |
+
+    ``pixels`` is ``Box(0, 255, (H, W, C), uint8)``, channel-last as stable-baselines3's ``CnnPolicy`` /
+    ``MultiInputPolicy`` want it: the camera image of the object alone, no contours, gripper markers or target
+    (:mod:`shapeservo_gym.vision.pixels`). It is rendered from the contour pipeline's camera model directly at
+    ``pixel_size = (W, H)`` (default 96 x 96: the camera's whole 0.8 m x 0.6 m view, so the pixels are 8.3 mm
+    wide and 6.25 mm tall), as the coverage of each pixel by the object (anti-aliased, 4 x 4 samples a pixel;
+    ``pixel_antialias=False``: binary, the pixels at least half covered); gray (``pixel_channels=1``: object 255
+    on 0) or RGB (``3``, default: the ``rgb_array`` frame's object colour on its table colour). It shows the frame
+    the features come from: the camera noise's jitter shifts it by the same offset (its per-point contour noise
+    has no image counterpart), a dropped frame repeats the previous image, and after a failure it stays at the
+    last frame, as the features do. The goal keys stay the feature vectors in every mode, so ``compute_reward``
+    and HER work unchanged; the goal image (same size and colours, no noise) is ``info["goal_pixels"]`` in the
+    reset info and :meth:`goal_pixels`. Nothing is rendered in ``"features"`` mode.
+
     ## Rewards
     ``"dense"`` (default): ``-||s - s_d||``. ``"sparse"``: 0 on success, -1 otherwise.
     ``compute_reward(achieved_goal, desired_goal, info)`` is vectorised over a batch.
@@ -112,8 +159,8 @@ class ShapeServoEnv(gym.Env):
     velocity after clipping and the workspace clamp, SI), ``grasp_strain`` (2, m), ``grasp_slip`` (2, bool),
     ``is_success`` (inside the tolerance, no failure), ``failure`` (None or a reason string). The reset
     ``info`` also has ``goal_features`` and ``goal_contour``, constant per episode (also
-    ``env.unwrapped.goal``). The contour distance to the goal is computed on demand:
-    :meth:`contour_distance`.
+    ``env.unwrapped.goal``), and in the pixel modes ``goal_pixels`` (the goal image, :meth:`goal_pixels`). The
+    contour distance to the goal is computed on demand: :meth:`contour_distance`.
 
     ## Episode End
     ``terminated`` on success (``||s - s_d|| <= success_tolerance``; switched off by
@@ -140,7 +187,11 @@ class ShapeServoEnv(gym.Env):
     of its parameters, e.g. ``{"harmonics": 10}`` or ``{"n_points": 64}``; an unknown one raises
     ``TypeError``). The goal, the noise-floor test of goal sampling, the observation, the reward, the default
     ``success_tolerance``, the goal thresholds left None in the ``GoalConfig`` and :meth:`deformation_jacobian`
-    all follow the feature set. Unknown keyword arguments raise ``TypeError``.
+    all follow the feature set. ``obs_mode`` (``"features"``, default; ``"pixels"``; ``"features+pixels"``: see
+    Observation Space) with, for the pixel modes only (a value other than None raises ``ValueError`` with
+    ``"features"``): ``pixel_size`` (``(W, H)`` px, or an int for a square image, each 1..2048; default 96),
+    ``pixel_channels`` (1 or 3, default 3) and ``pixel_antialias`` (bool, default True). Unknown keyword
+    arguments raise ``TypeError``.
 
     ## Version History
     * v1: starts and goals are recorded **at rest**: after each drive the scene is held still until every
@@ -155,7 +206,11 @@ class ShapeServoEnv(gym.Env):
       deep-copies mid-episode (the copy continues bit for bit; v0 raised ``TypeError``). Later, without a
       version bump (the default env's episodes are unchanged bit for bit): feature sets ``"fourier"`` and
       ``"points"`` and ``feature_params``; ``success_tolerance`` and the goal thresholds default to the
-      feature set's.
+      feature set's; ``obs_mode="pixels"`` and ``"features+pixels"`` (a uint8 image of the object) with
+      ``pixel_size``, ``pixel_channels``, ``pixel_antialias``, and the goal image (``goal_pixels``).
+      Fix (no change to any episode without ``CameraNoiseConfig(drop_probability > 0)``): with dropped
+      frames on, the first observation of an episode could "repeat" the last goal candidate the sampler
+      had observed (the start then read as the goal); the camera model now forgets it before the start.
     * v0: initial release.
 
     Example:
@@ -196,6 +251,10 @@ class ShapeServoEnv(gym.Env):
         start_rotation: float = math.radians(15.0),
         start_deformation: bool = True,
         terminate_on_success: bool = True,
+        obs_mode: str = "features",
+        pixel_size: int | tuple[int, int] | None = None,
+        pixel_channels: int | None = None,
+        pixel_antialias: bool | None = None,
     ) -> None:
         self.object_name = check_choice(object_name, "object_name", OBJECT_NAMES)
         if render_mode is not None:
@@ -218,6 +277,12 @@ class ShapeServoEnv(gym.Env):
         self.camera_config = _config(camera_config, CameraConfig, "camera_config")
         if camera_noise is not None:
             _config(camera_noise, CameraNoiseConfig, "camera_noise")
+        self._obs_mode: str = check_choice(obs_mode, "obs_mode", OBS_MODES)
+        pixel_kwargs = _pixel_options(self._obs_mode, pixel_size, pixel_channels, pixel_antialias)
+        #: the renderer of the pixel observation (None in ``"features"`` mode: nothing is rendered)
+        self.pixel_renderer: PixelRenderer | None = (
+            None if pixel_kwargs is None else PixelRenderer(self.camera_config, **pixel_kwargs)
+        )
 
         fs = self.feature_set
         self.observer = ContourObserver(self.camera_config, contour_source, n_contour_points, camera_noise, fs)
@@ -234,8 +299,10 @@ class ShapeServoEnv(gym.Env):
         self._pose_scale = np.array([2.0 / cam.width_m, 2.0 / cam.height_m, 1.0 / np.pi])
         self._pose_offset = np.array([-1.0, -1.0, 0.0])
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
-        self.observation_space = _observation_space(fs)
+        self.observation_space = _observation_space(fs, self.obs_mode, self.pixel_renderer)
         self.scene: Scene | None = None
+        self._frame: np.ndarray | None = None  # the pixel observation (pixel modes)
+        self._goal_frame: np.ndarray | None = None  # the goal image (pixel modes)
         self._contour: np.ndarray | None = None
         self._features: np.ndarray | None = None
         self._velocity = np.zeros(ACTION_DIM)
@@ -247,6 +314,11 @@ class ShapeServoEnv(gym.Env):
     def control_dt(self) -> float:
         """Control period (s): ``substep_dt * substeps``."""
         return self.scene_config.control_dt
+
+    @property
+    def obs_mode(self) -> str:
+        """``"features"`` (default), ``"pixels"`` or ``"features+pixels"`` (fixed at construction)."""
+        return self._obs_mode
 
     @property
     def contour_source(self) -> str:
@@ -273,6 +345,21 @@ class ShapeServoEnv(gym.Env):
     def object_keypoints(self) -> np.ndarray:
         """Ordered world positions (m) of the object's bodies along its length, (n, 2)."""
         return self._require_scene().keypoints()
+
+    def goal_pixels(self) -> np.ndarray:
+        """The goal image: the settled goal shape as the pixel observation shows it (same size, channels).
+
+        For image-goal methods (the goal keys of the observation stay feature vectors). Rendered without camera
+        noise from the goal's outline (:attr:`Goal.outline`), or from the goal contour where the outline is not
+        known; also in the reset ``info`` as ``"goal_pixels"``. A fresh ``(H, W, C)`` uint8 array.
+
+        Raises:
+            RuntimeError: ``obs_mode="features"`` (no pixel observation), or before :meth:`reset`.
+        """
+        if self.pixel_renderer is None:
+            raise RuntimeError("goal_pixels() needs obs_mode='pixels' or 'features+pixels', got 'features'")
+        self._require_scene()
+        return self._goal_frame.copy()
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray | float:
         """Reward for (batches of) achieved / desired goals (:meth:`ShapeServoTask.compute_reward`)."""
@@ -337,6 +424,8 @@ class ShapeServoEnv(gym.Env):
             raise RuntimeError("the start configuration is not in view; reduce start_offset")
         self.task.reset_goal(scene, rng, observed[1], self._poses_option(options, "goal_gripper_poses"))
         self._goal_obs = self._clip_features(self.goal.features)
+        self._frame = None
+        self.observer.reset()  # goal sampling observed candidates: the first frame must not "repeat" one of them
         self._contour, self._features = self._observe(scene)
         if self.render_mode == "human":
             self.render()
@@ -346,6 +435,9 @@ class ShapeServoEnv(gym.Env):
         info = self._info(poses, error, success)
         info["goal_features"] = self.goal.features.copy()  # constant per episode: in the reset info only
         info["goal_contour"] = self.goal.contour.copy()
+        if self.pixel_renderer is not None:
+            self._goal_frame = self._render_goal()
+            info["goal_pixels"] = self._goal_frame.copy()
         return obs, info
 
     def step(self, action: Any):
@@ -513,13 +605,16 @@ class ShapeServoEnv(gym.Env):
     def get_state(self) -> dict[str, Any]:
         """Everything needed to continue the episode exactly: scene state, goal and last observation."""
         scene = self._require_scene()
+        goal = self.goal
+        outline = () if goal.outline is None else (goal.outline.copy(),)
         return {
             "scene": scene.get_state(),
-            "goal": (self.goal.gripper_poses.copy(), self.goal.contour.copy(), self.goal.features.copy()),
+            "goal": (goal.gripper_poses.copy(), goal.contour.copy(), goal.features.copy(), *outline),
             "contour": self._contour.copy(),
             "features": self._features.copy(),
             "velocity": self._velocity.copy(),
             "failure": self._failure,
+            **({} if self._frame is None else {"pixels": self._frame.copy()}),
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -532,6 +627,12 @@ class ShapeServoEnv(gym.Env):
         self._features = np.array(state["features"])
         self._velocity = np.array(state["velocity"])
         self._failure = state["failure"]
+        if self.pixel_renderer is not None:
+            frame = state.get("pixels")
+            shape = self.pixel_renderer.shape
+            ok = frame is not None and np.shape(frame) == shape
+            self._frame = np.array(frame, dtype=np.uint8) if ok else self.pixel_renderer.render(scene.outline())
+            self._goal_frame = self._render_goal()
 
     # ------------------------------------------------------------------ internals
     def _require_scene(self) -> Scene:
@@ -557,7 +658,21 @@ class ShapeServoEnv(gym.Env):
         return self._check_poses(options[name], name) if name in options else None
 
     def _observe(self, scene: Scene) -> tuple[np.ndarray, np.ndarray] | None:
-        return self.observer.observe(scene.outline(), self.np_random)
+        if self.pixel_renderer is None:
+            return self.observer.observe(scene.outline(), self.np_random)
+        # pixel modes: the image of the same frame, with the same jitter; a dropped frame keeps the last image
+        outline = scene.outline()
+        observer = self.observer
+        observed = observer.observe(outline, self.np_random)
+        if observed is not None and (not observer.last_dropped or self._frame is None):
+            self._frame = self.pixel_renderer.render(outline, observer.last_shift_px)
+        return observed
+
+    def _render_goal(self) -> np.ndarray:
+        """The goal image (noise-free): from the goal's outline, else from its contour (px -> world)."""
+        goal = self.goal
+        outline = goal.outline if goal.outline is not None else self.observer.camera.pixel_to_world(goal.contour)
+        return self.pixel_renderer.render(outline)
 
     def _clip_features(self, features: np.ndarray) -> np.ndarray:
         """Features clipped to the feature set's bounds, as float32 (the goal's observation)."""
@@ -577,11 +692,16 @@ class ShapeServoEnv(gym.Env):
         # np.clip in float64, then cast (written as maximum/minimum: np.clip's dispatch costs ~5 us a call)
         np.minimum(np.maximum(self._features, fs.low), fs.high, out=obs[:n], casting="same_kind")
         np.minimum(np.maximum(self._normalised_poses(poses), -1.0), 1.0, out=obs[n:], casting="same_kind")
-        return {
+        out = {
             "observation": obs,
             "achieved_goal": obs[:n].copy(),
             "desired_goal": self._goal_obs.copy(),
         }
+        if self.pixel_renderer is not None:
+            if self._obs_mode == "pixels":
+                del out["observation"]
+            out["pixels"] = self._frame.copy()
+        return out
 
     def _info(self, poses: np.ndarray, error: float, success: bool) -> dict[str, Any]:
         """SPEC section 6 info; ``error`` and ``success`` from :meth:`ShapeServoTask.outcome` (float32 obs)."""

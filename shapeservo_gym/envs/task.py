@@ -129,7 +129,7 @@ class ShapeServoTask:
         observed = self.observe(candidate) if drive_to(candidate, poses, self.velocity_limits, self.config) else None
         if observed is None:
             raise ValueError("goal_gripper_poses is not reachable (clamped, slipped, failed or out of view)")
-        self.goal = Goal(candidate.gripper_poses(), observed[0], observed[1])
+        self.goal = Goal(candidate.gripper_poses(), observed[0], observed[1], candidate.outline())
         return self.goal
 
     # ------------------------------------------------------------------ the GoalEnv contract

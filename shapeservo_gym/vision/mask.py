@@ -150,18 +150,25 @@ def render_mask(polygons_px: np.ndarray | Sequence[np.ndarray], image_size: tupl
 
 
 def render_mask_roi(
-    polygons_px: np.ndarray | Sequence[np.ndarray], image_size: tuple[int, int], pad: int = 2
+    polygons_px: np.ndarray | Sequence[np.ndarray], image_size: tuple[int, int], pad: int = 2, align: int = 1
 ) -> tuple[np.ndarray, int, int] | None:
     """The window of :func:`render_mask` that holds the object, rasterised on its own (fast).
 
     The window is the pixel bounding box of every pixel the polygons can fill, grown by ``pad`` px and
-    clipped to the image. Returns ``(crop, j0, i0)`` with ``crop == render_mask(...)[i0:i0 + h, j0:j0 + w]``
-    bit for bit, or ``None`` when the window is empty (everything lies outside the image).
+    clipped to the image; with ``align > 1`` its edges are then moved outwards to multiples of ``align``
+    (W and H must be multiples of it), so that it is a whole number of ``align x align`` blocks (the
+    supersampled pixels of :mod:`.pixels`). Returns ``(crop, j0, i0)`` with
+    ``crop == render_mask(...)[i0:i0 + h, j0:j0 + w]`` bit for bit, or ``None`` when the window is empty
+    (everything lies outside the image).
 
     Raises:
-        TypeError, ValueError: as :func:`render_mask`.
+        TypeError, ValueError: as :func:`render_mask`; ``align`` is not an int >= 1 or does not divide W and H.
     """
     W, H = image_shape(image_size)
+    if type(align) is not int or align != 1:  # the contour path's default 1 skips the check
+        align = check_int(align, "align", low=1)
+        if W % align or H % align:
+            raise ValueError(f"align must divide the image size, got align={align} for image_size {(W, H)}")
     fixed = _fixed_point(polygons_px, W, H)
     if not fixed:
         return None
@@ -175,4 +182,7 @@ def render_mask_roi(
     i1 = min(H, hi[1] + 2 + pad)
     if j0 >= j1 or i0 >= i1:
         return None
+    if align != 1:  # outwards to whole blocks; W and H are multiples of align, so the image still holds it
+        j0, i0 = j0 - j0 % align, i0 - i0 % align
+        j1, i1 = j1 + (-j1) % align, i1 + (-i1) % align
     return _fill(np.zeros((i1 - i0, j1 - j0), dtype=np.uint8), fixed, j0, i0), j0, i0
