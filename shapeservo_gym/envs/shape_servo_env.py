@@ -260,46 +260,19 @@ class ShapeServoEnv(gym.Env):
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
-        #: the feature set (:mod:`shapeservo_gym.feature_sets`) and its name
-        self.feature_set: FeatureSet = make_feature_set(features, feature_params)
-        self.features: str = self.feature_set.name
-        self.feature_params: dict[str, Any] = dict(self.feature_set.params)
-        difficulty = GOAL_DIFFICULTIES[check_choice(goal_difficulty, "goal_difficulty", tuple(GOAL_DIFFICULTIES))]
-        goal_config = difficulty if goal_config is None else _config(goal_config, GoalConfig, "goal_config")
+        self._set_up_physics(object_overrides, scene_config, gripper_config, camera_config)
         self.start_offset = check_real(start_offset, "start_offset", low=0.0)
         self.start_rotation = check_real(start_rotation, "start_rotation", low=0.0)
         self.start_deformation = check_bool(start_deformation, "start_deformation")
-        if object_overrides is not None and not isinstance(object_overrides, Mapping):
-            raise TypeError(f"object_overrides must be a dict or None, got {type(object_overrides).__name__}")
-        self.preset = make_preset(object_name, **(object_overrides or {}))
-        self.scene_config = _config(scene_config, SceneConfig, "scene_config")
-        self.gripper_config = _config(gripper_config, GripperConfig, "gripper_config")
-        self.camera_config = _config(camera_config, CameraConfig, "camera_config")
-        if camera_noise is not None:
-            _config(camera_noise, CameraNoiseConfig, "camera_noise")
-        self._obs_mode: str = check_choice(obs_mode, "obs_mode", OBS_MODES)
-        pixel_kwargs = _pixel_options(self._obs_mode, pixel_size, pixel_channels, pixel_antialias)
-        #: the renderer of the pixel observation (None in ``"features"`` mode: nothing is rendered)
-        self.pixel_renderer: PixelRenderer | None = (
-            None if pixel_kwargs is None else PixelRenderer(self.camera_config, **pixel_kwargs)
-        )
-
-        fs = self.feature_set
-        self.observer = ContourObserver(self.camera_config, contour_source, n_contour_points, camera_noise, fs)
-        self.velocity_limits = velocity_limits(self.gripper_config)
-        floor_observer = ContourObserver(self.camera_config, "image", n_contour_points, features=fs)
-        rigid = bool(getattr(self.preset, "rigid", False))
-        if success_tolerance is None:
-            success_tolerance = fs.success_tolerance
-        self.task = ShapeServoTask(
-            goal_config, self.observer, floor_observer, self.velocity_limits, rigid,
-            success_tolerance, reward_type, terminate_on_success,
+        self._set_up_observation(
+            features, feature_params, contour_source, n_contour_points, camera_noise,
+            obs_mode, pixel_size, pixel_channels, pixel_antialias,
         )  # fmt: skip
-        cam = self.camera_config
-        self._pose_scale = np.array([2.0 / cam.width_m, 2.0 / cam.height_m, 1.0 / np.pi])
-        self._pose_offset = np.array([-1.0, -1.0, 0.0])
+        self.task = self._make_task(
+            goal_difficulty, goal_config, n_contour_points, success_tolerance, reward_type, terminate_on_success
+        )
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
-        self.observation_space = _observation_space(fs, self.obs_mode, self.pixel_renderer)
+        self.observation_space = _observation_space(self.feature_set, self.obs_mode, self.pixel_renderer)
         self.scene: Scene | None = None
         self._frame: np.ndarray | None = None  # the pixel observation (pixel modes)
         self._goal_frame: np.ndarray | None = None  # the goal image (pixel modes)
@@ -308,6 +281,71 @@ class ShapeServoEnv(gym.Env):
         self._velocity = np.zeros(ACTION_DIM)
         self._failure: str | None = None
         self._renderer = None
+
+    def _set_up_physics(
+        self, object_overrides: Any, scene_config: Any, gripper_config: Any, camera_config: Any
+    ) -> None:
+        """The object preset and the scene, gripper and camera configurations (validated)."""
+        if object_overrides is not None and not isinstance(object_overrides, Mapping):
+            raise TypeError(f"object_overrides must be a dict or None, got {type(object_overrides).__name__}")
+        self.preset = make_preset(self.object_name, **(object_overrides or {}))
+        self.scene_config = _config(scene_config, SceneConfig, "scene_config")
+        self.gripper_config = _config(gripper_config, GripperConfig, "gripper_config")
+        self.camera_config = _config(camera_config, CameraConfig, "camera_config")
+        self.velocity_limits = velocity_limits(self.gripper_config)
+        cam = self.camera_config
+        self._pose_scale = np.array([2.0 / cam.width_m, 2.0 / cam.height_m, 1.0 / np.pi])
+        self._pose_offset = np.array([-1.0, -1.0, 0.0])
+
+    def _set_up_observation(
+        self,
+        features: Any,
+        feature_params: Any,
+        contour_source: Any,
+        n_contour_points: Any,
+        camera_noise: Any,
+        obs_mode: Any,
+        pixel_size: Any,
+        pixel_channels: Any,
+        pixel_antialias: Any,
+    ) -> None:
+        """The feature set, the camera -> contour -> features observer and the pixel renderer (validated)."""
+        #: the feature set (:mod:`shapeservo_gym.feature_sets`) and its name
+        self.feature_set: FeatureSet = make_feature_set(features, feature_params)
+        self.features: str = self.feature_set.name
+        self.feature_params: dict[str, Any] = dict(self.feature_set.params)
+        if camera_noise is not None:
+            _config(camera_noise, CameraNoiseConfig, "camera_noise")
+        self.observer = ContourObserver(
+            self.camera_config, contour_source, n_contour_points, camera_noise, self.feature_set
+        )
+        self._obs_mode: str = check_choice(obs_mode, "obs_mode", OBS_MODES)
+        pixel_kwargs = _pixel_options(self._obs_mode, pixel_size, pixel_channels, pixel_antialias)
+        #: the renderer of the pixel observation (None in ``"features"`` mode: nothing is rendered)
+        self.pixel_renderer: PixelRenderer | None = (
+            None if pixel_kwargs is None else PixelRenderer(self.camera_config, **pixel_kwargs)
+        )
+
+    def _make_task(
+        self,
+        goal_difficulty: Any,
+        goal_config: Any,
+        n_contour_points: int,
+        success_tolerance: Any,
+        reward_type: Any,
+        terminate_on_success: Any,
+    ) -> ShapeServoTask:
+        """The task: goal configuration (``goal_config`` or the named difficulty), tolerance, reward, termination."""
+        difficulty = GOAL_DIFFICULTIES[check_choice(goal_difficulty, "goal_difficulty", tuple(GOAL_DIFFICULTIES))]
+        goal_config = difficulty if goal_config is None else _config(goal_config, GoalConfig, "goal_config")
+        fs = self.feature_set
+        floor_observer = ContourObserver(self.camera_config, "image", n_contour_points, features=fs)
+        rigid = bool(getattr(self.preset, "rigid", False))
+        tolerance = fs.success_tolerance if success_tolerance is None else success_tolerance
+        return ShapeServoTask(
+            goal_config, self.observer, floor_observer, self.velocity_limits, rigid,
+            tolerance, reward_type, terminate_on_success,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ public helpers
     @property
