@@ -58,6 +58,7 @@ AGGREGATE_COLUMNS = tuple(dict.fromkeys([c[0] for c in TABLE_COLUMNS] + ["succes
 POLICY_COLORS = {
     "RLS": "tab:blue", "LKF": "tab:orange", "LSMC": "tab:green", "FTSMC": "tab:red",
     "PPO": "tab:purple", "SAC": "tab:brown", "TD3": "tab:pink", "SAC+HER": "tab:olive",
+    "TQC+HER": "tab:cyan",
     "Oracle-J": "0.25", "Oracle-pose": "0.6",
 }
 

@@ -1,4 +1,4 @@
-"""Train an RL baseline (PPO, SAC, TD3, SAC+HER) on one object; logic in baselines.rl.training.
+"""Train an RL baseline (PPO, SAC, TD3, SAC+HER, TQC+HER) on one object; logic in baselines.rl.training.
 
 The same as ``shapeservo train``, with the same options (``--help`` lists them);
 logic in baselines/cli/train.py.

@@ -25,7 +25,9 @@ from baselines.cli import options
 PACKAGES = (
     "numpy", "gymnasium", "pymunk", "opencv-python-headless",
     "matplotlib", "tqdm", "scikit-learn",  # eval
-    "stable-baselines3", "torch", "tensorboard",  # rl
+    "stable-baselines3", "sb3-contrib", "torch", "tensorboard",  # rl
+    "rl_zoo3",  # zoo
+    "minari", "h5py",  # data
     "pygame",  # render
     "moviepy",  # video
 )

@@ -1,7 +1,7 @@
 """Run the RL study of docs/rl.md: every (algorithm, object, seed) training run, a few at a time.
 
-    shapeservo study                      # PPO, SAC, SAC+HER x ElasticCable, RigidBox x 3 seeds, 200k steps
-    shapeservo study --jobs 2 --steps 200000 --algos ppo sac sac_her --objects ElasticCable RigidBox
+    shapeservo study                      # PPO, SAC, SAC+HER, TQC+HER x ElasticCable, RigidBox x 3 seeds, 200k steps
+    shapeservo study --jobs 2 --steps 200000 --algos ppo sac sac_her --objects ElasticCable RigidBox  # docs/rl.md's
     shapeservo report --objects ElasticCable RigidBox   # then score them and write docs/rl.md
 
 (``python scripts/rl_study.py`` takes the same options.) Each run is one ``shapeservo train`` process with one
@@ -20,8 +20,11 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 from baselines.cli import options
-from baselines.rl.hyperparams import ALGO_NAMES
+from baselines.rl.hyperparams import ALGO_NAMES, BUDGET
 from baselines.rl.layout import RunLayout
+
+#: The algorithms of the study: the on-policy baseline, SAC, and the two goal-conditioned learners.
+STUDY_ALGOS = ("ppo", "sac", "sac_her", "tqc_her")
 
 
 def finished_steps(layout: RunLayout) -> int:
@@ -58,12 +61,12 @@ def run_one(job: tuple[str, str, int], args: argparse.Namespace) -> tuple[tuple[
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``shapeservo study`` / ``scripts/rl_study.py``."""
-    parser.add_argument("--algos", nargs="+", choices=ALGO_NAMES, default=["ppo", "sac", "sac_her"],
-                        help="algorithms (default: ppo sac sac_her)")
+    parser.add_argument("--algos", nargs="+", choices=ALGO_NAMES, default=list(STUDY_ALGOS),
+                        help=f"algorithms (default: {' '.join(STUDY_ALGOS)})")
     options.add_objects(parser, ["ElasticCable", "RigidBox"], "objects (default: ElasticCable RigidBox)")
     options.add_seeds(parser, 3, "training seeds 0, 1, ... per (algorithm, object)")
-    parser.add_argument("--steps", type=options.positive_int, default=200_000, metavar="N",
-                        help="env steps per run (default 200000)")
+    parser.add_argument("--steps", type=options.positive_int, default=BUDGET, metavar="N",
+                        help=f"env steps per run (default {BUDGET})")
     parser.add_argument("--jobs", type=options.positive_int, default=2, metavar="N",
                         help="runs in parallel, one core each (default 2)")
     options.add_out(parser, "runs", "root of the run folders")

@@ -1,13 +1,16 @@
-"""Train an RL baseline (PPO, SAC, TD3, SAC+HER) on one object; logic in baselines.rl.training.
+"""Train an RL baseline (PPO, SAC, TD3, SAC+HER, TQC+HER) on one object; logic in baselines.rl.training.
 
     shapeservo train --algo sac_her --env ElasticCable --steps 200000 --seed 0
     shapeservo train --algo sac_her --env ElasticCable --steps 300000 --seed 0 --resume   # continue
+    shapeservo train --algo tqc_her --env RigidBox --set env_kwargs='{"terminate_on_success": true}'  # old episodes
     shapeservo train --algo ppo --env RigidBox --steps 2000 --eval-freq 1000 --eval-seeds 2 --out /tmp
     tensorboard --logdir runs                                                             # watch
 
 (``python scripts/train.py`` takes the same options.) Everything goes to <out>/<algo>/<Object>/seed<k>/ (see
 baselines/rl/layout.py). Hyperparameters per algorithm and object are in baselines/rl/hyperparams.py;
---set key=value overrides one (value parsed as JSON). Needs the ``rl`` extra.
+--set key=value overrides one (value parsed as JSON). The goal-conditioned algorithms (sac_her, tqc_her) train
+on episodes that go on after the first success, so that they learn to hold the target (``env_kwargs`` there);
+the others on the registered env's, which end at it. Needs the ``rl`` extra.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import sys
 
 import shapeservo_gym
 from baselines.cli import options
-from baselines.rl.hyperparams import ALGO_NAMES
+from baselines.rl.hyperparams import ALGO_NAMES, BUDGET
 from baselines.rl.training import TrainConfig, machine, train
 
 
@@ -46,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algo", required=True, choices=ALGO_NAMES, help="the algorithm")
     parser.add_argument("--env", required=True, type=options.object_name, metavar="OBJECT",
                         help=f"object name or env id: {', '.join(shapeservo_gym.OBJECT_NAMES)}")
-    parser.add_argument("--steps", type=pos, default=200_000, metavar="N", help="total env steps (default 200000)")
+    parser.add_argument("--steps", type=pos, default=BUDGET, metavar="N", help=f"total env steps (default {BUDGET})")
     parser.add_argument("--seed", type=nat, default=0, help="training seed (default 0)")
     parser.add_argument("--n-envs", type=pos, default=None, metavar="N",
                         help="training envs (default: the hyperparameters')")

@@ -1,4 +1,4 @@
-"""stable-baselines3 baselines: PPO, SAC, TD3 and SAC+HER, scored like the reference controllers.
+"""stable-baselines3 baselines: PPO, SAC, TD3, SAC+HER and TQC+HER, scored like the reference controllers.
 
 - :mod:`baselines.rl.hyperparams`: hyperparameters per algorithm and env id.
 - :mod:`baselines.rl.envs`: env ids, Monitor / vectorised / ``VecNormalize`` factories, training seeds.
@@ -8,6 +8,7 @@
 - :mod:`baselines.rl.agent`: :func:`load_agent` -> a ``predict()`` policy for :mod:`baselines.evaluation`.
 - :mod:`baselines.rl.report`: agents beside the controllers, learning curves, ``docs/rl.md``.
 - :mod:`baselines.rl.layout`: the files of a run folder.
+- :mod:`baselines.rl.zoo`: the same hyperparameters as rl-baselines3-zoo files (``baselines/rl/zoo/*.yml``).
 """
 
 from baselines.rl.agent import ALGOS, DISPLAY_NAMES, AgentPolicy, load_agent

@@ -14,6 +14,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from sb3_contrib import TQC
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
@@ -23,10 +24,11 @@ from baselines.rl.envs import resolve_env_id
 from baselines.rl.hyperparams import check_algo
 from baselines.rl.layout import RunLayout, vecnormalize_path
 
-#: Algorithm name -> stable-baselines3 class. ``sac_her`` is SAC with a ``HerReplayBuffer``.
-ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3, "sac_her": SAC}
+#: Algorithm name -> stable-baselines3 (or sb3-contrib) class. ``sac_her`` is SAC and ``tqc_her`` TQC, each
+#: with a ``HerReplayBuffer`` (:data:`~baselines.rl.hyperparams.HER_ALGOS`).
+ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3, "sac_her": SAC, "tqc_her": TQC}
 #: Names shown in tables and figures.
-DISPLAY_NAMES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "sac_her": "SAC+HER"}
+DISPLAY_NAMES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "sac_her": "SAC+HER", "tqc_her": "TQC+HER"}
 
 
 def is_off_policy(algo: str) -> bool:

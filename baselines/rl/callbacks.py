@@ -22,15 +22,23 @@ from baselines.rl.agent import AgentPolicy
 from baselines.rl.layout import RunLayout
 from shapeservo_gym.validation import check_bool, check_int, check_real
 
-#: Columns of ``eval.csv`` (one row per evaluation episode).
-EVAL_COLUMNS = ("timesteps", "wall_s", "task_seed", "success", "final_error", "IAE", "steps", "failure")
+#: Columns of ``eval.csv`` (one row per evaluation episode). ``success`` is *reached* (inside the tolerance at
+#: some step), ``held`` and ``T_max`` are :func:`shapeservo_gym.metrics.summarize_episode`'s (``T_max``: steps to
+#: the first entry, the episode length when never); ``held`` and ``T_max`` are absent from runs logged before
+#: they were added, whose training envs all ended at the first success (``T_max`` was then ``steps``).
+EVAL_COLUMNS = (
+    "timesteps", "wall_s", "task_seed", "success", "held", "T_max", "final_error", "IAE", "steps", "failure",
+)
 
 
 class TaskEvalCallback(BaseCallback):
     """Every ``eval_freq`` env steps (and at the start and end), run the task seeds and log the results.
 
-    Logged (TensorBoard and stdout with ``verbose``): ``eval/success_rate``, ``eval/final_error`` (mean final
-    ``||e1||``), ``eval/IAE``, ``eval/episode_steps``; appended to ``csv_path`` as :data:`EVAL_COLUMNS`.
+    Logged (TensorBoard and stdout with ``verbose``): ``eval/success_rate`` (reached), ``eval/held_rate``,
+    ``eval/final_error`` (mean final ``||e1||``), ``eval/IAE``, ``eval/episode_steps``; appended to ``csv_path``
+    as :data:`EVAL_COLUMNS`. The episodes are those of ``eval_env``: with ``terminate_on_success=False`` (the
+    goal-conditioned algorithms' training env) they run the full horizon, so *held* means what it means in the
+    report; on the registered env they end at the first success, where *held* is rarely true.
 
     Args:
         eval_env: an un-vectorised env with the training env's id.
@@ -107,6 +115,8 @@ class TaskEvalCallback(BaseCallback):
                     "wall_s": round(self.wall_offset + time.perf_counter() - self._t0, 3),
                     "task_seed": seed,
                     "success": int(record.success),
+                    "held": int(record.held),
+                    "T_max": int(summary["T_max"]),
                     "final_error": float(summary["final_error"]),
                     "IAE": float(summary["IAE"]),
                     "steps": record.steps,
@@ -115,6 +125,7 @@ class TaskEvalCallback(BaseCallback):
             )
         means = {
             "success_rate": float(np.mean([r["success"] for r in rows])),
+            "held_rate": float(np.mean([r["held"] for r in rows])),
             "final_error": float(np.mean([r["final_error"] for r in rows])),
             "IAE": float(np.mean([r["IAE"] for r in rows])),
             "episode_steps": float(np.mean([r["steps"] for r in rows])),

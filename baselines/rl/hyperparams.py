@@ -21,12 +21,36 @@ Besides the constructor arguments of the stable-baselines3 class, a block may ho
 ``env_kwargs``
     keyword arguments for ``gym.make`` (e.g. ``{"reward_type": "sparse"}``). Evaluation always scores the
     policy on the default env, so these change what the agent is trained on, never how it is scored.
+    ``terminate_on_success`` is the one that decides whether an agent can learn to *hold* the target (see
+    "Training to hold" below).
 ``noise_type``, ``noise_std``
     exploration noise of TD3: ``"normal"`` or ``"ornstein-uhlenbeck"`` with that standard deviation (in units
     of the normalised action, whose range is [-1, 1]).
 
-The budgets are the project's: 200k environment steps per (algorithm, object, seed) run; 450-step episodes
-(15 s at 30 Hz). Discount 0.98 gives an effective horizon of 50 steps, the order of one coarse motion.
+The budgets are the project's: 200k environment steps per (algorithm, object, seed) run (:data:`BUDGET`);
+450-step episodes (15 s at 30 Hz). Discount 0.98 gives an effective horizon of 50 steps, the order of one coarse
+motion.
+
+Training to hold
+    The registered env ends an episode at the first success (``terminate_on_success=True``), so an agent
+    trained on it never sees what comes after reaching the target, and the RL report (which scores *held*,
+    like the controllers) found agents that reach it and drift off again. The goal-conditioned algorithms
+    (:data:`HER_ALGOS`: ``sac_her``, ``tqc_her``) therefore train on episodes that go on after the first
+    success, ``env_kwargs={"terminate_on_success": False}``: the dense reward ``-||s - s_d||`` then pays for
+    staying at the goal for the rest of the 450 steps, the episodes are the evaluation protocol's
+    (:data:`baselines.evaluation.EVAL_ENV_KWARGS`), and HER's relabelling stays exact: the stored
+    ``terminated`` flags no longer depend on the goal (only a failure, which does not, ends an episode), so a
+    transition relabelled with another goal never inherits a termination that belonged to the real one (the
+    setting of Fetch and Panda, whose episodes never end on success). This is a choice of principle, not
+    yet of a run: no 200k-step run has measured it (issue 15, item 4). ``ppo``, ``sac`` and ``td3`` keep
+    the registered env, as in the study of docs/rl.md; ``--set env_kwargs='{"terminate_on_success": false}'``
+    (or ``TrainConfig(env_kwargs=...)``) trains them to hold too, and ``{"terminate_on_success": true}`` gives
+    the HER algorithms the old episodes back. A run's ``config.json`` records the env kwargs it trained on.
+    The training-time evaluation runs the training env, so for these runs it plays full 450-step episodes
+    (slower than episodes that stop at a success) and its ``held`` column means what it means in the report.
+
+These blocks are also the rl-baselines3-zoo hyperparameter files of :mod:`baselines.rl.zoo` (generated from
+here by ``shapeservo zoo-files``; ``baselines/rl/zoo/<algo>.yml`` in the repository).
 """
 
 from __future__ import annotations
@@ -39,6 +63,18 @@ from shapeservo_gym.validation import check_choice
 
 #: Keys of a block that are not constructor arguments of the SB3 class.
 META_KEYS = ("n_envs", "normalize", "env_kwargs", "noise_type", "noise_std")
+
+#: Env steps per (algorithm, object, seed) run: the project's training budget (``shapeservo train --steps``).
+BUDGET = 200_000
+
+#: The goal-conditioned algorithms: an off-policy learner with SB3's ``HerReplayBuffer``.
+HER_ALGOS = ("sac_her", "tqc_her")
+
+#: Env kwargs of the goal-conditioned algorithms: episodes go on after the first success ("Training to hold").
+HOLD_ENV_KWARGS: dict[str, Any] = {"terminate_on_success": False}
+
+#: HER's relabelling: the "future" strategy with 4 relabelled goals per real one (Andrychowicz et al. 2017).
+_HER_BUFFER: dict[str, Any] = {"n_sampled_goal": 4, "goal_selection_strategy": "future"}
 
 _OFF_POLICY_COMMON: dict[str, Any] = {
     "policy": "MultiInputPolicy",
@@ -95,11 +131,25 @@ HYPERPARAMS: dict[str, dict[str, dict[str, Any]]] = {
     "sac_her": {
         "default": {
             **_OFF_POLICY_COMMON,
+            "env_kwargs": dict(HOLD_ENV_KWARGS),
             "learning_rate": 3e-4,
             "ent_coef": "auto",
-            # The "future" strategy with 4 relabelled goals per real one (Andrychowicz et al. 2017).
-            "replay_buffer_kwargs": {"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+            "replay_buffer_kwargs": dict(_HER_BUFFER),
             "policy_kwargs": {"net_arch": [128, 128]},
+        },
+    },
+    # TQC (sb3-contrib; Kuznetsov et al. 2020): SAC's actor with distributional critics, 2 critics x 25
+    # quantiles, the top 2 quantiles per critic dropped from the target (the paper's and sb3-contrib's
+    # defaults), with HER; the rest as SAC+HER, so that the two differ by the critic only.
+    "tqc_her": {
+        "default": {
+            **_OFF_POLICY_COMMON,
+            "env_kwargs": dict(HOLD_ENV_KWARGS),
+            "learning_rate": 3e-4,
+            "ent_coef": "auto",
+            "top_quantiles_to_drop_per_net": 2,
+            "replay_buffer_kwargs": dict(_HER_BUFFER),
+            "policy_kwargs": {"net_arch": [128, 128], "n_critics": 2, "n_quantiles": 25},
         },
     },
 }
@@ -111,6 +161,11 @@ for _algo in HYPERPARAMS:
 
 #: The algorithms ``scripts/train.py`` can train.
 ALGO_NAMES: tuple[str, ...] = tuple(HYPERPARAMS)
+
+
+def is_her(algo: str) -> bool:
+    """Whether ``algo`` learns with SB3's ``HerReplayBuffer`` (one of :data:`HER_ALGOS`)."""
+    return check_algo(algo) in HER_ALGOS
 
 
 def check_algo(algo: str) -> str:

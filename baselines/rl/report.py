@@ -67,12 +67,23 @@ def _score_job(job: tuple[str, str, str, int, int | None]) -> dict[str, Any]:
     return {"row": row, "curves": record.curves()}
 
 
-def read_eval_csv(path: Path) -> dict[int, dict[str, float]]:
-    """``eval.csv`` -> timestep -> mean over task seeds of ``success``, ``final_error`` and ``T_max``.
+def _eval_t_max(row: dict[str, str]) -> float:
+    """``T_max`` of one ``eval.csv`` row: its column, or for rows logged before it (whose episodes ended at the
+    first success) the episode length; :data:`shapeservo_gym.MAX_EPISODE_STEPS` when the tolerance was never
+    reached.
+    """
+    if not int(row["success"]):
+        return float(MAX_EPISODE_STEPS)
+    return float(row.get("T_max") or row["steps"])
 
-    The training-time evaluation runs the training env, whose episodes end at the first success, so an
-    episode's length is its ``T_max`` (steps to the tolerance) when it succeeded; an episode that did not
-    counts the full episode, :data:`shapeservo_gym.MAX_EPISODE_STEPS`.
+
+def read_eval_csv(path: Path) -> dict[int, dict[str, float]]:
+    """``eval.csv`` -> timestep -> mean over task seeds of ``success``, ``held``, ``final_error`` and ``T_max``.
+
+    The training-time evaluation runs the training env. ``T_max`` (steps to the tolerance) is the logged one,
+    or, in a run logged before that column (its episodes ended at the first success), the episode length; an
+    episode that never reached the tolerance counts the full episode, :data:`shapeservo_gym.MAX_EPISODE_STEPS`.
+    ``held`` is NaN for such older runs.
     """
     groups: dict[int, list[dict[str, str]]] = defaultdict(list)
     with Path(path).open(newline="") as fh:
@@ -81,10 +92,9 @@ def read_eval_csv(path: Path) -> dict[int, dict[str, float]]:
     return {
         t: {
             "success": float(np.mean([float(r["success"]) for r in rows])),
+            "held": float(np.mean([float(r["held"]) if r.get("held") else np.nan for r in rows])),
             "final_error": float(np.mean([float(r["final_error"]) for r in rows])),
-            "T_max": float(
-                np.mean([float(r["steps"]) if int(r["success"]) else float(MAX_EPISODE_STEPS) for r in rows])
-            ),
+            "T_max": float(np.mean([_eval_t_max(r) for r in rows])),
         }
         for t, rows in sorted(groups.items())
     }
@@ -111,17 +121,24 @@ def plot_learning_curves(
     """Success rate and mean ``T_max`` against env steps, one line per algorithm (mean ± std over training
     seeds); ``reference`` holds the controllers' mean ``T_max`` on the scoring tasks (dashed lines).
 
-    Both quantities mean the same in the training-time evaluation (episodes ending at the first success)
-    as in the table (full-length episodes): whether and when ``||e1||`` first reaches the tolerance.
+    Both quantities mean the same in the training-time evaluation (episodes ending at the first success, or
+    full-length ones for a run trained with ``terminate_on_success=False``) as in the table (full-length
+    episodes): whether and when ``||e1||`` first reaches the tolerance. Runs whose evaluation logged *held*
+    and ran full-length episodes also get their held rate, dotted.
     """
     fig, (ax0, ax1) = reporting.subplots(1, 2, figsize=(11, 4))
     for label, runs in curves.items():
+        color = None
         for ax, key in ((ax0, "success"), (ax1, "T_max")):
             grid, mean, std = learning_curve(runs, key)
             if not len(grid):
                 continue
             (line,) = ax.plot(grid, mean, label=f"{label} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
             ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+            color = line.get_color()
+        grid, mean, _ = learning_curve(runs, "held")
+        if len(grid) and np.isfinite(mean).all():
+            ax0.plot(grid, mean, ls=":", color=color, label=f"{label}: held")
     for name, value in (reference or {}).items():
         ax1.axhline(value, ls="--", lw=0.9, color=reporting.POLICY_COLORS.get(name), label=name)
     ax0.set_ylim(-0.05, 1.05)
@@ -259,7 +276,10 @@ def _object_outputs(
     curves: dict[str, list] = defaultdict(list)
     for r in runs:
         if r["config"]["env_id"] == env_id and r["layout"].eval_csv.exists():
-            curves[DISPLAY_NAMES[r["config"]["algo"]]].append(read_eval_csv(r["layout"].eval_csv))
+            evals = read_eval_csv(r["layout"].eval_csv)
+            if r["config"].get("env_kwargs", {}).get("terminate_on_success", True):  # held means nothing there
+                evals = {t: {**v, "held": float("nan")} for t, v in evals.items()}
+            curves[DISPLAY_NAMES[r["config"]["algo"]]].append(evals)
     ours = [res for res in results if res["row"]["env_id"] == env_id]
     reference = {
         row["policy"]: stats[(env_id, row["policy"])]["T_max"][0]
@@ -475,9 +495,11 @@ def write_report(path: Path, out: Path, env_ids: list[str], tables: dict[str, st
             f"every {f:,} env steps on the first {n} task seeds" + (f" (capped at {m} steps)" if m else "")
             for f, n, m in evals
         )
-        + ", on the training env, whose episodes end at the first success: the curves show the success rate "
-        "and T_max, which mean the same there as in the tables (full 15 s episodes); the controllers' mean "
-        "T_max on the scoring tasks is dashed. They are curves only: no model was selected on the task seeds.",
+        + ", on the run's training env (episodes end at the first success, unless the run trained with "
+        "`terminate_on_success=False`, see the env kwargs of the runs table): the curves show the success rate "
+        "and T_max, which mean the same there as in the tables (full 15 s episodes), and, for runs on full-length "
+        "episodes, the held rate (dotted); the controllers' mean T_max on the scoring tasks is dashed. They are "
+        "curves only: no model was selected on the task seeds.",
     ]
     if meta["max_steps"] is not None:
         parts.append(f"- **Episodes capped at {meta['max_steps']} steps** (a quick check, not the protocol's 450).")

@@ -1,4 +1,4 @@
-"""Train PPO, SAC, TD3 or SAC+HER on one object, with evaluation, checkpoints, resume and TensorBoard.
+"""Train PPO, SAC, TD3, SAC+HER or TQC+HER on one object, with evaluation, checkpoints, resume and TensorBoard.
 
 :func:`train` is what ``scripts/train.py`` runs. A run lives in one folder
 (:class:`~baselines.rl.layout.RunLayout`). Starting a run whose folder already holds a checkpoint is refused;
@@ -43,7 +43,7 @@ from baselines.rl.envs import (
     resolve_env_id,
     train_env_seed,
 )
-from baselines.rl.hyperparams import META_KEYS, check_algo, get_hyperparams
+from baselines.rl.hyperparams import META_KEYS, check_algo, get_hyperparams, is_her
 from baselines.rl.layout import RunLayout, vecnormalize_path
 from shapeservo_gym.actions import ACTION_DIM
 from shapeservo_gym.validation import check_bool, check_choice, check_int, check_real
@@ -177,17 +177,19 @@ def algo_kwargs(algo: str, hp: dict[str, Any], n_actions: int) -> dict[str, Any]
     noise = make_action_noise(hp.get("noise_type"), hp.get("noise_std", 0.1), n_actions)
     if noise is not None:
         kwargs["action_noise"] = noise
-    if algo == "sac_her":
+    if is_her(algo):
         kwargs["replay_buffer_class"] = HerReplayBuffer
     return kwargs
 
 
-def check_her_learning_starts(hp: dict[str, Any], env_id: str, env_kwargs: dict[str, Any]) -> None:
+def check_her_learning_starts(
+    hp: dict[str, Any], env_id: str, env_kwargs: dict[str, Any], algo: str = "sac_her"
+) -> None:
     """HER samples only finished episodes: ``learning_starts`` must cover one full episode."""
     episode = env_kwargs.get("max_episode_steps") or gym.spec(env_id).max_episode_steps
     if episode is not None and hp.get("learning_starts", 100) < episode:
         raise ValueError(
-            f"sac_her needs learning_starts >= the episode length ({episode}) so that an episode has ended "
+            f"{algo} needs learning_starts >= the episode length ({episode}) so that an episode has ended "
             f"before the first update; got learning_starts={hp.get('learning_starts', 100)}"
         )
 
@@ -204,8 +206,8 @@ def _fresh_config(config: TrainConfig) -> dict[str, Any]:
         hp["n_envs"] = config.n_envs
     env_kwargs = {**hp.pop("env_kwargs", {}), **(config.env_kwargs or {})}
     algo_kwargs(config.algo, hp, ACTION_DIM)  # unknown keys raise before anything is written
-    if config.algo == "sac_her":
-        check_her_learning_starts(hp, config.env_id, env_kwargs)
+    if is_her(config.algo):
+        check_her_learning_starts(hp, config.env_id, env_kwargs, config.algo)
     saved = {
         "algo": config.algo,
         "env_id": config.env_id,

@@ -43,6 +43,7 @@ TINY = {
     "sac": {**OFF, "policy_kwargs": NET},
     "td3": {**OFF, "policy_kwargs": NET},
     "sac_her": {**OFF, "policy_kwargs": NET},
+    "tqc_her": {**OFF, "policy_kwargs": {**NET, "n_critics": 2, "n_quantiles": 5}},
 }
 REPO = Path(__file__).resolve().parents[2]
 
@@ -190,7 +191,7 @@ def test_train_save_load_predict(trained, algo):
     assert list(layout.tb_dir.glob(f"{algo}_1/events.out.tfevents.*"))
     assert list(layout.monitor_dir.glob("*.monitor.csv"))
     config = json.loads(layout.config.read_text())
-    assert config["algo"] == algo and config["hyperparams"]["policy_kwargs"] == NET
+    assert config["algo"] == algo and config["hyperparams"]["policy_kwargs"] == TINY[algo]["policy_kwargs"]
     assert layout.checkpoint_steps()[:3] == [100, 200, 300]
     buffers = sorted(layout.checkpoint_dir.glob("replay_buffer_*"))
     assert len(buffers) == (algo != "ppo")  # only the newest buffer is kept, and only off-policy has one
@@ -211,6 +212,80 @@ def test_train_save_load_predict(trained, algo):
     assert record.steps <= 8 and len(record.errors) == record.steps + 1
     row = record.summary()
     assert row["policy"] == agent.name and np.isfinite(row["IAE"])
+
+
+def test_tqc_her_loads_with_its_replay_buffer_and_resumes(trained, tmp_path):
+    from sb3_contrib import TQC
+
+    layout = trained["tqc_her"].layout
+    config = json.loads(layout.config.read_text())
+    assert config["env_kwargs"] == {"terminate_on_success": False, "max_episode_steps": EPISODE}
+    model_path, _, buffer_path = layout.checkpoint(layout.checkpoint_steps()[-1])
+    venv = make_vec_env(ENV, 1, env_kwargs=config["env_kwargs"], vec_env="dummy", normalize=True)
+    model = TQC.load(str(model_path), env=venv)
+    with pytest.warns(UserWarning, match="last trajectory"):  # HER closes the episode the checkpoint cut
+        model.load_replay_buffer(str(buffer_path))
+    assert isinstance(model.replay_buffer, HerReplayBuffer) and model.replay_buffer.size() > 0
+    assert model.policy_kwargs["n_quantiles"] == 5 and model.top_quantiles_to_drop_per_net == 2
+    venv.close()
+    # the same through train(): a fresh run, then resumed from its checkpoint with the buffer
+    train(tiny_config("tqc_her", tmp_path, steps=200, eval_freq=0))
+    again = train(tiny_config("tqc_her", tmp_path, steps=260, eval_freq=0, resume=True, hyperparams=None,
+                              env_kwargs=None))
+    assert (again.start_timestep, again.timesteps) == (200, 260)
+    # and the agent goes through the harness on the protocol's env
+    agent = load_agent(layout.root)
+    assert agent.name == "TQC+HER"
+    env = gym.make(ENV, terminate_on_success=False)
+    record = run_episode(env, agent, task_seeds(1)[0], policy_name=agent.name, max_steps=6)
+    env.close()
+    assert record.steps == 6 and set(record.summary()) >= {"held", "reached", "IAE"}
+
+
+def test_goal_conditioned_algorithms_train_to_hold_by_default():
+    from baselines.rl.hyperparams import HER_ALGOS, HOLD_ENV_KWARGS, is_her
+
+    assert HOLD_ENV_KWARGS == {"terminate_on_success": False}
+    for algo in ALGO_NAMES:
+        env_kwargs = get_hyperparams(algo, ENV).get("env_kwargs", {})
+        assert is_her(algo) == (algo in HER_ALGOS) == (env_kwargs.get("terminate_on_success", True) is False)
+    # an override replaces the whole dictionary: the old episodes back
+    hp = get_hyperparams("sac_her", ENV, {"env_kwargs": {"terminate_on_success": True}})
+    assert hp["env_kwargs"] == {"terminate_on_success": True}
+
+
+def test_a_hold_trained_run_logs_held_and_full_length_evaluations(tmp_path):
+    env = gym.make(ENV, terminate_on_success=False, max_episode_steps=EPISODE)
+    from stable_baselines3.common.logger import configure
+
+    model = SAC("MultiInputPolicy", make_vec_env(ENV, 1, vec_env="dummy"), policy_kwargs=dict(NET), seed=0)
+    model.set_logger(configure(None, []))
+    callback = TaskEvalCallback(env, task_seeds(1), 10, tmp_path / "eval.csv")
+    callback.init_callback(model)
+    callback.evaluate()
+    with (tmp_path / "eval.csv").open() as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert int(row["steps"]) == EPISODE  # no early end at a success: the training env of the HER algorithms
+    assert row["held"] in ("0", "1") and int(row["T_max"]) >= 0
+
+
+def test_read_eval_csv_takes_t_max_from_its_column_and_reads_old_logs(tmp_path):
+    from baselines.rl.report import read_eval_csv
+
+    old = tmp_path / "old.csv"
+    old.write_text("timesteps,wall_s,task_seed,success,final_error,IAE,steps,failure\n"
+                   "0,1,1000,1,0.01,0.5,40,\n0,1,1001,0,0.2,0.9,450,\n")
+    (cell,) = read_eval_csv(old).values()
+    assert cell["T_max"] == (40 + 450) / 2 and np.isnan(cell["held"]) and cell["success"] == 0.5
+    new = tmp_path / "new.csv"
+    with new.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=EVAL_COLUMNS)
+        writer.writeheader()
+        base = {"timesteps": 10, "wall_s": 1, "final_error": 0.01, "IAE": 0.5, "failure": ""}
+        writer.writerow({**base, "task_seed": 1000, "success": 1, "held": 1, "T_max": 30, "steps": 450})
+        writer.writerow({**base, "task_seed": 1001, "success": 0, "held": 0, "T_max": 451, "steps": 450})
+    (cell,) = read_eval_csv(new).values()
+    assert cell["T_max"] == (30 + 450) / 2 and cell["held"] == 0.5
 
 
 def test_eval_log_has_the_task_seeds_at_start_during_and_end(trained):
@@ -428,11 +503,12 @@ def test_report_scores_agents_beside_a_controller(trained, tmp_path):
     report = tmp_path / "rl.md"
     result = run_report(runs_root, tmp_path / "rl", report, n_seeds=1, controllers=["RLS"], max_steps=6, progress=False)
     policies = {row["policy"] for row in result["rows"]}
-    assert policies == {"RLS", "PPO", "SAC", "TD3", "SAC+HER"}
+    assert policies == {"RLS", "PPO", "SAC", "TD3", "SAC+HER", "TQC+HER"}
     assert {row["seed"] for row in result["rows"]} == set(task_seeds(1))
     text = report.read_text()
     for needle in (
         "| SAC+HER |",
+        "| TQC+HER |",
         "| RLS |",
         "Budget:",
         "Training machine",
@@ -447,6 +523,9 @@ def test_report_scores_agents_beside_a_controller(trained, tmp_path):
     assert (tmp_path / "rl" / "learning_ElasticCable.png").stat().st_size > 0
     assert (tmp_path / "rl" / "errors_ElasticCable.png").stat().st_size > 0
     assert (tmp_path / "rl" / "metrics.csv").exists()
+    # the agents are scored like the controllers: held first, on the protocol's env (no end at a success)
+    assert all(isinstance(row["held"], bool) for row in result["rows"])
+    assert "| policy | held | reached |" in text
     with pytest.raises(FileNotFoundError, match="no finished runs"):
         run_report(tmp_path / "empty", tmp_path / "x", None, controllers=[])
     for kwargs, error, name in (
@@ -459,6 +538,23 @@ def test_report_scores_agents_beside_a_controller(trained, tmp_path):
     ):
         with pytest.raises(error, match=f"^{name}"):
             run_report(runs_root, tmp_path / "x", None, **kwargs)
+
+
+def test_report_scores_on_the_protocol_env(trained, monkeypatch):
+    import baselines.rl.report as report
+    from baselines.evaluation import EVAL_ENV_KWARGS
+
+    made = []
+    real_make = gym.make
+
+    def spy(env_id, **kwargs):
+        made.append(kwargs)
+        return real_make(env_id, **kwargs)
+
+    monkeypatch.setattr(report.gym, "make", spy)
+    out = report._score_job(("agent", str(trained["tqc_her"].layout.root), ENV, task_seeds(1)[0], 4))
+    assert made[0] == EVAL_ENV_KWARGS == {"terminate_on_success": False}
+    assert out["row"]["policy"] == "TQC+HER" and "held" in out["row"] and out["row"]["steps"] == 4
 
 
 def test_scripts_train_then_report(tmp_path):
