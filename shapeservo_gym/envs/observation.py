@@ -82,10 +82,20 @@ class ContourObserver:
         #: the image-plane jitter (px, (2,)) shifted into it (None without jitter); read by the pixel observation
         self.last_dropped: bool = False
         self.last_shift_px: np.ndarray | None = None
+        #: camera perturbation (:mod:`shapeservo_gym.perturbations`): a calibration error ``[du, dv, angle]``
+        #: (px, rad; the image shifted and rotated about its centre) applied to every observation, and an
+        #: occluding patch ``(size px, omega (2,) rad/s, phase (2,))`` applied with ``rng`` only; None: off
+        self.calibration: np.ndarray | None = None
+        self.occlusion: tuple[float, np.ndarray, np.ndarray] | None = None
+        self.frame_dt = 1.0 / 30.0  #: time between frames (s), for the occluding patch's motion
+        self._frame_index = 0
+        #: the last occluded frame's patch ``[u0, v0, u1, v1]`` px (None before the first; may lie partly off the image)
+        self.last_occlusion_box: list[int] | None = None
 
     def reset(self) -> None:
-        """Forget the previous frame (used for dropped frames)."""
+        """Forget the previous frame (used for dropped frames) and restart the occluding patch's motion."""
         self._previous = None
+        self._frame_index = 0
 
     def in_view(self, outline_px: np.ndarray) -> bool:
         """True when the whole outline lies inside the image."""
@@ -101,6 +111,11 @@ class ContourObserver:
         ``rng`` drives the camera noise; without it (or with noise off) the observation is exact.
         """
         outline_px = self.camera.world_to_pixel(outline_world)
+        if self.calibration is not None:
+            outline_px = self._miscalibrated(outline_px)
+        occlude = None
+        if self.occlusion is not None and rng is not None:
+            occlude = self._occlusion_box(outline_px)
         noisy = rng is not None and self.noise.enabled
         dropped = noisy and self._previous is not None and rng.random() < self.noise.drop_probability
         self.last_dropped, self.last_shift_px = dropped, None
@@ -112,7 +127,7 @@ class ContourObserver:
         if not self.in_view(outline_px):
             return None
         if self.contour_source == "image":
-            contour = image_contour(outline_px, self.image_size, n=self.n_points)
+            contour = image_contour(outline_px, self.image_size, n=self.n_points, occlude=occlude)
             if contour is None:
                 return None
         else:
@@ -125,6 +140,26 @@ class ContourObserver:
             return None
         self._previous = (contour, features)
         return contour, features
+
+    def _miscalibrated(self, outline_px: np.ndarray) -> np.ndarray:
+        du, dv, angle = self.calibration
+        centre = np.array(self.image_size, dtype=np.float64) / 2.0
+        c, s = np.cos(angle), np.sin(angle)
+        q = outline_px - centre
+        return np.stack([c * q[:, 0] - s * q[:, 1], s * q[:, 0] + c * q[:, 1]], axis=1) + centre + (du, dv)
+
+    def _occlusion_box(self, outline_px: np.ndarray) -> tuple[int, int, int, int]:
+        """The patch of this frame: its centre sweeps the outline's bounding box (Lissajous); advances the clock."""
+        size, omega, phase = self.occlusion
+        t = self._frame_index * self.frame_dt
+        self._frame_index += 1
+        lo, hi = outline_px.min(axis=0), outline_px.max(axis=0)
+        centre = lo + (hi - lo) * (0.5 + 0.5 * np.sin(omega * t + phase))
+        j0, i0 = np.floor(centre - size / 2.0).astype(int).tolist()
+        side = int(round(size))
+        box = (j0, i0, j0 + side, i0 + side)
+        self.last_occlusion_box = list(box)
+        return box
 
 
 def subpixel_grid(k: int = 3) -> np.ndarray:

@@ -23,7 +23,8 @@ from shapeservo_gym.envs.observation import OBS_MODES, ContourObserver
 from shapeservo_gym.envs.task import ShapeServoTask
 from shapeservo_gym.feature_sets import FeatureSet, MomentFeatures, make_feature_set
 from shapeservo_gym.metrics import contour_distance
-from shapeservo_gym.presets import make_preset
+from shapeservo_gym.perturbations import PerturbationConfig, PerturbationState, perturbed_object
+from shapeservo_gym.presets import make_preset, stability_numbers
 from shapeservo_gym.sim import Scene
 from shapeservo_gym.tasks import GOAL_DIFFICULTIES, Goal, GoalConfig
 from shapeservo_gym.validation import check_bool, check_choice, check_int, check_real, real_array
@@ -190,7 +191,16 @@ class ShapeServoEnv(gym.Env):
     all follow the feature set. ``obs_mode`` (``"features"``, default; ``"pixels"``; ``"features+pixels"``: see
     Observation Space) with, for the pixel modes only (a value other than None raises ``ValueError`` with
     ``"features"``): ``pixel_size`` (``(W, H)`` px, or an int for a square image, each 1..2048; default 96),
-    ``pixel_channels`` (1 or 3, default 3) and ``pixel_antialias`` (bool, default True). Unknown keyword
+    ``pixel_channels`` (1 or 3, default 3) and ``pixel_antialias`` (bool, default True). ``perturbations`` (a
+    :class:`~shapeservo_gym.perturbations.PerturbationConfig`, default None: off) switches on robustness
+    families, drawn from ``np_random``: ``unknown_object`` (per-episode stiffness, mass, damping, table friction
+    and grasp force factors around the preset; the start and the goal are sampled on the perturbed object),
+    ``time_varying`` (stiffness drifting within the episode: ramp or sine), ``camera`` (jitter, dropped frames, a
+    static calibration offset/rotation, through which the goal is also observed, and a moving occluding patch;
+    the last two need ``obs_mode="features"``) and ``actuation`` (a command delay of control periods, gain error
+    and velocity noise on the grippers); levels 1-3 by ``PerturbationConfig.level``. The reset ``info`` then has
+    ``perturbation`` (the drawn values), each step's ``info`` ``perturbation`` with what changes
+    (``stiffness_scale``, ``occlusion_box``); details in :mod:`shapeservo_gym.perturbations`. Unknown keyword
     arguments raise ``TypeError``.
 
     ## Version History
@@ -211,6 +221,8 @@ class ShapeServoEnv(gym.Env):
       Fix (no change to any episode without ``CameraNoiseConfig(drop_probability > 0)``): with dropped
       frames on, the first observation of an episode could "repeat" the last goal candidate the sampler
       had observed (the start then read as the goal); the camera model now forgets it before the start.
+      New option ``perturbations`` (:mod:`shapeservo_gym.perturbations`; off by default, the episodes
+      unchanged bit for bit).
     * v0: initial release.
 
     Example:
@@ -255,6 +267,7 @@ class ShapeServoEnv(gym.Env):
         pixel_size: int | tuple[int, int] | None = None,
         pixel_channels: int | None = None,
         pixel_antialias: bool | None = None,
+        perturbations: PerturbationConfig | None = None,
     ) -> None:
         self.object_name = check_choice(object_name, "object_name", OBJECT_NAMES)
         if render_mode is not None:
@@ -264,6 +277,7 @@ class ShapeServoEnv(gym.Env):
         self.start_offset = check_real(start_offset, "start_offset", low=0.0)
         self.start_rotation = check_real(start_rotation, "start_rotation", low=0.0)
         self.start_deformation = check_bool(start_deformation, "start_deformation")
+        camera_noise = self._set_up_perturbations(perturbations, camera_noise, obs_mode, contour_source)
         self._set_up_observation(
             features, feature_params, contour_source, n_contour_points, camera_noise,
             obs_mode, pixel_size, pixel_channels, pixel_antialias,
@@ -273,6 +287,11 @@ class ShapeServoEnv(gym.Env):
         )
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
         self.observation_space = _observation_space(self.feature_set, self.obs_mode, self.pixel_renderer)
+        self._object_overrides = dict(object_overrides or {})
+        self._set_up_episode_state()
+
+    def _set_up_episode_state(self) -> None:
+        """The per-episode state before the first ``reset``: no scene, no observation, nominal physics."""
         self.scene: Scene | None = None
         self._frame: np.ndarray | None = None  # the pixel observation (pixel modes)
         self._goal_frame: np.ndarray | None = None  # the goal image (pixel modes)
@@ -281,6 +300,40 @@ class ShapeServoEnv(gym.Env):
         self._velocity = np.zeros(ACTION_DIM)
         self._failure: str | None = None
         self._renderer = None
+        #: the episode's physics (preset, scene and gripper configs): the nominal ones unless the
+        #: ``unknown_object`` perturbation draws others at reset
+        self._physics = (self.preset, self.scene_config, self.gripper_config)
+        self._pert_state: PerturbationState | None = None  # the drawn families after the goal (None: all off)
+        self._pert_info: dict[str, Any] = {}
+        self._step0 = 0  # scene step count at the episode's start (time-varying stiffness clock)
+        self._stiffness_cap = math.inf
+
+    def _set_up_perturbations(self, perturbations: Any, camera_noise: Any, obs_mode: Any, contour_source: Any) -> Any:
+        """Validate ``perturbations`` (None when no family is on); return the camera noise the observer gets."""
+        if perturbations is not None and not isinstance(perturbations, PerturbationConfig):
+            raise TypeError(f"perturbations must be a PerturbationConfig or None, got {type(perturbations).__name__}")
+        #: the perturbation families (:mod:`shapeservo_gym.perturbations`); None when all are off
+        self.perturbations: PerturbationConfig | None = (
+            perturbations if perturbations is not None and perturbations.enabled else None
+        )
+        cam = None if self.perturbations is None else self.perturbations.camera
+        if cam is None:
+            return camera_noise
+        if camera_noise is not None and getattr(camera_noise, "enabled", False):
+            raise ValueError(
+                "perturbations.camera and camera_noise both add camera noise; give the jitter and drops in one of them"
+            )
+        if cam.needs_features_mode and obs_mode != "features":
+            raise ValueError(
+                "perturbations.camera offset, rotation and occlusion_size need obs_mode='features', "
+                f"got obs_mode={obs_mode!r}"
+            )
+        if cam.occlusion_size > 0.0 and contour_source != "image":
+            raise ValueError(
+                "perturbations.camera.occlusion_size needs contour_source='image' (a mask to occlude), "
+                f"got {contour_source!r}"
+            )
+        return cam.noise
 
     def _set_up_physics(
         self, object_overrides: Any, scene_config: Any, gripper_config: Any, camera_config: Any
@@ -456,11 +509,15 @@ class ShapeServoEnv(gym.Env):
         self.observer.reset()
         self._failure = None
         self._velocity = np.zeros(ACTION_DIM)
+        if self.perturbations is not None:
+            self._draw_object(rng)  # before the start and the goal: both are sampled on the perturbed object
         self.scene = scene = self._start_scene(rng, self._poses_option(options, "start_gripper_poses"))
         observed = self.task.observe(scene)
         if observed is None:
             raise RuntimeError("the start configuration is not in view; reduce start_offset")
         self.task.reset_goal(scene, rng, observed[1], self._poses_option(options, "goal_gripper_poses"))
+        if self.perturbations is not None:
+            self._draw_after_goal(rng, scene)
         self._goal_obs = self._clip_features(self.goal.features)
         self._frame = None
         self.observer.reset()  # goal sampling observed candidates: the first frame must not "repeat" one of them
@@ -473,6 +530,8 @@ class ShapeServoEnv(gym.Env):
         info = self._info(poses, error, success)
         info["goal_features"] = self.goal.features.copy()  # constant per episode: in the reset info only
         info["goal_contour"] = self.goal.contour.copy()
+        if self._pert_state is not None:
+            info["perturbation"] = {**self._pert_info, **self._step_perturbation_info(1.0)}
         if self.pixel_renderer is not None:
             self._goal_frame = self._render_goal()
             info["goal_pixels"] = self._goal_frame.copy()
@@ -483,6 +542,8 @@ class ShapeServoEnv(gym.Env):
         scene = self._require_scene()
         velocity = validate_action(action) * self.velocity_limits
         if self._failure is None:
+            if self._pert_state is not None:
+                velocity = self._perturb_step(scene, velocity)
             scene.step(velocity)
             self._velocity = scene.applied_velocity.copy()
             if scene.failure is not None:
@@ -499,6 +560,8 @@ class ShapeServoEnv(gym.Env):
         obs = self._obs(poses)
         error, success, reward, terminated = self.task.outcome(obs["achieved_goal"], obs["desired_goal"], self._failure)
         info = self._info(poses, error, success)
+        if self._pert_state is not None:
+            info["perturbation"] = self._step_perturbation_info(scene.stiffness_scale)
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, False, info
@@ -653,6 +716,7 @@ class ShapeServoEnv(gym.Env):
             "velocity": self._velocity.copy(),
             "failure": self._failure,
             **({} if self._frame is None else {"pixels": self._frame.copy()}),
+            **({} if self._pert_state is None else {"perturbation": self._pert_state.get_state(self._step0)}),
         }
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -665,6 +729,9 @@ class ShapeServoEnv(gym.Env):
         self._features = np.array(state["features"])
         self._velocity = np.array(state["velocity"])
         self._failure = state["failure"]
+        if self._pert_state is not None and "perturbation" in state:
+            self._pert_state.set_state(state["perturbation"])
+            self._step0 = int(state["perturbation"]["step0"])
         if self.pixel_renderer is not None:
             frame = state.get("pixels")
             shape = self.pixel_renderer.shape
@@ -687,10 +754,63 @@ class ShapeServoEnv(gym.Env):
         offset = rng.uniform(-1.0, 1.0, size=2) * self.start_offset
         angle = float(rng.uniform(-1.0, 1.0) * self.start_rotation)
         pose = (float(centre[0] + offset[0]), float(centre[1] + offset[1]), angle)
-        scene = Scene(self.preset, self.scene_config, self.gripper_config, self.camera_config, pose=pose)
+        preset, scene_config, gripper_config = self._physics
+        scene = Scene(preset, scene_config, gripper_config, self.camera_config, pose=pose)
         if start_poses is not None or self.start_deformation:
             scene = self.task.deform_start(scene, rng, start_poses)
         return scene
+
+    def _draw_object(self, rng: np.random.Generator) -> None:
+        """Reset, first part: the ``unknown_object`` factors (drawn only when that family is on)."""
+        pert = self.perturbations
+        self.observer.calibration = self.observer.occlusion = None  # the start and goal use the nominal camera
+        self._pert_info = {}
+        tv = pert.time_varying
+        drift_peak = 1.0 + (tv.amplitude if tv is not None else 0.0)
+        if pert.unknown_object is not None:
+            preset, scene_config, gripper_config, draws = perturbed_object(
+                self.object_name, self._object_overrides, pert.unknown_object, drift_peak,
+                self.scene_config, self.gripper_config, rng,
+            )  # fmt: skip
+            self._physics = (preset, scene_config, gripper_config)
+            self._pert_info["unknown_object"] = draws
+        preset, scene_config = self._physics[0], self._physics[1]
+        c = max((n for _, _, n in stability_numbers(preset, scene_config.substep_dt)), default=0.0)
+        self._stiffness_cap = 0.98 / (c * c) if c > 0.0 else math.inf
+
+    def _draw_after_goal(self, rng: np.random.Generator, scene: Scene) -> None:
+        """Reset, second part: the time-varying, camera and actuation draws; the goal seen by the camera."""
+        self._pert_state = state = PerturbationState(self.perturbations, rng, self.velocity_limits)
+        self._pert_info.update(state.info)
+        self._step0 = scene.steps
+        observer = self.observer
+        observer.calibration, observer.occlusion = state.calibration, state.occlusion
+        observer.frame_dt = self.control_dt
+        goal = self.goal
+        if state.calibration is not None and goal.outline is not None:
+            observed = observer.observe(goal.outline)  # the goal through the same miscalibrated camera
+            if observed is None:
+                raise RuntimeError("the goal is not in view of the miscalibrated camera; reduce the camera offset")
+            self.task.goal = Goal(goal.gripper_poses, observed[0], observed[1], goal.outline)
+
+    def _perturb_step(self, scene: Scene, velocity: np.ndarray) -> np.ndarray:
+        """The time-varying stiffness of this step and the executed velocity (actuation family)."""
+        state = self._pert_state
+        if state.config.time_varying is not None:
+            t = (scene.steps - self._step0) * self.control_dt
+            scene.set_stiffness_scale(min(state.stiffness_scale(t), self._stiffness_cap))
+        if state.config.actuation is not None:
+            velocity = state.actuate(velocity, self.np_random)
+        return velocity
+
+    def _step_perturbation_info(self, stiffness_scale: float) -> dict[str, Any]:
+        """The per-step ``info["perturbation"]``: what changes during an episode."""
+        out: dict[str, Any] = {}
+        if self.perturbations.time_varying is not None:
+            out["stiffness_scale"] = stiffness_scale
+        if self.observer.occlusion is not None:
+            out["occlusion_box"] = self.observer.last_occlusion_box
+        return out
 
     def _poses_option(self, options: dict[str, Any], name: str) -> np.ndarray | None:
         return self._check_poses(options[name], name) if name in options else None

@@ -51,7 +51,7 @@ from shapeservo_gym.presets import ObjectPreset, check_stability
 from shapeservo_gym.sim import pymunk_fast
 from shapeservo_gym.sim.objects import ObjectHandle, build_object
 from shapeservo_gym.sim.pymunk_fast import solver_cache_layout
-from shapeservo_gym.validation import real_array
+from shapeservo_gym.validation import check_real, real_array
 
 __all__ = ["STATE_KEYS", "Scene", "solver_cache_layout"]
 
@@ -146,6 +146,8 @@ class Scene:
         self.failure: str | None = None
         self._steps = 0
         self._applied = np.zeros(6)
+        self._stiffness_scale = 1.0
+        self._springs: list[tuple[Any, float]] | None = None  # (spring, nominal stiffness), found on first use
 
     # ------------------------------------------------------------------ construction
     def _add_grippers(self) -> tuple[pymunk.Body, pymunk.Body]:
@@ -246,6 +248,27 @@ class Scene:
             self._applied = np.zeros(6)
             io.write_bodies(self._records)
             io.write_impulses(None)
+
+    @property
+    def stiffness_scale(self) -> float:
+        """The factor on every spring's stiffness (1 as built; :meth:`set_stiffness_scale`)."""
+        return self._stiffness_scale
+
+    def set_stiffness_scale(self, scale: float) -> None:
+        """Scale every spring of the object (``DampedSpring``, ``DampedRotarySpring``) to ``scale`` x its built
+        stiffness (the time-varying perturbation; takes effect from the next step). No stability check: keep
+        ``scale`` within what :func:`~shapeservo_gym.presets.check_stability` allows.
+
+        Raises:
+            TypeError, ValueError: ``scale`` is not a finite real > 0.
+        """
+        scale = check_real(scale, "scale", low=0.0, low_open=True)
+        if self._springs is None:
+            kinds = (pymunk.DampedSpring, pymunk.DampedRotarySpring)
+            self._springs = [(c, float(c.stiffness)) for c in self.space.constraints if isinstance(c, kinds)]
+        for spring, k in self._springs:
+            spring.stiffness = k * scale
+        self._stiffness_scale = scale
 
     # ------------------------------------------------------------------ observation
     def gripper_poses(self) -> np.ndarray:
@@ -362,6 +385,8 @@ class Scene:
     def copy(self) -> Scene:
         """An independent scene in the same state (rebuilt from the preset, then :meth:`set_state`)."""
         twin = Scene(self.preset, self.scene_config, self.gripper_config, self.camera_config, self.pose)
+        if self._stiffness_scale != 1.0:
+            twin.set_stiffness_scale(self._stiffness_scale)
         twin.set_state(self.get_state())
         return twin
 
@@ -372,10 +397,14 @@ class Scene:
         snapshot restored, which, like :meth:`copy`, continues bit for bit.
         """
         args = (self.preset, self.scene_config, self.gripper_config, self.camera_config, self.pose)
+        if self._stiffness_scale != 1.0:
+            return _restore_scene, (args, self.get_state(), self._stiffness_scale)
         return _restore_scene, (args, self.get_state())
 
 
-def _restore_scene(args: tuple[Any, ...], state: dict[str, Any]) -> Scene:
+def _restore_scene(args: tuple[Any, ...], state: dict[str, Any], stiffness_scale: float = 1.0) -> Scene:
     scene = Scene(*args)
+    if stiffness_scale != 1.0:
+        scene.set_stiffness_scale(stiffness_scale)
     scene.set_state(state)
     return scene

@@ -83,7 +83,10 @@ def extract_contour(mask: np.ndarray) -> np.ndarray:
 
 
 def image_contour(
-    polygons_px: np.ndarray | Sequence[np.ndarray], image_size: tuple[int, int] = (640, 480), n: int = 300
+    polygons_px: np.ndarray | Sequence[np.ndarray],
+    image_size: tuple[int, int] = (640, 480),
+    n: int = 300,
+    occlude: tuple[int, int, int, int] | None = None,
 ) -> np.ndarray | None:
     """The camera's contour of the union of polygons (float px): mask -> largest outer contour -> n points.
 
@@ -91,7 +94,8 @@ def image_contour(
     rasterises only a crop around the polygons. A polygon partly outside the image gives the contour of its
     visible part. Returns ``None`` (no contour: out of view) when the mask is empty or its largest blob is a
     single pixel. A blob of two pixels (contour out and back) is read as the closed polyline through its two
-    centres.
+    centres. ``occlude = (j0, i0, j1, i1)`` (pixel columns ``j0 <= j < j1``, rows ``i0 <= i < i1``) clears that
+    rectangle of the mask before the contour is extracted (an occluding patch; the camera perturbation).
 
     Raises:
         TypeError: ``polygons_px`` does not hold real numbers, ``image_size`` not ints, ``n`` not an int.
@@ -103,6 +107,9 @@ def image_contour(
     if roi is None:
         return None
     crop, j0, i0 = roi
+    if occlude is not None:
+        oj0, oi0, oj1, oi1 = occlude
+        crop[max(oi0 - i0, 0) : max(oi1 - i0, 0), max(oj0 - j0, 0) : max(oj1 - j0, 0)] = 0
     c = _outer_contour(crop)
     if c is None or c.shape[0] < 2:
         return None
