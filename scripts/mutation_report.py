@@ -257,7 +257,17 @@ def apply_equivalents(results: dict[str, ModuleResult], entries: dict[str, dict]
 
 
 # ---------------------------------------------------------------------------------------------- report
-COLUMNS = ["module", "mutants", "killed", "timeout", "survived", "equivalent", "kill rate", "validation (killed)"]
+COLUMNS = [
+    "module",
+    "mutants",
+    "killed",
+    "timeout",
+    "survived",
+    "equivalent",
+    "kill rate",
+    "raw kill rate",
+    "validation (killed)",
+]
 
 
 def _counts(mutants: list[Mutant]) -> dict[str, int]:
@@ -293,6 +303,7 @@ def _row(name: str, c: dict[str, int]) -> str:
         c["survived"],
         c["equivalent"],
         "-" if rate is None else f"{100 * rate:.1f} %",
+        "-" if not c["mutants"] else f"{100 * (c['killed'] + c['timeout']) / c['mutants']:.1f} %",
         f"{c['validation']} ({c['validation_killed']})",
     ]
     return "| " + " | ".join(str(x) for x in cells) + " |"
@@ -338,13 +349,15 @@ def render(results: dict[str, ModuleResult], stale: list[str], run_info: dict, t
         "*mutants*: outside argument validation; *killed*: a test failed; *timeout*: the tests ran past mutmut's "
         "limit (an endless loop: detected); *survived*: not killed and not judged equivalent; *equivalent*: "
         "survivors judged equivalent or harmless (listed below); *kill rate*: (killed + timeout) / (mutants - "
-        f"equivalent), target {100 * target:.0f} %; *validation*: mutants inside argument validation, "
-        "not in the kill rate (with how many the tests kill).",
+        f"equivalent), target {100 * target:.0f} %; *raw kill rate*: (killed + timeout) / mutants; *validation*: "
+        "mutants inside argument validation, not in the other columns (with how many the tests kill; their "
+        "survivors are not judged one by one).",
     ]
     if stale:
         lines += ["", "**Stale entries** in `docs/mutation_equivalent.toml` (not counted):", ""]
         lines += [f"* {s}" for s in stale]
-    lines += ["", "### Survivors judged equivalent or harmless", ""]
+    kinds = Counter(m.equivalent.get("kind", "equivalent") for r in results.values() for m in r.mutants if m.equivalent)
+    lines += ["", f"#### Survivors judged equivalent ({kinds['equivalent']}) or harmless ({kinds['harmless']})", ""]
     for r in results.values():
         eq = [m for m in r.mutants if m.equivalent is not None and not m.validation]
         if not eq:
@@ -356,7 +369,7 @@ def render(results: dict[str, ModuleResult], stale: list[str], run_info: dict, t
             lines.append(f"* `{pretty_function(m.id)}` ({kind}) `{change}`: {m.equivalent['reason'].strip()}")
         lines.append("")
     left = [m for r in results.values() for m in r.mutants if _unjudged(m)]
-    lines += ["### Survivors not judged", ""]
+    lines += ["#### Survivors not judged", ""]
     if left:
         lines += [f"* `{m.id}` ({m.status})" for m in left]
     else:

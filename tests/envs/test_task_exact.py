@@ -60,6 +60,9 @@ def test_goal_env_methods_on_a_batch_with_per_transition_infos():
     np.testing.assert_array_equal(reward, [0.0, -1.0, 0.0, -1.0])  # a failure does not change the reward
     truncated = t.compute_truncated(ag, dg, infos)
     assert truncated.dtype == bool and truncated.shape == (4,) and not truncated.any()
+    # no info at all: no failure; without terminate_on_success nothing terminates (a bool array, not floats)
+    never = task("dense", terminate_on_success=False).compute_terminated(ag, dg, None)
+    assert never.dtype == bool and never.shape == (4,) and not never.any()
     dense = task("dense").compute_reward(ag, dg, None)
     assert dense.dtype == np.float32
     np.testing.assert_array_equal(dense, [-5.0, -10.0, -5.0, -10.0])
