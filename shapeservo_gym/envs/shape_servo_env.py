@@ -545,7 +545,7 @@ class ShapeServoEnv(gym.Env):
             if self._pert_state is not None:
                 velocity = self._perturb_step(scene, velocity)
             scene.step(velocity)
-            self._velocity = scene.applied_velocity.copy()
+            self._velocity = scene.applied_velocity  # a copy already
             if scene.failure is not None:
                 self._failure = scene.failure
             else:
