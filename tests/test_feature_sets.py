@@ -1,12 +1,10 @@
 """Feature sets (shapeservo_gym.feature_sets): protocol, registry, closed forms, invariances, the env on each."""
 
 import math
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import shapeservo_gym
 from shapeservo_gym.feature_sets import (
@@ -25,6 +23,7 @@ from shapeservo_gym.feature_sets import (
     register_feature_set,
 )
 from shapeservo_gym.features import DegenerateContourError, contour_features
+from tests.envs.checkers import assert_env_checkers_pass
 
 IMAGE = (640, 480)
 NEW_SETS = ("moments_reflection", "fourier", "points")  # "moments" on every id: tests/envs/test_api.py
@@ -316,14 +315,9 @@ def test_points_invariances_and_pose():
 @ENV_IDS
 @pytest.mark.parametrize("features", NEW_SETS)
 def test_gymnasium_and_sb3_check_env(env_id, features):
-    from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
     # no start deformation: half the cost of a reset, the same spaces and API (the deformed starts: below)
     env = gym.make(env_id, features=features, start_deformation=False)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        check_env(env.unwrapped, skip_render_check=True)
-        sb3_check_env(env.unwrapped, warn=True)
+    assert_env_checkers_pass(env)
     env.close()
 
 

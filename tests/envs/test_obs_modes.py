@@ -9,12 +9,10 @@ from __future__ import annotations
 
 import copy
 import pickle
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import shapeservo_gym
 from shapeservo_gym.config import CameraNoiseConfig
@@ -22,6 +20,7 @@ from shapeservo_gym.envs import ShapeServoEnv
 from shapeservo_gym.envs.observation import OBS_MODES
 from shapeservo_gym.vision.pixels import OBJECT_RGB, TABLE_RGB
 from shapeservo_gym.vision.render import CURRENT_RGB, GRIPPER_RGB, TARGET_RGB
+from tests.envs.checkers import assert_env_checkers_pass
 
 ENV = "ShapeServo/ElasticCable-v1"
 PIXEL_MODES = ("pixels", "features+pixels")
@@ -55,13 +54,8 @@ def test_modes_and_default():
 
 @pytest.mark.parametrize("mode", PIXEL_MODES)
 def test_gymnasium_and_sb3_check_env(env_id, mode):
-    from stable_baselines3.common.env_checker import check_env as sb3_check_env
-
     env = gym.make(env_id, obs_mode=mode, start_deformation=False)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        check_env(env.unwrapped, skip_render_check=True)
-        sb3_check_env(env.unwrapped, warn=True)
+    assert_env_checkers_pass(env)
     env.close()
 
 
