@@ -57,7 +57,6 @@ import contextlib
 import os
 import subprocess
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -72,6 +71,7 @@ from minari.storage import get_dataset_path
 
 import shapeservo_gym
 from baselines.evaluation import EVAL_ENV_KWARGS, run_episode
+from baselines.jobs import map_jobs
 from shapeservo_gym.validation import check_bool, check_int
 
 #: ``infos["failure"]`` codes: the env's failure reason (``info["failure"]``) as an int.
@@ -480,8 +480,7 @@ def make_datasets(
         raise ValueError(f"dataset(s) {', '.join(existing)} exist under {where}; pass overwrite=True (--overwrite)")
     jobs = [(env_id, name, seeds, contours, max_steps) for env_id in env_ids for name in [*names, RANDOM]]
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = list(pool.map(_collect_job, jobs))
+        results = map_jobs(_collect_job, jobs, workers=workers, progress=False)
     else:
         results = [_collect_job(job) for job in jobs]
     episodes = {(job[0], job[1]): eps for job, eps in zip(jobs, results)}

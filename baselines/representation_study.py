@@ -37,7 +37,6 @@ import os
 import time
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,13 +44,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from tqdm import tqdm
 
 import shapeservo_gym
 from baselines import reporting, statistics, suite
 from baselines.benchmarking import machine_description
 from baselines.controllers import CONTROLLERS
 from baselines.evaluation import EVAL_ENV_KWARGS, TUNING_SEED_BASE, run_episode, task_seeds
+from baselines.jobs import map_jobs
 from shapeservo_gym import metrics, object_name
 from shapeservo_gym.envs.observation import feature_noise_floor
 from shapeservo_gym.feature_sets import FEATURE_SETS, make_feature_set
@@ -219,8 +218,7 @@ _COST = {"points": 2.0, "fourier": 1.6}
 
 
 def _pool_map(fn, jobs: list, workers: int, progress: bool, desc: str) -> list:
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(tqdm(pool.map(fn, jobs, chunksize=1), total=len(jobs), desc=desc, disable=not progress))
+    return map_jobs(fn, jobs, workers=workers, progress=progress, desc=desc)
 
 
 def _check_feature_params(feature_params: Any, feature_sets: list[str]) -> dict[str, dict[str, Any]]:

@@ -44,16 +44,15 @@ import math
 import os
 import time
 from collections import defaultdict
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from tqdm import tqdm
 
 import shapeservo_gym
+from baselines import jobs as job_runner
 from baselines import reporting, statistics
 from baselines.benchmarking import machine_description
 from baselines.controllers import CONTROLLERS
@@ -218,6 +217,8 @@ def run_evaluation(
     max_steps: int | None = None,
     oracle_seeds: int = DEFAULT_ORACLE_SEEDS,
     command: str | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Run the suite and write ``out/``; return ``{"rows", "stats", "wall_s", "conditions"}``.
 
@@ -226,7 +227,9 @@ def run_evaluation(
     the conditions that measure it, on the oracles' seeds (0: never); ``max_steps``: cut episodes short
     (smoke tests only: held, t_s and the IAE then mean little); ``oracle_seeds``: the oracles run on the
     first that many of the ``n_seeds`` reporting seeds. ``stats`` maps a condition name to :func:`reporting.aggregate`.
-    ``workers``: processes (None or 0: one per core).
+    ``workers``: processes (None or 0: one per core). ``backend``: ``"local"`` (a process pool) or ``"ray"`` (one
+    Ray task per episode; ``address``: a cluster, None: a local Ray with ``workers`` CPUs), same rows either way
+    (:func:`baselines.jobs.map_jobs`).
 
     Raises:
         TypeError: if an argument has the wrong type (a name that is not a str, a bool or a float for a count).
@@ -248,6 +251,9 @@ def run_evaluation(
     if max_steps is not None:
         max_steps = check_int(max_steps, "max_steps", low=1)
     progress = check_bool(progress, "progress")
+    job_runner.check_backend(backend, address)
+    if backend == "ray":
+        job_runner.import_ray()  # a missing `ray` extra stops the run before anything is written
     for env_id in objects:
         gym.spec(env_id)
     conditions = select_conditions(difficulties, features)
@@ -273,9 +279,9 @@ def run_evaluation(
     workers = workers or os.cpu_count() or 1
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        iterator = pool.map(_episode_job, jobs, chunksize=1)
-        results = list(tqdm(iterator, total=len(jobs), desc="episodes", disable=not progress))
+    results = job_runner.map_jobs(
+        _episode_job, jobs, workers=workers, backend=backend, address=address, progress=progress, desc="episodes"
+    )
     wall = time.perf_counter() - t0
     rank = {x: i for i, x in enumerate([c.name for c in conditions] + objects + controllers + oracles)}
     results.sort(
@@ -292,6 +298,7 @@ def run_evaluation(
     meta = {
         "wall_s": wall,
         "workers": workers,
+        "backend": backend,
         "n_seeds": n_seeds,
         "seeds": seeds,
         "tuning_seed_base": TUNING_SEED_BASE,

@@ -52,6 +52,9 @@ COMMANDS: tuple[Command, ...] = (
     Command("zoo-files", "baselines.cli.zoo_files",
             "write the rl-baselines3-zoo hyperparameter files (baselines/rl/zoo/) from baselines/rl/hyperparams.py",
             None, "rl"),
+    Command("bc", "baselines.cli.bc",
+            "train and score behaviour cloning on the controllers' Minari datasets (and demo-seeded SAC+HER)",
+            "scripts/bc.py", "rl"),
     Command("datasets", "baselines.cli.datasets",
             "record the reference controllers' episodes as Minari datasets (shapeservo/<object>/<controller>-v0)",
             "scripts/make_datasets.py", "data"),
@@ -88,6 +91,8 @@ options shared by several commands (same meaning everywhere; defaults per comman
   --report FILE                  also write a Markdown report
   --workers N                    processes, N >= 1
   --no-progress                  no progress bar
+  --backend {local,ray}          where the jobs run: a local process pool, or Ray (evaluate, study)
+  --address ADDR                 with --backend ray: the Ray cluster to join (default: start a local one)
 
 examples:
   shapeservo info

@@ -4,6 +4,7 @@
     shapeservo evaluate --objects ElasticCable RigidBox --controllers FTSMC --oracles --seeds 3
     shapeservo evaluate --difficulties default --features moments   # the default condition only
     shapeservo evaluate --out docs/results --report docs/results.md   # regenerates docs/results.md
+    shapeservo evaluate --backend ray --workers 8              # one Ray task per episode (the `ray` extra)
 
 (``python scripts/evaluate.py`` takes the same options.) Conditions (baselines.suite.CONDITIONS): default goals
 with the paper's features (controllers and oracles), hard goals with the paper's features (controllers and
@@ -64,12 +65,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     options.add_out(parser, "results", "folder of metrics.csv, the tables and the figures")
     options.add_report(parser, None, "also write a Markdown report here")
     options.add_no_progress(parser)
+    options.add_backend(parser, "episodes", ray_unit="one Ray task per episode")
 
 
 def run(args: argparse.Namespace, invocation: options.Invocation, parser: argparse.ArgumentParser) -> None:
     """Run the evaluation of ``args`` and print where its outputs went."""
     if not args.controllers and not args.oracles:
         parser.error("nothing to run: give --controllers or --oracles names")
+    options.check_backend(args, parser)
     result = run_evaluation(
         args.out,
         objects=[shapeservo_gym.resolve_env_id(name) for name in args.objects],
@@ -85,6 +88,8 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
         max_steps=args.max_steps,
         oracle_seeds=args.oracle_seeds,
         command=invocation.command(),
+        backend=args.backend,
+        address=args.address,
     )
     print(f"{len(result['rows'])} episodes in {result['wall_s']:.1f} s ({', '.join(result['conditions'])})")
     print(f"wrote {args.out}/metrics.csv, {args.out}/table_*.md and {args.out}/*.png")

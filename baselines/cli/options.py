@@ -9,6 +9,8 @@ jobs differ in what they default to), its flag, type and validation are the same
 - ``--out``: the output folder; ``--report``: a Markdown report file.
 - ``--workers``: processes, an integer >= 1.
 - ``--no-progress``: no progress bar.
+- ``--backend {local,ray}`` and ``--address ADDR`` (one group, :func:`add_backend`): where the jobs run, a process
+  pool on this machine or Ray (a local Ray, or the cluster at ``--address``); checked by :func:`check_backend`.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import shapeservo_gym
+from baselines.jobs import BACKENDS, RAY_EXTRA
 
 
 def object_name(text: str) -> str:
@@ -115,6 +118,36 @@ def add_workers(parser: argparse.ArgumentParser, default: int | None, help: str 
 def add_no_progress(parser: argparse.ArgumentParser) -> None:
     """``--no-progress``: no progress bar."""
     parser.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
+
+
+def add_backend(
+    parser: argparse.ArgumentParser, what: str = "jobs", *, workers_flag: str = "--workers",
+    ray_unit: str = "one Ray task per job",
+) -> None:
+    """The group ``--backend {local,ray}`` and ``--address ADDR``: where the ``what`` run (baselines/jobs.py);
+    ``ray_unit`` says what Ray runs, one CPU each; a local Ray gets ``workers_flag`` CPUs.
+    """
+    group = parser.add_argument_group(
+        "execution backend", f"where the {what} run: processes on this machine (local) or Ray (docs/ray.md)"
+    )
+    group.add_argument(
+        "--backend", choices=BACKENDS, default="local",
+        help=f"local: processes on this machine; ray: {ray_unit}, one CPU each (needs the {RAY_EXTRA!r} extra; "
+        f"without --address, a local Ray on this machine with {workers_flag} CPUs) (default local)",
+    )
+    group.add_argument(
+        "--address", default=None, metavar="ADDR",
+        help="the Ray cluster to run on: auto, HOST:6379 or ray://HOST:10001 (--backend ray only; default: start "
+        "a local Ray)",
+    )
+
+
+def check_backend(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    """Exit with a usage error when ``--address`` is given without ``--backend ray``, or is empty."""
+    if args.address is not None and args.backend != "ray":
+        parser.error("--address names a Ray cluster: it needs --backend ray")
+    if args.address == "":
+        parser.error("--address: expected a Ray address (auto, HOST:6379 or ray://HOST:10001), got ''")
 
 
 @dataclass(frozen=True)

@@ -3,11 +3,17 @@
     shapeservo study                      # PPO, SAC, SAC+HER, TQC+HER x ElasticCable, RigidBox x 3 seeds, 200k steps
     shapeservo study --jobs 2 --steps 200000 --algos ppo sac sac_her --objects ElasticCable RigidBox  # docs/rl.md's
     shapeservo report --objects ElasticCable RigidBox   # then score them and write docs/rl.md
+    shapeservo study --backend ray --jobs 8             # each run a Ray Tune trial (the `ray` extra)
 
 (``python scripts/rl_study.py`` takes the same options.) Each run is one ``shapeservo train`` process with one
 torch thread (PPO's four envs step in that process, so ``--jobs`` processes use ``--jobs`` cores). Finished runs
 are skipped and interrupted ones resume from their newest checkpoint, so the study can be stopped and restarted.
 Each run's console output goes to ``<run folder>/train.log``. Needs the ``rl`` extra.
+
+``--backend ray`` runs each training run as a Ray Tune trial with one CPU (a local Ray with ``--jobs`` CPUs, or
+the cluster at ``--address`` with at most ``--jobs`` trials at once); the same command again restores the Tune
+experiment (``Tuner.restore``, in ``<out>/_ray_tune/``) and runs only what is not finished
+(baselines/ray_study.py, docs/ray.md). Needs the ``ray`` extra too.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import json
 import subprocess
 import sys
 import time
+from collections.abc import Iterable
 from concurrent.futures import ThreadPoolExecutor
 
 from baselines.cli import options
@@ -73,21 +80,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-freq", type=options.non_negative_int, default=10_000, metavar="N",
                         help="env steps between evaluations of each run (0: none; default 10000)")
     options.add_seeds(parser, 5, "task seeds per evaluation", flag="--eval-seeds")
+    options.add_backend(parser, "training runs", workers_flag="--jobs", ray_unit="one Ray Tune trial per run")
 
 
 def run(args: argparse.Namespace, invocation: options.Invocation, parser: argparse.ArgumentParser) -> None:
     """Train every run of the study that is not finished; print one line per run."""
+    options.check_backend(args, parser)
     # Off-policy runs first: they are the long ones, so the pool ends with the short PPO runs.
     order = sorted(args.algos, key=lambda a: a == "ppo")
     jobs = [(a, o, s) for s in range(args.seeds) for a in order for o in args.objects]
     t0 = time.perf_counter()
-    failed = []
-    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        for (algo, obj, seed), rc, wall in pool.map(lambda j: run_one(j, args), jobs):
-            status = "ok" if rc == 0 else f"FAILED (exit {rc})"
+    failed, unfinished = [], []
+
+    def report(outcomes: Iterable[tuple[tuple[str, str, int], int | None, float]]) -> None:
+        for (algo, obj, seed), rc, wall in outcomes:
+            status = "ok" if rc == 0 else "interrupted" if rc is None else f"FAILED (exit {rc})"
             print(f"{algo:8s} {obj:18s} seed {seed}: {status}, {wall / 60:.1f} min", flush=True)
-            if rc != 0:
+            if rc is None:
+                unfinished.append((algo, obj, seed))
+            elif rc != 0:
                 failed.append((algo, obj, seed))
+
+    if args.backend == "ray":
+        from baselines.ray_study import run_study
+
+        outcomes, restored = run_study(jobs, args, args.address)
+        if restored:
+            print(f"restored the Ray Tune experiment under {args.out}/_ray_tune/: finished trials were not rerun")
+        report(outcomes)
+    else:
+        with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            report(pool.map(lambda j: run_one(j, args), jobs))  # one line per run as it ends, in job order
     print(f"{len(jobs)} runs in {(time.perf_counter() - t0) / 60:.1f} min; outputs under {args.out}/")
     if failed:
         raise SystemExit(f"{len(failed)} run(s) failed; see their train.log")
+    if unfinished:
+        raise SystemExit(f"interrupted: {len(unfinished)} run(s) not finished; the same command resumes the study")

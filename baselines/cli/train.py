@@ -66,6 +66,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="env steps between checkpoints (0: only at the end; default 25000)")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                         help="hyperparameter overrides, each value parsed as JSON")
+    parser.add_argument("--demos", nargs="+", default=None, metavar="DATASET_ID",
+                        help="Minari datasets whose transitions pre-fill the replay buffer before learning "
+                        "(off-policy algorithms; fresh runs; root: MINARI_DATASETS_PATH; default: none)")
     parser.add_argument("--device", default="cpu", help="torch device (default cpu)")
     parser.add_argument("--torch-threads", type=nat, default=1, metavar="N", help="0: torch's default (default 1)")
     parser.add_argument("--verbose", type=nat, default=0, help="SB3 verbosity (default 0)")
@@ -93,6 +96,7 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
             verbose=args.verbose,
             device=args.device,
             torch_threads=args.torch_threads or None,
+            demos=tuple(args.demos or ()),
         )
     except (TypeError, ValueError) as exc:
         raise SystemExit(f"error: {exc}") from None

@@ -6,6 +6,7 @@ The measurements quoted in the controllers' docstrings (hold band, FTSMC's phi1)
     shapeservo tune --controllers FTSMC --seeds 12 --kwargs '{"phi1": 0.1}'
     shapeservo tune --seeds 12 --kwargs '{"hold_band": 0, "release_band": 0}'  # all four
     shapeservo tune --controllers FTSMC RLS --seeds 12 --oracle-j0   # J(0) from the oracle
+    shapeservo tune --controllers FTSMC --seeds 24 --oracle-refresh 30   # the law on the oracle J: the estimator's gap
 
 (``python scripts/tune_controllers.py`` takes the same options.) Per object and controller: reached and held
 rates, the median share of saturated steps after the first reach, the median and 90th percentile of the final
@@ -17,7 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -27,17 +28,37 @@ from baselines.cli import options
 from baselines.controllers import CONTROLLERS
 from baselines.controllers.oracles import ORACLES
 from baselines.evaluation import EVAL_ENV_KWARGS, run_episode, tuning_seeds
+from baselines.jobs import map_jobs
 
 POLICIES = {**CONTROLLERS, **ORACLES}
 
 
-def _job(job: tuple[str, str, int, dict, dict, bool]) -> tuple:
-    env_id, name, seed, kwargs, env_kwargs, oracle_j0 = job
+def on_oracle_jacobian(policy: Any, env: gym.Env, refresh: int) -> Any:
+    """Diagnosis: ``policy``'s own law on the env's quasi-static Jacobian instead of its estimate.
+
+    Every ``refresh`` control steps ``J`` is set to ``env.unwrapped.deformation_jacobian(method="quasi_static")``
+    and the policy's estimator is not run; the law, hold band and output stage are the policy's. The gap between
+    this and the policy itself is what its estimator loses. Reads the simulator: an oracle, never a controller.
+    """
+
+    def update() -> None:
+        if policy.step_count % refresh == 0:
+            policy._set_jacobian(env.unwrapped.deformation_jacobian(method="quasi_static"))
+
+    policy._update_estimate = update
+    return policy
+
+
+def _job(job: tuple[str, str, int, dict, dict, bool, int]) -> tuple:
+    env_id, name, seed, kwargs, env_kwargs, oracle_j0, oracle_refresh = job
     env = gym.make(env_id, **EVAL_ENV_KWARGS, **env_kwargs)
-    if oracle_j0:  # a diagnosis, not a controller: J(0) from the simulator instead of the exploration
+    if oracle_j0 or oracle_refresh:  # a diagnosis, not a controller: J(0) from the simulator, no exploration
         env.reset(seed=seed)
         kwargs = {**kwargs, "initial_jacobian": env.unwrapped.deformation_jacobian(method="quasi_static")}
-    record = run_episode(env, POLICIES[name].from_env(env, **kwargs), seed, policy_name=name)
+    policy = POLICIES[name].from_env(env, **kwargs)
+    if oracle_refresh:
+        policy = on_oracle_jacobian(policy, env, oracle_refresh)
+    record = run_episode(env, policy, seed, policy_name=name)
     env.close()
     row = record.summary()
     share = row.get("saturation_share")
@@ -69,20 +90,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     options.add_workers(parser, None)
     parser.add_argument("--oracle-j0", action="store_true",
                         help="diagnosis: start the controllers from the quasi-static oracle Jacobian, no exploration")
+    parser.add_argument("--oracle-refresh", type=options.non_negative_int, default=0, metavar="N",
+                        help="diagnosis: run each controller's law on the quasi-static oracle Jacobian, refreshed "
+                        "every N steps, instead of its estimate (0: off; default 0)")
 
 
 def run(args: argparse.Namespace, invocation: options.Invocation, parser: argparse.ArgumentParser) -> None:
     """Run the tuning episodes of ``args`` and print the table."""
+    if (args.oracle_j0 or args.oracle_refresh) and set(args.controllers) & set(ORACLES):
+        parser.error("--oracle-j0 and --oracle-refresh change the controllers' Jacobian; the oracles "
+                     f"{sorted(set(args.controllers) & set(ORACLES))} have none: leave them out")
     env_kwargs = {"goal_difficulty": args.difficulty, "features": args.features}
     jobs = [
-        (shapeservo_gym.resolve_env_id(obj), name, seed, args.kwargs, env_kwargs, args.oracle_j0)
+        (shapeservo_gym.resolve_env_id(obj), name, seed, args.kwargs, env_kwargs, args.oracle_j0, args.oracle_refresh)
         for obj in args.objects
         for name in args.controllers
         for seed in tuning_seeds(args.seeds)
     ]
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(args.workers) as pool:
-        results = list(pool.map(_job, jobs, chunksize=1))
+    results = map_jobs(_job, jobs, workers=args.workers, progress=False)
     print(f"{len(jobs)} episodes, options {args.kwargs}, {env_kwargs}, {time.perf_counter() - t0:.0f} s")
     print("| object | policy | reached | held | saturated after reach (median) | contour px (median, p90) "
           "| not held |")

@@ -15,9 +15,9 @@ The same filter runs on ``s`` and on ``r`` (a matched, "filtered regressor"), so
 ``s_k = s_0 + J r_k`` the identities ``sdot = J u_f`` and ``sddot = J udot`` hold exactly, with no
 filter lag between the two sides of ``e2 = sdot - J u_f``. ``u_f`` is ``u_{k-1}`` low-passed.
 
-Episode anatomy: the first ``24 * exploration_steps`` steps (72 by default, 2.4 s at 30 Hz) are the
-Jacobian initialisation of Algorithm 1 line 2. For each of six exploration directions ``d_j`` in turn
-the policy commands ``+a``, ``-a``, ``-a``, ``+a`` times ``exploration_amplitude * L d_j``
+Episode anatomy: the first ``6 (4 exploration_steps + 3 exploration_pause)`` steps (72 by default, 2.4 s
+at 30 Hz) are the Jacobian initialisation of Algorithm 1 line 2. For each of six exploration directions
+``d_j`` in turn the policy commands ``+a``, ``-a``, ``-a``, ``+a`` times ``exploration_amplitude * L d_j``
 (``L = diag(velocity_limits)``), each for ``exploration_steps`` steps, so the grippers go out, back
 through the start, the other way and back to the start. The directions are the six velocity axes
 (``exploration_basis="axes"``, the literal reading of SPEC section 8) or, by default (``"dual"``), the
@@ -34,8 +34,10 @@ differences uses the white frame noise optimally (a difference doubles its varia
 These are real env actions and count in the episode. Then the law of the subclass runs.
 
 Every law ends in ``u = J^+ b``; ``J^+`` is a damped pseudo-inverse taken in limit-normalised
-coordinates, ``J^+ b = L (J L)^+_damped b`` with ``L = diag(velocity_limits)``: the minimum-norm
-solution is measured in action units (metres and radians made commensurate by their limits), and the
+coordinates, ``J^+ b = L_w (J L_w)^+_damped b`` with ``L_w = diag(velocity_limits)``, its angular entries
+times ``rotation_weight`` (default 1): the minimum-norm solution is measured
+in action units (metres and radians made commensurate by their limits; a weight below 1 makes a rotation
+dearer than a translation, so a small shape error is not mapped onto full-scale rotations), and the
 damping (:func:`damped_pinv_solve`) keeps it bounded when ``J`` is rank-deficient (the RigidBox); an
 optional relative singular-value cutoff ``pinv_rcond`` truncates it (off by default: on the
 deformables it discards weak but real directions the goal needs).
@@ -87,6 +89,8 @@ HOLD_FRACTION = 0.4
 RELEASE_FRACTION = 0.8
 
 _TINY = 1e-12
+#: Default weight of the angular axes in the pseudo-inverse's metric (see :class:`ShapeServoController`).
+ROTATION_WEIGHT = 1.0
 #: Bases of the exploratory motions (see :class:`ShapeServoController`).
 EXPLORATION_BASES = ("axes", "dual")
 
@@ -183,6 +187,9 @@ class ShapeServoController:
         exploration_amplitude: Exploratory speed as a fraction of each axis limit, in (0, 1]; default 1.0.
         exploration_steps: Steps per exploratory stroke (each direction takes 4 strokes), an int >= 0;
             default 3; 0 disables exploration (then ``initial_jacobian`` is required).
+        exploration_pause: Steps of rest (zero velocity) after each of the three strokes of a direction
+            (out, through, back), an int >= 0; default 0. A pause lets a slow object approach its quasi-static
+            response before the next stroke; the exploration then takes ``6 (4 n + 3 P)`` steps.
         initial_jacobian: A finite (n, 6) array or None. If given, ``J(0)`` is this matrix and no
             exploration is done.
         damping: Relative damping (>= 0) of the pseudo-inverse of ``J L`` (see :func:`damped_pinv_solve`);
@@ -197,6 +204,8 @@ class ShapeServoController:
         jump_threshold: None or a float > 0. If set, a step change ``||s_k - s_{k-1}||`` above it is taken as
             a new episode (reset). Off by default: a new episode is detected by ``episode_start`` or a change
             of ``s_d``.
+        rotation_weight: Weight (> 0) of the two angular axes in the pseudo-inverse's metric ``L_w`` (see the
+            module docstring); default 1.
         hold_band: The hold band on the low-passed ``||e1||`` (see the module docstring), >= 0: hold below
             ``hold_band``; default 0.012 (:meth:`from_env`: 0.4 times the env's ``success_tolerance``).
         release_band: Resume above ``release_band >= hold_band``; default 0.024 (:meth:`from_env`: 0.8 times
@@ -218,6 +227,7 @@ class ShapeServoController:
         velocity_limits: np.ndarray | tuple[float, ...] = DEFAULT_VELOCITY_LIMITS,
         exploration_amplitude: float = 1.0,
         exploration_steps: int = 3,
+        exploration_pause: int = 0,
         initial_jacobian: np.ndarray | None = None,
         damping: float = 0.05,
         pinv_rcond: float = 0.0,
@@ -227,6 +237,7 @@ class ShapeServoController:
         hold_band: float = 0.012,
         release_band: float = 0.024,
         slew_rate: float = 0.0,
+        rotation_weight: float = ROTATION_WEIGHT,
     ) -> None:
         self.n_features = check_int(n_features, "n_features", low=1)
         self.control_dt = check_real(control_dt, "control_dt", low=0.0, low_open=True)
@@ -238,6 +249,7 @@ class ShapeServoController:
             exploration_amplitude, "exploration_amplitude", low=0.0, high=1.0, low_open=True
         )
         self.exploration_steps = check_int(exploration_steps, "exploration_steps", low=0)
+        self.exploration_pause = check_int(exploration_pause, "exploration_pause", low=0)
         if initial_jacobian is not None:
             J0 = real_array(initial_jacobian, "initial_jacobian", shape=(self.n_features, N_INPUTS)).copy(order="K")
             self.initial_jacobian: np.ndarray | None = J0
@@ -256,6 +268,9 @@ class ShapeServoController:
         self.hold_band = check_real(hold_band, "hold_band", low=0.0)
         self.release_band = check_real(release_band, "release_band", low=0.0)
         self.slew_rate = check_real(slew_rate, "slew_rate", low=0.0)
+        self.rotation_weight = check_real(rotation_weight, "rotation_weight", low=0.0, low_open=True)
+        # the metric of the pseudo-inverse: L_w = diag(limits) with the angular axes times rotation_weight
+        self._pinv_scale = limits * np.where(np.arange(N_INPUTS) % 3 == 2, self.rotation_weight, 1.0)
         if self.release_band < self.hold_band:
             raise ValueError(f"release_band ({release_band!r}) must be >= hold_band ({hold_band!r})")
         self._schedule = self._exploration_schedule()
@@ -283,11 +298,11 @@ class ShapeServoController:
         )
 
     def _exploration_schedule(self) -> np.ndarray:
-        """The (24 n, 6) exploratory velocities (SI), or an empty array without exploration."""
-        n = self.exploration_steps
+        """The (6 (4 n + 3 P), 6) exploratory velocities (SI), or an empty array without exploration."""
+        n, rest = self.exploration_steps, np.zeros(self.exploration_pause)
         if self.initial_jacobian is not None or n == 0:
             return np.zeros((0, N_INPUTS))
-        stroke = np.concatenate((np.ones(n), -np.ones(2 * n), np.ones(n)))
+        stroke = np.concatenate((np.ones(n), rest, -np.ones(2 * n), rest, np.ones(n), rest))
         if self.exploration_basis == "axes":
             directions = np.eye(N_INPUTS)
         else:  # "dual": common (both grippers alike) and differential (opposite) motion per axis
@@ -389,7 +404,7 @@ class ShapeServoController:
         """Like :meth:`predict`, but the velocity ``u_k`` (SI, (6,)) is imposed from outside.
 
         Filters and the Jacobian estimate are updated from the observation exactly as in
-        :meth:`predict` (during the first ``24 * exploration_steps`` steps the samples feed the
+        :meth:`predict` (during the exploration steps the samples feed the
         least-squares ``J(0)``, whatever the imposed motion); the control law is not evaluated. This
         is the open-loop mode of the Jacobian-estimation study (paper Sect. VI-B, a prescribed
         trajectory ``r(t)``). Returns the action the env should receive for ``velocity``.
@@ -517,8 +532,8 @@ class ShapeServoController:
 
     # ------------------------------------------------------------------ helpers for the laws
     def _pinv(self, b: np.ndarray) -> np.ndarray:
-        """``J^+ b`` weighted by the limits: ``L (J L)^+ b`` with ``L = diag(velocity_limits)``."""
-        lim = self.velocity_limits
+        """``J^+ b`` in the weighted metric: ``L_w (J L_w)^+ b``, ``L_w`` the limits, rotations x the weight."""
+        lim = self._pinv_scale
         return lim * damped_pinv_solve(self._J * lim, b, self.damping, self.pinv_rcond)
 
     def _set_jacobian(self, J: np.ndarray) -> None:

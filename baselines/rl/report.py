@@ -16,7 +16,6 @@ import json
 import os
 import time
 from collections import defaultdict
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +25,7 @@ from tqdm import tqdm
 
 from baselines import reporting
 from baselines.evaluation import EVAL_ENV_KWARGS, run_episode, task_seeds
+from baselines.jobs import map_jobs
 from baselines.rl.agent import DISPLAY_NAMES, load_agent
 from baselines.rl.envs import object_name
 from baselines.rl.hyperparams import ALGO_NAMES
@@ -254,9 +254,7 @@ def run_report(
 
 def _run_jobs(jobs: list[tuple], workers: int, progress: bool) -> list[dict[str, Any]]:
     if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            iterator = pool.map(_score_job, jobs)
-            return list(tqdm(iterator, total=len(jobs), desc="episodes", disable=not progress))
+        return map_jobs(_score_job, jobs, workers=workers, progress=progress, desc="episodes")
     return [_score_job(job) for job in tqdm(jobs, desc="episodes", disable=not progress)]
 
 

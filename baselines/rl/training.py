@@ -79,6 +79,9 @@ class TrainConfig:
         verbose: SB3 verbosity (1 prints its log tables).
         device: torch device.
         torch_threads: ``torch.set_num_threads`` (None or 0: torch's default). Small MLPs train fastest on one.
+        demos: Minari dataset ids whose transitions pre-fill the replay buffer of a fresh off-policy run
+            before learning (:func:`baselines.rl.demos.prefill_replay_buffer`; Minari's root is
+            ``MINARI_DATASETS_PATH`` or ``~/.minari/datasets``). Empty: none, the run is unchanged.
 
     Raises:
         TypeError: if a field has the wrong type (a bool or a float for a count, a number for a flag).
@@ -104,9 +107,16 @@ class TrainConfig:
     verbose: int = 0
     device: str = "cpu"
     torch_threads: int | None = 1
+    demos: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         check_algo(self.algo)
+        demos = () if self.demos is None else self.demos
+        if not isinstance(demos, (tuple, list)) or not all(isinstance(d, str) for d in demos):
+            raise TypeError(f"demos must be a tuple of dataset ids, got {type(demos).__name__} {demos!r}")
+        object.__setattr__(self, "demos", tuple(demos))
+        if self.demos and not is_off_policy(self.algo):
+            raise ValueError(f"demos pre-fill a replay buffer: {self.algo} has none")
         object.__setattr__(self, "env_id", resolve_env_id(self.env_id))
         object.__setattr__(self, "out", Path(self.out))
         counts = {"steps": 1, "n_eval_seeds": 1, "seed": 0, "eval_freq": 0, "checkpoint_freq": 0, "verbose": 0}
@@ -225,6 +235,8 @@ def _fresh_config(config: TrainConfig) -> dict[str, Any]:
         "train_env_seed": "baselines.rl.envs.train_env_seed(seed, start_timestep) + rank",
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
+    if config.demos:
+        saved["demos"] = {"datasets": list(config.demos)}
     layout.root.mkdir(parents=True, exist_ok=True)
     layout.config.write_text(json.dumps(saved, indent=2))
     return saved
@@ -244,6 +256,9 @@ def _resumed_config(config: TrainConfig) -> dict[str, Any]:
         raise ValueError(
             f"{layout.root} was started with n_envs={saved['hyperparams']['n_envs']}; a resumed run keeps it"
         )
+    if config.demos and list(config.demos) != saved.get("demos", {}).get("datasets"):
+        raise ValueError(f"{layout.root} was not started with demos={list(config.demos)}; a resumed run keeps its "
+                         "replay buffer")
     saved["steps"] = config.steps
     layout.config.write_text(json.dumps(saved, indent=2))
     return saved
@@ -329,6 +344,11 @@ def train(config: TrainConfig) -> TrainResult:
     eval_env = gym.make(config.env_id, **saved["env_kwargs"])
     try:
         model = _build_model(config, saved, venv, checkpoint)
+        if checkpoint is None and config.demos:
+            from baselines.rl.demos import prefill_replay_buffer
+
+            saved["demos"] = prefill_replay_buffer(model.replay_buffer, config.demos, env_id=config.env_id)
+            layout.config.write_text(json.dumps(saved, indent=2))
         start = model.num_timesteps
         saver = CheckpointSaver(layout, config.checkpoint_freq, save_replay_buffer=is_off_policy(config.algo))
         evaluator = TaskEvalCallback(

@@ -160,6 +160,61 @@ def test_exploration_schedule_and_initial_fit(name, basis):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_rotation_weight_sets_the_metric_of_the_pseudo_inverse(name):
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(10, 6))
+    b = J @ rng.normal(size=6) * 0.01
+    rot = [2, 5]
+    commands = {}
+    for w in (1.0, 0.25):
+        Lw = LIMITS * np.array([1.0, 1.0, w, 1.0, 1.0, w])
+        # undamped, full column rank: the least-squares solution is unique, the metric changes nothing
+        policy = CONTROLLERS[name](initial_jacobian=J, rotation_weight=w, damping=0.0)
+        policy._J = J.copy()  # J(0) is loaded at the first control step; set it directly here
+        np.testing.assert_allclose(policy._pinv(b), np.linalg.lstsq(J, b, rcond=None)[0], rtol=1e-6, atol=1e-12)
+        # damped: L_w (A^T A + mu^2 I)^-1 A^T b with A = J L_w, mu^2 = d^2 tr(A^T A) / 6
+        policy = CONTROLLERS[name](initial_jacobian=J, rotation_weight=w, damping=0.3)
+        policy._J = J.copy()
+        A = J * Lw
+        mu2 = 0.3**2 * np.trace(A.T @ A) / 6 + 1e-12
+        expected = Lw * np.linalg.solve(A.T @ A + mu2 * np.eye(6), A.T @ b)
+        commands[w] = policy._pinv(b)
+        np.testing.assert_allclose(commands[w], expected, rtol=1e-9, atol=1e-15)
+    assert not np.allclose(commands[0.25], commands[1.0])
+    # rank-deficient J (the two rotations act alike): a lower weight takes the free motion out of the rotations
+    Jr = J.copy()
+    Jr[:, 5] = Jr[:, 2]
+    b = Jr @ np.array([0.0, 0.0, 0.2, 0.0, 0.0, 0.0])
+    for w in (1.0, 0.25):
+        policy = CONTROLLERS[name](initial_jacobian=Jr, rotation_weight=w, damping=1e-3)
+        policy._J = Jr.copy()
+        commands[w] = policy._pinv(b)
+        np.testing.assert_allclose(Jr @ commands[w], b, rtol=1e-2, atol=1e-6)
+    assert np.abs(commands[0.25][rot]).sum() <= np.abs(commands[1.0][rot]).sum() * 1.001
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_exploration_pause_rests_after_each_stroke_and_fits_the_same_jacobian(name):
+    J = well_conditioned_jacobian(6)
+    n, pause = 2, 3
+    policy = CONTROLLERS[name](exploration_steps=n, exploration_pause=pause)
+    s, s_d = np.zeros(10), np.ones(10)
+    actions = []
+    for _ in range(6 * (4 * n + 3 * pause)):
+        assert policy.is_exploring
+        a, _ = policy.predict(obs(s, s_d))
+        actions.append(a)
+        s = s + J @ (a.astype(np.float64) * LIMITS) * DT
+    rest = np.zeros(pause)
+    stroke = np.concatenate((np.ones(n), rest, -np.ones(2 * n), rest, np.ones(n), rest))
+    expected = np.concatenate([np.outer(stroke, d) for d in EXPLORATION_DIRECTIONS["dual"]]).astype(np.float32)
+    np.testing.assert_array_equal(np.array(actions), expected)
+    policy.predict(obs(s, s_d))
+    assert not policy.is_exploring
+    assert np.linalg.norm(policy.jacobian - J) / np.linalg.norm(J) < 1e-3
+
+
+@pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("case", ["zero_plant", "at_goal", "huge", "random", "rank_deficient"])
 def test_degenerate_inputs_give_bounded_finite_actions(name, case):
     rng = np.random.default_rng(8)
@@ -458,6 +513,11 @@ BASE_ARGUMENTS = [
     ({"exploration_steps": True}, TypeError, "exploration_steps"),
     ({"exploration_steps": 3.0}, TypeError, "exploration_steps"),
     ({"exploration_steps": -1}, ValueError, "exploration_steps"),
+    ({"exploration_pause": 1.0}, TypeError, "exploration_pause"),
+    ({"exploration_pause": -1}, ValueError, "exploration_pause"),
+    ({"rotation_weight": 0.0}, ValueError, "rotation_weight"),
+    ({"rotation_weight": NAN}, ValueError, "rotation_weight"),
+    ({"rotation_weight": "1"}, TypeError, "rotation_weight"),
     ({"initial_jacobian": np.zeros((10, 6), complex)}, TypeError, "initial_jacobian"),
     ({"initial_jacobian": np.full((10, 6), NAN)}, ValueError, "initial_jacobian"),
     ({"damping": True}, TypeError, "damping"),
