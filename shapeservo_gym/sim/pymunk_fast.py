@@ -43,6 +43,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -225,15 +226,45 @@ class SpaceIO:
         """Set the warm-start impulses (``(n_impulses,)``), or zero them with None. A no-op on the fallback."""
 
 
+_buffers = threading.local()
+
+
+def _thread_buffers() -> tuple[Any, dict[int, tuple[Any, np.ndarray]]]:
+    """This thread's read ``pymunk.batch.Buffer`` and its write buffers by record count, made once.
+
+    Pymunk 7.4 never frees a ``Buffer``'s C arrays (``pmFloatArrayNew`` / ``pmIntArrayNew`` with no
+    destructor), so the two buffers a scene used to make leaked about 2 kB each on every reset's scene
+    copies, and handing a new array to ``set_float_buf`` on every write leaked a few bytes a call. So the
+    read buffer is shared by all the scenes of a thread (every read copies its data out at once), and a
+    write goes through a fixed float64 array bound once to a buffer per length. Per thread because cffi
+    releases the GIL inside the C calls.
+    """
+    state = getattr(_buffers, "state", None)
+    if state is None:
+        state = _buffers.state = (_pbatch.Buffer(), {})
+    return state
+
+
+def _write_buffer(length: int) -> tuple[Any, np.ndarray]:
+    """This thread's write ``Buffer`` over a fixed array of ``length`` floats (see :func:`_thread_buffers`)."""
+    writers = _thread_buffers()[1]
+    entry = writers.get(length)
+    if entry is None:
+        array = np.zeros(length)
+        buf = _pbatch.Buffer()
+        buf.set_float_buf(array)
+        entry = writers[length] = (buf, array)
+    return entry
+
+
 class _FastSpaceIO(SpaceIO):
     fast = True
 
     def __init__(self, space: pymunk.Space, bodies: Sequence[pymunk.Body], constraints: Sequence[Any]) -> None:
         super().__init__(space, bodies)
         self._handle = space._space
-        self._buffer = _pbatch.Buffer()
-        self._set_buffer = _pbatch.Buffer()
-        ids = _pbatch.Buffer()
+        ids = _thread_buffers()[0]
+        ids.clear()
         _pbatch.get_space_bodies(space, _pbatch.BodyFields.BODY_ID, ids)
         if list(memoryview(ids.int_buf()).cast("P")) != [b.id for b in self.bodies]:
             raise RuntimeError("Pymunk's body iteration order differs from the given bodies' order")
@@ -256,15 +287,16 @@ class _FastSpaceIO(SpaceIO):
             cp_step(handle, dt)
 
     def read_bodies(self) -> np.ndarray:
-        buf = self._buffer
+        buf = _thread_buffers()[0]
         buf.clear()
         _pbatch.get_space_bodies(self.space, _FIELDS, buf)
         return np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6).copy()
 
     def write_bodies(self, records: np.ndarray) -> None:
-        data = np.ascontiguousarray(records, dtype=np.float64).ravel().copy()
-        self._set_buffer.set_float_buf(data)
-        _pbatch.set_space_bodies(self.space, _FIELDS, self._set_buffer)
+        data = np.asarray(records, dtype=np.float64).ravel()
+        buf, array = _write_buffer(data.size)
+        array[:] = data
+        _pbatch.set_space_bodies(self.space, _FIELDS, buf)
 
     def read_impulses(self) -> np.ndarray:
         out = np.empty(self.n_impulses)

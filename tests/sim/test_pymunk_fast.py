@@ -148,3 +148,30 @@ def test_use_fallback_takes_a_bool_or_none(restore_switch, bad):
         pymunk_fast.use_fallback(bad)
     assert pymunk_fast.fast_path_enabled()  # a rejected flag changes nothing
     assert pymunk_fast.use_fallback(np.bool_(True)) is False and not pymunk_fast.fast_path_enabled()
+
+
+def test_scenes_make_no_new_pymunk_buffers_once_warm(restore_switch, monkeypatch):
+    """Pymunk 7.4 never frees a ``pymunk.batch.Buffer``: once a thread has its buffers, no scene, copy, step or
+    snapshot write may make a new one (found by the soak run: 14 kB per reset of the cable with two per scene).
+    """
+    import threading
+
+    env = gym.make(ENV_ID)
+    env.reset(seed=3)  # warm: this thread's read buffer and the write buffer of the cable's record length
+    made = []
+    original = pymunk.batch.Buffer
+    monkeypatch.setattr(pymunk.batch, "Buffer", lambda: made.append(1) or original())
+    env.reset(seed=4)  # the start, the goal sampler's scene copies
+    for _ in range(5):
+        env.step(np.zeros(6, np.float32))
+    env.unwrapped.deformation_jacobian(method="quasi_static")  # 12 more copies
+    env.reset(seed=5)
+    env.close()
+    assert made == []
+    states = []
+    worker = threading.Thread(target=lambda: states.append(pymunk_fast._thread_buffers()))
+    worker.start()
+    worker.join()
+    assert len(made) == 1  # a new thread makes its own read buffer, this one keeps its own
+    mine = pymunk_fast._thread_buffers()
+    assert states[0][0] is not mine[0] and pymunk_fast._thread_buffers() is mine
