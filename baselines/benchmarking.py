@@ -7,9 +7,7 @@ reset time is then excluded from the step rate).
 
 from __future__ import annotations
 
-import importlib.metadata
 import os
-import platform
 import statistics
 import time
 from collections.abc import Callable
@@ -19,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 import shapeservo_gym
+from baselines.markdown import machine_description, md_table  # machine_description: also imported from here
 
 
 def _stats(values: list[float]) -> dict[str, Any]:
@@ -30,30 +29,6 @@ def _stats(values: list[float]) -> dict[str, Any]:
         "n": len(values),
         "values": values,
     }
-
-
-def machine_description(*packages: str) -> str:
-    """One line: CPU model (from /proc/cpuinfo where available), core count, Python version, then the version of
-    each distribution in ``packages`` (e.g. ``machine_description("torch", "stable-baselines3")``).
-
-    The one description of the machine in every output of the project (benchmarks, evaluation, training, reports).
-    """
-    model = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    parts = [model, f"{os.cpu_count()} cores", f"Python {platform.python_version()}"]
-    for name in packages:
-        try:
-            parts.append(f"{name} {importlib.metadata.version(name)}")
-        except importlib.metadata.PackageNotFoundError:
-            parts.append(f"{name} not installed")
-    return ", ".join(parts)
 
 
 def benchmark_actions(steps: int, num_envs: int = 1) -> np.ndarray:
@@ -594,8 +569,13 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False, peer: 
 
 def _columns_table(label: str, columns: tuple[str, ...], rows: dict[str, dict[str, float]]) -> list[str]:
     """Markdown lines of a table: one row per ``rows`` key, one integer-rounded column per ``columns`` key."""
-    lines = [f"| {label} | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
-    return lines + [f"| {name} | " + " | ".join(f"{row[c]:.0f}" for c in columns) + " |" for name, row in rows.items()]
+    table = md_table([label, *columns], [[name, *(f"{row[c]:.0f}" for c in columns)] for name, row in rows.items()])
+    return table.split("\n")
+
+
+def _spread(stats: dict[str, float], fmt: str) -> str:
+    """``"median (min-max)"`` of :func:`_stats`, each formatted with ``fmt``."""
+    return f"{fmt.format(stats['median'])} ({fmt.format(stats['min'])}-{fmt.format(stats['max'])})"
 
 
 def _ppo_lines(results: dict[str, Any]) -> list[str]:
@@ -611,9 +591,10 @@ def _ppo_lines(results: dict[str, Any]) -> list[str]:
         f"update), {pr['env_id']}, {pr['n_envs']} envs, env steps/s (median), and the ratio to SB3's "
         "`SubprocVecEnv`; `shapeservo` is `ShapeServoSB3VecEnv`, the SB3 face of `ShapeServoVectorEnv`:",
         "",
-        "| vec env | steps/s | vs SubprocVecEnv |",
-        "|---|---|---|",
-        *(f"| {k} | {pr[k]:.0f} | {pr[k] / base:.2f}x |" for k in ("shapeservo", "subproc", "dummy") if k in pr),
+        md_table(
+            ["vec env", "steps/s", "vs SubprocVecEnv"],
+            [[k, f"{pr[k]:.0f}", f"{pr[k] / base:.2f}x"] for k in ("shapeservo", "subproc", "dummy") if k in pr],
+        ),
     ]
     return lines
 
@@ -629,16 +610,16 @@ def _reset_lines(results: dict[str, Any]) -> list[str]:
         "periods of physics it steps (start drive, goal-candidate drives and the settles to rest, scene "
         "copies included), their time, and that time in env steps (the `step` column of the profile above):",
         "",
-        "| env id | reset (ms) | physics periods | physics (ms) | physics share | physics, in env steps |",
-        "|---|---|---|---|---|---|",
     ]
+    rows = []
     for env_id, r in results["reset_anatomy"].items():
         step_us = results.get("breakdown_us", {}).get(env_id, {}).get("step", float("nan"))
-        lines.append(
-            f"| {env_id} | {r['reset_ms']:.1f} | {r['physics_steps']:.0f} | {r['physics_ms']:.1f} | "
-            f"{r['physics_share']:.0%} | {r['physics_ms'] * 1e3 / step_us:.0f} |"
-        )
-    return lines
+        rows.append([
+            env_id, f"{r['reset_ms']:.1f}", f"{r['physics_steps']:.0f}", f"{r['physics_ms']:.1f}",
+            f"{r['physics_share']:.0%}", f"{r['physics_ms'] * 1e3 / step_us:.0f}",
+        ])  # fmt: skip
+    header = ["env id", "reset (ms)", "physics periods", "physics (ms)", "physics share", "physics, in env steps"]
+    return lines + [md_table(header, rows)]
 
 
 def markdown(results: dict[str, Any]) -> str:
@@ -670,14 +651,14 @@ def markdown(results: dict[str, Any]) -> str:
             "end; a value well below 2 means that other work on the host (other virtual machines) slowed the run.",
             "",
         ]
-    lines += ["| env id | steps/s, image pipeline | steps/s, geometric | reset (ms) |", "|---|---|---|---|"]
-    for env_id, r in results["envs"].items():
-        im, ge, rs = r["image_steps_per_s"], r["geometric_steps_per_s"], r["reset_ms"]
-        lines.append(
-            f"| {env_id} | {im['median']:.0f} ({im['min']:.0f}-{im['max']:.0f}) | "
-            f"{ge['median']:.0f} ({ge['min']:.0f}-{ge['max']:.0f}) | "
-            f"{rs['median']:.1f} ({rs['min']:.1f}-{rs['max']:.1f}) |"
-        )
+    lines.append(md_table(
+        ["env id", "steps/s, image pipeline", "steps/s, geometric", "reset (ms)"],
+        [
+            [env_id, _spread(r["image_steps_per_s"], "{:.0f}"), _spread(r["geometric_steps_per_s"], "{:.0f}"),
+             _spread(r["reset_ms"], "{:.1f}")]
+            for env_id, r in results["envs"].items()
+        ],
+    ))  # fmt: skip
     v = results["vector"]
     ind = v["independent"]
     lines += [
@@ -698,13 +679,14 @@ def markdown(results: dict[str, Any]) -> str:
         "env; `ShapeServoVectorEnv` is the ids' own vector env (`gym.make_vec(id, num_envs)`), with env 0 in the "
         "calling process unless every env is in a worker.",
         "",
-        "| mode | steps/s | one process, same work (just before) | speed-up |",
-        "|---|---|---|---|",
+        md_table(
+            ["mode", "steps/s", "one process, same work (just before)", "speed-up"],
+            [
+                [mode, _spread(r, "{:.0f}"), f"{r['serial']:.0f}", f"{r['speedup']:.2f}x"]
+                for mode, r in v["rates"].items()
+            ],
+        ),
     ]
-    for mode, r in v["rates"].items():
-        lines.append(
-            f"| {mode} | {r['median']:.0f} ({r['min']:.0f}-{r['max']:.0f}) | {r['serial']:.0f} | {r['speedup']:.2f}x |"
-        )
     parts = ("main_send", "to_worker", "worker_step", "worker_reply", "main_collect", "vector_step", "single_step")
     lines += [
         "",
@@ -736,9 +718,8 @@ def markdown(results: dict[str, Any]) -> str:
             *_columns_table("vector env", parts, {"ShapeServoVectorEnv": v["lockstep_us"]}),
         ]
     lines += _ppo_lines(results)
-    lines += ["", "| controller | predict (ms) |", "|---|---|"]
-    for name, p in results["predict_ms"].items():
-        lines.append(f"| {name} | {p['median']:.3f} ({p['min']:.3f}-{p['max']:.3f}) |")
+    predict = [[name, _spread(p, "{:.3f}")] for name, p in results["predict_ms"].items()]
+    lines += ["", md_table(["controller", "predict (ms)"], predict)]
     if "breakdown_us" in results:
         stages = ("physics", "outline", "contour+features", "features", "contour_distance", "step")
         if all("step, v0 info" in row for row in results["breakdown_us"].values()):

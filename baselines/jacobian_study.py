@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 
 from baselines.controllers import CONTROLLERS
+from baselines.markdown import md_table
 from baselines.reporting import POLICY_COLORS, subplots
 from shapeservo_gym import metrics
 from shapeservo_gym.validation import check_choice, check_int, check_real
@@ -107,16 +108,14 @@ def run_study(
 
 def summary_table(curves: dict[str, dict[str, Any]]) -> str:
     """Markdown: mean and final T1, mean ||e2||, median relative Jacobian error."""
-    lines = [
-        "| estimator | mean T1 | final T1 | mean ‖e2‖ (1/s) | median ‖J_hat - J‖/‖J‖ |",
-        "|---|---|---|---|---|",
-    ]
-    for name, c in curves.items():
-        lines.append(
-            f"| {name} | {c['T1'].mean():.4f} | {c['T1'][-1]:.4f} | {c['e2'].mean():.3f} | "
-            f"{np.median(c['rel_error']):.3f} |"
-        )
-    return "\n".join(lines)
+    return md_table(
+        ["estimator", "mean T1", "final T1", "mean ‖e2‖ (1/s)", "median ‖J_hat - J‖/‖J‖"],
+        [
+            [name, f"{c['T1'].mean():.4f}", f"{c['T1'][-1]:.4f}", f"{c['e2'].mean():.3f}",
+             f"{np.median(c['rel_error']):.3f}"]
+            for name, c in curves.items()
+        ],
+    )  # fmt: skip
 
 
 def plot_curves(curves: dict[str, dict[str, Any]], env_id: str, path: Path) -> None:
@@ -210,16 +209,12 @@ def oracle_repeatability(
 
 def repeatability_table(results: dict[str, dict[str, Any]]) -> str:
     """Markdown, one row per object: median (max) of each :func:`oracle_repeatability` comparison."""
-    header = " | ".join(title for _, title in REPEATABILITY_COLUMNS)
-    lines = [
-        f"| object | states | {header} |",
-        "|---|---|" + "---|" * len(REPEATABILITY_COLUMNS),
-    ]
+    rows = []
     for name, res in results.items():
         cells = [
             f"{np.median(res[key]):.3f} ({np.max(res[key]):.3f})" if res["states"] else "-"
             for key, _ in REPEATABILITY_COLUMNS
         ]
         states = f"{res['states']}" + (f" ({res['skipped']} skipped)" if res["skipped"] else "")
-        lines.append(f"| {name} | {states} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        rows.append([name, states, *cells])
+    return md_table(["object", "states", *(title for _, title in REPEATABILITY_COLUMNS)], rows)

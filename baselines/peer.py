@@ -24,6 +24,7 @@ from typing import Any
 import gymnasium as gym
 
 import shapeservo_gym  # noqa: F401  (registers the ids)
+from baselines.markdown import md_table
 from baselines.peer_worker import measure_rate, measure_reset
 from shapeservo_gym.validation import check_bool, check_choice, check_int
 
@@ -215,18 +216,18 @@ def peer_markdown(result: dict[str, Any]) -> str:
         "(`action_space.sample()`) and episodes truncated at 450 steps (`baselines.peer.peer_comparison`). "
         "Ratios are medians of the pairs' ratios (> 1: faster than the peer); steps/s are medians.",
         "",
-        "| env id | ratio, resets excluded | ratio, resets included | steps/s (peer), excluded | "
-        "steps/s (peer), included | reset ms (peer) | one reset, in our steps |",
-        "|---|---|---|---|---|---|---|",
     ]
+    header = ["env id", "ratio, resets excluded", "ratio, resets included", "steps/s (peer), excluded",
+              "steps/s (peer), included", "reset ms (peer)", "one reset, in our steps"]  # fmt: skip
+    rows = []
     for env_id, r in result["ids"].items():
         ex, inc, rs = r["excl"], r["incl"], r["reset"]
-        lines.append(
-            f"| {env_id} | **{ex['ratio']:.2f}x** | **{inc['ratio']:.2f}x** | {ex['ours']:.0f} ({ex['peer']:.0f}) | "
-            f"{inc['ours']:.0f} ({inc['peer']:.0f}) | {rs['ours_ms']:.1f} ({rs['peer_ms']:.2f}) | "
-            f"{rs['in_steps']:.0f} |"
-        )
-    return "\n".join(lines)
+        rows.append([
+            env_id, f"**{ex['ratio']:.2f}x**", f"**{inc['ratio']:.2f}x**", f"{ex['ours']:.0f} ({ex['peer']:.0f})",
+            f"{inc['ours']:.0f} ({inc['peer']:.0f})", f"{rs['ours_ms']:.1f} ({rs['peer_ms']:.2f})",
+            f"{rs['in_steps']:.0f}",
+        ])  # fmt: skip
+    return "\n".join([*lines, md_table(header, rows)])
 
 
 if __name__ == "__main__":  # build the cache: python -m baselines.peer pusht

@@ -8,11 +8,16 @@ with a dagger and listed after the others. Figures: ``||e1||`` and velocity curv
 trajectories (Fig. 6/10: initial black, intermediate green, target red), the final contours of one task
 per object, held rate and final contour distance per object and policy, and feature profiles with a 2-D
 embedding of 100 shapes (Fig. 41/44).
+
+With :mod:`baselines.markdown` (the table writer, the page stamp and the machine line, which need no matplotlib)
+this is the reporting kit of every study: :func:`aggregate`, :func:`column_stats`, :func:`format_cell` and
+:func:`rate_cell` for the cells, :func:`write_csv` and :func:`write_run_json` for the files.
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import math
 from collections import defaultdict
 from pathlib import Path
@@ -20,6 +25,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from matplotlib.figure import Figure  # figures without pyplot: importing this module leaves the backend alone
+
+from baselines.markdown import md_table
+from baselines.markdown import rate_cell as md_rate_cell
 
 #: Marks a privileged policy (an oracle) in tables and figures.
 ORACLE_MARK = "†"
@@ -80,6 +88,11 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
         writer = csv.DictWriter(fh, fieldnames=keys)
         writer.writeheader()
         writer.writerows(rows)
+
+
+def write_run_json(meta: dict[str, Any], out: Path) -> None:
+    """``out/run.json``: what a run did (command, seeds, machine, date, timing), indented JSON."""
+    (out / "run.json").write_text(json.dumps(meta, indent=2))
 
 
 def _value(v: Any) -> float:
@@ -166,16 +179,21 @@ def markdown_table(env_id: str, stats: dict, policies: list[str]) -> str:
     Rates over all episodes; medians and p90 over the episodes with a value; mean ± std for the rest
     (t_d, t_s, last entry over the episodes where they exist: the count is given when not all).
     """
-    header = "| policy | " + " | ".join(c[1] for c in TABLE_COLUMNS) + " |"
-    lines = [header, "|" + "---|" * (len(TABLE_COLUMNS) + 1)]
     present = [p for p in policies if (env_id, p) in stats]
     oracles = {p for p in present if stats[(env_id, p)].get("oracle")}
+    rows = []
     for policy in order_policies(present, oracles):
         s = stats[(env_id, policy)]
         n = s["n"].count
         cells = [format_cell(s[col], fmt, agg, n) for col, _, fmt, agg in TABLE_COLUMNS]
-        lines.append(f"| {policy_label(policy, policy in oracles)} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        rows.append([policy_label(policy, policy in oracles), *cells])
+    return md_table(["policy", *(c[1] for c in TABLE_COLUMNS)], rows)
+
+
+def rate_cell(rows: list[dict[str, Any]], key: str) -> str:
+    """The rate of the 0/1 column ``key`` over the rows that have a value, with its count: ``"90% (27/30)"``."""
+    vals = _finite([r.get(key) for r in rows])
+    return md_rate_cell(int(vals.sum()), len(vals))
 
 
 def _style(policy: str, oracle: bool) -> dict[str, Any]:

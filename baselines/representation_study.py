@@ -31,7 +31,6 @@ optionally the report (``docs/representations.md``): tables through :mod:`baseli
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -47,10 +46,10 @@ import numpy as np
 
 import shapeservo_gym
 from baselines import reporting, statistics, suite
-from baselines.benchmarking import machine_description
 from baselines.controllers import CONTROLLERS
 from baselines.evaluation import EVAL_ENV_KWARGS, TUNING_SEED_BASE, run_episode, task_seeds
 from baselines.jobs import map_jobs
+from baselines.markdown import generated_by, md_table, run_line, run_stamp
 from shapeservo_gym import metrics, object_name
 from shapeservo_gym.envs.observation import feature_noise_floor
 from shapeservo_gym.feature_sets import FEATURE_SETS, make_feature_set
@@ -356,11 +355,7 @@ def run_study(
         "wall_s": wall,
         "task_wall_s": task_wall,
         "workers": workers,
-        "n_seeds": n_seeds,
-        "seeds": seeds,
-        "tuning_seed_base": TUNING_SEED_BASE,
-        "machine": machine_description(),
-        "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        **run_stamp(n_seeds, seeds, TUNING_SEED_BASE),
         "episodes": len(rows),
         "tasks": len(drawn),
         "objects": objects,
@@ -374,7 +369,7 @@ def run_study(
         "command": command,
         "timing": suite.timing(rows),
     }
-    (out / "run.json").write_text(json.dumps(meta, indent=2))
+    reporting.write_run_json(meta, out)
     if report is not None:
         write_report(Path(report), out, rows, task_rows, meta)
     return {"rows": rows, "tasks": task_rows, "curves": curves, "wall_s": wall, "labels": labels}
@@ -503,19 +498,13 @@ def _verdict(entry: dict[str, Any]) -> str:
     return text
 
 
-def _held_overview(rows, names: list[str], groups: list[str], header: str) -> str:
-    """:func:`baselines.suite.held_overview` with its first column named ``header`` instead of "policy"."""
-    table = suite.held_overview(rows, names, groups)
-    return table.replace("| policy |", f"| {header} |", 1)
-
-
 def summary_table(rows, task_rows, names: list[str], labels: list[str]) -> str:
     """Per object (and all) and feature set: the headline columns."""
-    head = (
-        "| object | feature set | tolerance | held | reached | contour dist. median (px) | contour dist. p90 (px) | "
-        "mirror end | IAE | IAE / tol. | noise floor at start, median (max) | floor / tol., median |"
-    )
-    lines = [head, "|" + "---|" * 12]
+    header = [
+        "object", "feature set", "tolerance", "held", "reached", "contour dist. median (px)", "contour dist. p90 (px)",
+        "mirror end", "IAE", "IAE / tol.", "noise floor at start, median (max)", "floor / tol., median",
+    ]  # fmt: skip
+    table = []
     for name in names + ["all"]:
         for lab in labels:
             g = [r for r in rows if r["features"] == lab and (name == "all" or r["object"] == name)]
@@ -527,11 +516,11 @@ def summary_table(rows, task_rows, names: list[str], labels: list[str]) -> str:
             floor_max = max((float(r["noise_floor"]) for r in t), default=math.nan)
             cells = [
                 ", ".join(f"{x:.4g}" for x in tols),
-                suite._rate_cell(g, "held"),
-                suite._rate_cell(g, "reached"),
+                reporting.rate_cell(g, "held"),
+                reporting.rate_cell(g, "reached"),
                 f"{_median(g, 'final_contour_distance'):.1f}",
                 f"{reporting.column_stats([r.get('final_contour_distance') for r in g]).p90:.1f}",
-                suite._rate_cell(g, "mirror_end"),
+                reporting.rate_cell(g, "mirror_end"),
                 reporting.format_cell(reporting.column_stats([r.get("IAE") for r in g]), "{:.3f}", "mean", len(g)),
                 reporting.format_cell(
                     reporting.column_stats([r["IAE"] / r["tolerance"] for r in g]), "{:.1f}", "mean", len(g)
@@ -539,13 +528,13 @@ def summary_table(rows, task_rows, names: list[str], labels: list[str]) -> str:
                 f"{floor.median:.4f} ({floor_max:.4f})",
                 f"{reporting.column_stats([r['noise_floor_tol'] for r in t]).median:.2f}",
             ]
-            lines.append(f"| {name} | {lab} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+            table.append([name, lab, *cells])
+    return md_table(header, table)
 
 
 def distance_overview(rows, names: list[str], labels: list[str]) -> str:
     """Median (p90) final contour distance, px, per feature set (rows) and object (columns)."""
-    lines = ["| feature set | " + " | ".join(names) + " | all |", "|" + "---|" * (len(names) + 2)]
+    table = []
     for lab in labels:
         cells = []
         for name in names + ["all"]:
@@ -554,17 +543,13 @@ def distance_overview(rows, names: list[str], labels: list[str]) -> str:
                  if r["features"] == lab and (name == "all" or r["object"] == name)]
             )  # fmt: skip
             cells.append("—" if s.count == 0 else f"{s.median:.1f} ({s.p90:.1f})")
-        lines.append(f"| {lab} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        table.append([lab, *cells])
+    return md_table(["feature set", *names, "all"], table)
 
 
 def best_table(rows, names: list[str], labels: list[str]) -> tuple[str, dict[str, dict[str, Any]]]:
     """Per object (and all): the best set by each yardstick, every paired comparison, the verdict."""
-    lines = [
-        "| object | lowest median contour dist. | others - it, mean [95% CI] (tasks) | verdict | highest held rate | "
-        "it - others, mean [95% CI] (tasks) | verdict |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    table = []
     found = {}
     for name in names + ["all"]:
         sel = [r for r in rows if name == "all" or r["object"] == name]
@@ -580,24 +565,21 @@ def best_table(rows, names: list[str], labels: list[str]) -> tuple[str, dict[str
             cells.append(f"{e['best']} ({value})")
             cells.append("; ".join(f"{o}: {d.text(fmt)}" for o, d in e["diffs"].items()) or "—")
             cells.append(_verdict(e))
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    return "\n".join(lines), found
+        table.append([name, *cells])
+    header = ["object", "lowest median contour dist.", "others - it, mean [95% CI] (tasks)", "verdict",
+              "highest held rate", "it - others, mean [95% CI] (tasks)", "verdict"]  # fmt: skip
+    return md_table(header, table), found
 
 
 def pairwise_table(rows, labels: list[str]) -> str:
     """Every pair of feature sets, all objects pooled: paired differences over the tasks."""
-    lines = [
-        "| A - B | held rate | final contour dist. (px) | mirror-end rate |",
-        "|---|---|---|---|",
+    metrics_ = (("held", "{:+.0%}"), ("final_contour_distance", "{:+.2f}"), ("mirror_end", "{:+.0%}"))
+    table = [
+        [f"{a} - {b}", *(compare_sets(rows, a, b, m).text(fmt) for m, fmt in metrics_)]
+        for i, a in enumerate(labels)
+        for b in labels[i + 1:]
     ]
-    for i, a in enumerate(labels):
-        for b in labels[i + 1:]:
-            cells = [
-                compare_sets(rows, a, b, m).text(fmt)
-                for m, fmt in (("held", "{:+.0%}"), ("final_contour_distance", "{:+.2f}"), ("mirror_end", "{:+.0%}"))
-            ]
-            lines.append(f"| {a} - {b} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return md_table(["A - B", "held rate", "final contour dist. (px)", "mirror-end rate"], table)
 
 
 def same_task_lines(rows, task_rows, labels: list[str], meta: dict[str, Any]) -> list[str]:
@@ -617,16 +599,16 @@ def same_task_lines(rows, task_rows, labels: list[str], meta: dict[str, Any]) ->
         f"`max_noise_floor`) would have drawn another start or goal on these of the {n_tasks} tasks (a contour "
         "more than 0.5 px from the task's; the largest such distance):",
         "",
-        "| feature set | tasks with another start | tasks with another goal | largest distance (px) |",
-        "|---|---|---|---|",
     ]
+    table = []
     for lab in labels:
         t = [r for r in task_rows if r["features"] == lab]
         s = sum(float(r["seed_only_start_px"]) > 0.5 for r in t)
         g = sum(float(r["seed_only_goal_px"]) > 0.5 for r in t)
         big = max((max(float(r["seed_only_start_px"]), float(r["seed_only_goal_px"])) for r in t), default=0.0)
-        lines.append(f"| {lab} | {s} / {len(t)} | {g} / {len(t)} | {big:.0f} |")
-    return lines + [""]
+        table.append([lab, f"{s} / {len(t)}", f"{g} / {len(t)}", f"{big:.0f}"])
+    header = ["feature set", "tasks with another start", "tasks with another goal", "largest distance (px)"]
+    return [*lines, md_table(header, table), ""]
 
 
 def _replay_sentence(task_rows: list[dict[str, Any]]) -> str:
@@ -656,9 +638,8 @@ def write_report(path: Path, out: Path, rows, task_rows, meta: dict[str, Any]) -
     parts = [
         "# Representation study: the reference controllers with each feature set on the same tasks",
         "",
-        f"Generated by `{command}` on {meta['machine']}, {meta['date_utc']}: {meta['episodes']} episodes "
-        f"({meta['tasks']} tasks x {len(labels)} feature sets x {len(controllers)} controllers) in "
-        f"{meta['wall_s']:.0f} s wall time with {meta['workers']} workers. Do not edit by hand: rerun the command.",
+        generated_by(command, meta, f" ({meta['tasks']} tasks x {len(labels)} feature sets x {len(controllers)} "
+                     "controllers)"),
         "",
         f"**Seeds.** The reporting seeds {suite._seed_range(seeds)} ({len(seeds)} task"
         f"{'s' if len(seeds) > 1 else ''} per object, `baselines.evaluation.task_seeds`); nothing here was tuned "
@@ -697,7 +678,7 @@ def write_report(path: Path, out: Path, rows, task_rows, meta: dict[str, Any]) -
         "",
         "Held rate (count), the controllers pooled:",
         "",
-        _held_overview(by_feature_set(rows), names, labels, "feature set"),
+        suite.held_overview(by_feature_set(rows), names, labels, "feature set"),
         "",
         "Final contour distance, median (p90), px, the controllers pooled:",
         "",
@@ -741,8 +722,8 @@ def write_report(path: Path, out: Path, rows, task_rows, meta: dict[str, Any]) -
         "",
         "Held rate (count), each set's own tolerance:",
         "",
-        _held_overview(by_controller_and_set(rows), names, [f"{c} [{lab}]" for c in controllers for lab in labels],
-                       "controller [feature set]"),
+        suite.held_overview(by_controller_and_set(rows), names,
+                            [f"{c} [{lab}]" for c in controllers for lab in labels], "controller [feature set]"),
         "",
         f"Final contours of {meta['figure_controller']} on each object's first task (seed {seeds[0]}), one column "
         "per feature set:",
@@ -759,9 +740,8 @@ def write_report(path: Path, out: Path, rows, task_rows, meta: dict[str, Any]) -
     parts += [
         "## Time",
         "",
-        f"{meta['episodes']} episodes in {meta['wall_s']:.0f} s with {meta['workers']} workers on {meta['machine']} "
-        f"(the {meta['tasks']} task draws and noise floors: {meta['task_wall_s']:.0f} s of it). Per episode (one "
-        "worker; reset, episode and metrics), the condition being the feature set:",
+        f"{run_line(meta)} (the {meta['tasks']} task draws and noise floors: {meta['task_wall_s']:.0f} s of it). "
+        "Per episode (one worker; reset, episode and metrics), the condition being the feature set:",
         "",
         suite.timing_table(meta),
         "",

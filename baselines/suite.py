@@ -39,7 +39,6 @@ factor of about 3 from hour to hour (README, Speed), so a busy host can exceed i
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -54,10 +53,11 @@ import numpy as np
 import shapeservo_gym
 from baselines import jobs as job_runner
 from baselines import reporting, statistics
-from baselines.benchmarking import machine_description
 from baselines.controllers import CONTROLLERS
+from baselines.controllers.base import HOLD_FRACTION
 from baselines.controllers.oracles import ORACLES
 from baselines.evaluation import EVAL_ENV_KWARGS, REPORTING_SEED_BASE, TUNING_SEED_BASE, run_episode, task_seeds
+from baselines.markdown import generated_by, md_table, run_line, run_stamp
 from shapeservo_gym import metrics, object_name
 from shapeservo_gym.validation import check_bool, check_choice, check_int
 
@@ -299,11 +299,7 @@ def run_evaluation(
         "wall_s": wall,
         "workers": workers,
         "backend": backend,
-        "n_seeds": n_seeds,
-        "seeds": seeds,
-        "tuning_seed_base": TUNING_SEED_BASE,
-        "machine": machine_description(),
-        "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        **run_stamp(n_seeds, seeds, TUNING_SEED_BASE),
         "episodes": len(rows),
         "conditions": [c.name for c in conditions],
         "oracle_every": oracle_every,
@@ -313,7 +309,7 @@ def run_evaluation(
         "command": command,
         "timing": timing(rows),
     }
-    (out / "run.json").write_text(json.dumps(meta, indent=2))
+    reporting.write_run_json(meta, out)
     if report is not None:
         write_report(report, out, objects, controllers, oracles, conditions, rows, stats, tables, meta)
     return {"rows": rows, "stats": stats, "wall_s": wall, "conditions": [c.name for c in conditions]}
@@ -370,23 +366,22 @@ def timing(rows: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]
 
 
 # ---------------------------------------------------------------------- the written report
-def _rate_cell(group: list[dict[str, Any]], key: str) -> str:
-    vals = reporting._finite([r.get(key) for r in group])
-    return "—" if not len(vals) else f"{vals.mean():.0%} ({int(vals.sum())}/{len(vals)})"
+def held_overview(rows: list[dict[str, Any]], names: list[str], policies: list[str], header: str = "policy") -> str:
+    """Held rate (count) per policy (rows, oracles † last) and object (columns), and over all objects.
 
-
-def held_overview(rows: list[dict[str, Any]], names: list[str], policies: list[str]) -> str:
-    """Held rate (count) per policy (rows, oracles † last) and object (columns), and over all objects."""
+    ``header``: the title of the first column.
+    """
     groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in rows:
         groups[(r["object"], r["policy"])].append(r)
         groups[("all", r["policy"])].append(r)
     oracles = {p for p in policies if any(reporting.is_oracle_row(r) for r in groups.get(("all", p), []))}
-    lines = ["| policy | " + " | ".join(names) + " | all |", "|" + "---|" * (len(names) + 2)]
-    for p in reporting.order_policies([p for p in policies if ("all", p) in groups], oracles):
-        cells = [_rate_cell(groups.get((n, p), []), "held") for n in names + ["all"]]
-        lines.append(f"| {reporting.policy_label(p, p in oracles)} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    table = [
+        [reporting.policy_label(p, p in oracles), *(reporting.rate_cell(groups.get((n, p), []), "held")
+                                                    for n in names + ["all"])]
+        for p in reporting.order_policies([p for p in policies if ("all", p) in groups], oracles)
+    ]  # fmt: skip
+    return md_table([header, *names, "all"], table)
 
 
 PAIRS = (("FTSMC", "LSMC"), ("FTSMC", "RLS"), ("FTSMC", "LKF"), ("LSMC", "RLS"), ("LSMC", "LKF"), ("RLS", "LKF"))
@@ -394,10 +389,7 @@ PAIRS = (("FTSMC", "LSMC"), ("FTSMC", "RLS"), ("FTSMC", "LKF"), ("LSMC", "RLS"),
 
 def pairwise_table(rows: list[dict[str, Any]], controllers: list[str], seed: int = 0) -> str:
     """Paired differences A - B (mean [95% CI] (pairs)) of held, IAE, t_d, t_s for the paper's pairs."""
-    lines = [
-        "| A - B | held rate | IAE | t_d (s) | t_s (s) |",
-        "|---|---|---|---|---|",
-    ]
+    table = []
     for a, b in PAIRS:
         if a not in controllers or b not in controllers:
             continue
@@ -405,8 +397,8 @@ def pairwise_table(rows: list[dict[str, Any]], controllers: list[str], seed: int
         for m in statistics.COMPARED_METRICS:
             d = statistics.compare_policies(rows, a, b, m, seed=seed)
             cells.append(d.text("{:+.0%}" if m == "held" else "{:+.3f}"))
-        lines.append(f"| {a} - {b} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        table.append([f"{a} - {b}", *cells])
+    return md_table(["A - B", "held rate", "IAE", "t_d (s)", "t_s (s)"], table)
 
 
 def claims_section(rows: list[dict[str, Any]], difficulty: str, controllers: list[str]) -> list[str]:
@@ -423,12 +415,14 @@ def claims_section(rows: list[dict[str, Any]], difficulty: str, controllers: lis
         "",
         f"Pooled over {len({r['env_id'] for r in sel})} objects, {n_tasks} tasks.",
         "",
-        "| claim (paper) | verdict | evidence: paired difference, mean [95% CI] (pairs) |",
-        "|---|---|---|",
+        md_table(
+            ["claim (paper)", "verdict", "evidence: paired difference, mean [95% CI] (pairs)"],
+            [
+                [v.claim, f"**{v.verdict}**", "; ".join(f"{k} {d.text('{:+.3f}')}" for k, d in v.evidence.items())]
+                for v in verdicts
+            ],
+        ),
     ]
-    for v in verdicts:
-        ev = "; ".join(f"{k} {d.text('{:+.3f}')}" for k, d in v.evidence.items())
-        parts.append(f"| {v.claim} | **{v.verdict}** | {ev} |")
     parts += ["", pairwise_table(sel, controllers), ""]
     return parts
 
@@ -464,13 +458,8 @@ def oracle_section(
         present = [o for o in oracles if any(r["policy"] == o for r in sel)]
         if not cond.oracles or not present:
             continue
-        head = " | ".join(f"{o}{reporting.ORACLE_MARK}: held, median dist." for o in present)
-        parts += [
-            f"### {cond.name} ({cond.description})",
-            "",
-            f"| object | best controller: held, median dist. (px) | {head} |",
-            "|---|---|" + "---|" * len(present),
-        ]
+        parts += [f"### {cond.name} ({cond.description})", ""]
+        table = []
         for name in names + ["all"]:
             obj_rows = sel if name == "all" else [r for r in sel if r["object"] == name]
             best = _best_controller(obj_rows, controllers)
@@ -484,8 +473,9 @@ def oracle_section(
                 cells[0] = f"{best}: {cells[0]}"
             else:
                 cells.insert(0, "—")
-            parts.append(f"| {name} | " + " | ".join(cells) + " |")
-        parts.append("")
+            table.append([name, *cells])
+        head = [f"{o}{reporting.ORACLE_MARK}: held, median dist." for o in present]
+        parts += [md_table(["object", "best controller: held, median dist. (px)", *head], table), ""]
         summary = []
         for p in present:
             g = [r for r in sel if r["policy"] == p]
@@ -519,11 +509,44 @@ def oracle_section(
                 f"Median final ||e1|| (contour distance): Oracle-J{reporting.ORACLE_MARK} {ends['Oracle-J'][0]:.4f} "
                 f"({ends['Oracle-J'][1]:.1f} px); the controllers {min(e for e, _ in ce):.4f}-"
                 f"{max(e for e, _ in ce):.4f} ({min(d for _, d in ce):.1f}-{max(d for _, d in ce):.1f} px). "
-                "The controllers stop in their hold band (below 0.4 x the tolerance); Oracle-J servos on to the "
-                "noise floor.",
+                + hold_band_sentence(sel, controllers),
                 "",
             ]
     return parts
+
+
+def hold_band_sentence(rows: list[dict[str, Any]], controllers: list[str], oracle: str = "Oracle-J") -> str:
+    """Where the median final ``||e1||`` (in units of each episode's tolerance) lies against the hold band.
+
+    Which controllers end inside their hold band (:data:`~baselines.controllers.base.HOLD_FRACTION` x the
+    tolerance, below which a controller holds still) and whether ``oracle`` ends below every controller: stated
+    from ``rows``, whatever they show. "" when ``rows`` have no controller or no ``oracle`` episode.
+    """
+
+    def median(p: str) -> float:
+        return reporting.column_stats(
+            [r["final_error"] / r["tolerance"] for r in rows if r["policy"] == p and r.get("final_error") is not None]
+        ).median
+
+    rel = {p: median(p) for p in controllers if any(r["policy"] == p for r in rows)}
+    rel = {p: v for p, v in rel.items() if np.isfinite(v)}
+    ref = median(oracle) if any(r["policy"] == oracle for r in rows) else math.nan
+    if not rel or not np.isfinite(ref):
+        return ""
+    lo, hi = min(rel.values()), max(rel.values())
+    inside = [p for p, v in rel.items() if v <= HOLD_FRACTION]
+    span = f"{lo:.2f} x" if lo == hi else f"{lo:.2f}-{hi:.2f} x"
+    if len(inside) == len(rel):
+        which = "every one inside its hold band"
+    elif not inside:
+        which = "none inside its hold band"
+    else:
+        which = f"{len(inside)} of {len(rel)} ({', '.join(inside)}) inside their hold band"
+    side = "ends below every controller" if ref < lo else "does not end below every controller"
+    return (
+        f"Relative to the success tolerance the controllers end at {span} (median final ||e1||), {which} "
+        f"({HOLD_FRACTION:g} x); {oracle}{reporting.ORACLE_MARK} {side}: {ref:.2f} x."
+    )
 
 
 #: Issue #11's targets on the reporting tasks: (condition, policies, column, statistic, bound, kind, text).
@@ -563,7 +586,7 @@ TARGETS = (
 
 def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: list[str]) -> list[str]:
     """Each target of :data:`TARGETS`: met or not, the worst (object, policy) cell and how many cells meet it."""
-    lines = ["| target | met | worst cell | cells meeting it |", "|---|---|---|---|"]
+    table = []
     for cond, pols, col, stat, bound, kind, text in TARGETS:
         cells = []
         for name in names:
@@ -577,16 +600,16 @@ def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: l
         ok = [(v >= bound) if kind == ">=" else (v <= bound) for v, _, _ in cells]
         worst = min(cells) if kind == ">=" else max(cells)
         fmt = "{:.0%}" if col in ("held", "saturation_share") else "{:.1f} px"
-        lines.append(
-            f"| {text} | {'yes' if all(ok) else '**no**'} | {worst[2]} on {worst[1]}: "
-            f"{fmt.format(worst[0])} | {sum(ok)} of {len(ok)} |"
-        )
+        table.append(
+            [text, "yes" if all(ok) else "**no**", f"{worst[2]} on {worst[1]}: {fmt.format(worst[0])}",
+             f"{sum(ok)} of {len(ok)}"]
+        )  # fmt: skip
     return [
         "## Targets (issue #11)",
         "",
         "Measured on the reporting tasks above; a cell is one (object, policy).",
         "",
-        *lines,
+        md_table(["target", "met", "worst cell", "cells meeting it"], table),
         "",
     ]
 
@@ -603,9 +626,8 @@ def mirror_section(rows: list[dict[str, Any]], names: list[str], controllers: li
         f"goal and the latter is at least {metrics.MIRROR_MIN_PX:g} px: the policy converged to the twin shape "
         "that the paper's features cannot tell from the goal. Default goals; cells: mirror-end rate (count).",
         "",
-        "| object | " + " | ".join(f"{p} ({v})" for v in variants for p in controllers) + " |",
-        "|---|" + "---|" * (len(variants) * len(controllers)),
     ]
+    table = []
     for name in names + ["all"]:
         cells = []
         for v in variants:
@@ -613,17 +635,16 @@ def mirror_section(rows: list[dict[str, Any]], names: list[str], controllers: li
                 g = [
                     r for r in sel if r["features"] == v and r["policy"] == p and (name == "all" or r["object"] == name)
                 ]
-                cells.append(_rate_cell(g, "mirror_end"))
-        parts.append(f"| {name} | " + " | ".join(cells) + " |")
-    parts.append("")
+                cells.append(reporting.rate_cell(g, "mirror_end"))
+        table.append([name, *cells])
+    parts += [md_table(["object", *(f"{p} ({v})" for v in variants for p in controllers)], table), ""]
     if len(variants) == 2:
         a_v, b_v = variants[1], variants[0]
         parts += [
             f"Paired over the same tasks (object, seed), {a_v} - {b_v}, mean [95% CI] (pairs):",
             "",
-            "| controller | mirror-end rate | held rate | final contour distance (px) |",
-            "|---|---|---|---|",
         ]
+        table = []
         for p in controllers:
             cells = []
             for m, fmt in (("mirror_end", "{:+.0%}"), ("held", "{:+.0%}"), ("final_contour_distance", "{:+.2f}")):
@@ -635,8 +656,9 @@ def mirror_section(rows: list[dict[str, Any]], names: list[str], controllers: li
                 common = sorted(set(vals[a_v]) & set(vals[b_v]))
                 d = statistics.paired_difference([vals[a_v][t] for t in common], [vals[b_v][t] for t in common])
                 cells.append(d.text(fmt))
-            parts.append(f"| {p} | " + " | ".join(cells) + " |")
-        parts.append("")
+            table.append([p, *cells])
+        header = ["controller", "mirror-end rate", "held rate", "final contour distance (px)"]
+        parts += [md_table(header, table), ""]
     return parts
 
 
@@ -646,17 +668,14 @@ def _seed_range(seeds: list[int]) -> str:
 
 def timing_table(meta: dict[str, Any]) -> str:
     """Per condition and policy: episodes, median wall and CPU seconds per episode, total CPU."""
-    lines = [
-        "| condition | policy | episodes | median wall / episode (s) | median CPU / episode (s) | total CPU (s) |",
-        "|---|---|---|---|---|---|",
-    ]
-    for cond, per in meta["timing"].items():
-        for p, t in per.items():
-            lines.append(
-                f"| {cond} | {p} | {t['episodes']} | {t['median_wall_s']:.2f} | {t['median_cpu_s']:.2f} | "
-                f"{t['total_cpu_s']:.0f} |"
-            )
-    return "\n".join(lines)
+    return md_table(
+        ["condition", "policy", "episodes", "median wall / episode (s)", "median CPU / episode (s)", "total CPU (s)"],
+        [
+            [cond, p, t["episodes"], f"{t['median_wall_s']:.2f}", f"{t['median_cpu_s']:.2f}", f"{t['total_cpu_s']:.0f}"]
+            for cond, per in meta["timing"].items()
+            for p, t in per.items()
+        ],
+    )
 
 
 def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta) -> list[str]:
@@ -666,8 +685,7 @@ def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta
     parts = [
         "# Results: reference controllers and oracles on the six objects",
         "",
-        f"Generated by `{command}` on {meta['machine']}, {meta['date_utc']}: {meta['episodes']} episodes in "
-        f"{meta['wall_s']:.0f} s wall time with {meta['workers']} workers. Do not edit by hand: rerun the command.",
+        generated_by(command, meta),
         "",
         f"**Seeds.** Every number here comes from the reporting seeds {_seed_range(seeds)} ({len(seeds)} "
         f"task{'s' if len(seeds) > 1 else ''} per "
@@ -677,9 +695,8 @@ def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta
         "",
         "**Protocol.** Episodes run the full horizon (`terminate_on_success=False`). Conditions:",
         "",
-        "| condition | goal difficulty | features | policies | Jacobian error |",
-        "|---|---|---|---|---|",
     ]
+    table = []
     for c in conditions:
         pols = ", ".join(controllers + ([f"{o}{reporting.ORACLE_MARK}" for o in oracles] if c.oracles else []))
         jac = (
@@ -687,7 +704,8 @@ def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta
             if c.jacobian_error and meta["oracle_every"]
             else "—"
         )
-        parts.append(f"| {c.name} | `{c.difficulty}` | `{c.features}` | {pols} | {jac} |")
+        table.append([c.name, f"`{c.difficulty}`", f"`{c.features}`", pols, jac])
+    parts.append(md_table(["condition", "goal difficulty", "features", "policies", "Jacobian error"], table))
     if oracles and any(c.oracles for c in conditions):
         opts = "; ".join(
             f"{o}: {', '.join(f'{k}={v}' for k, v in kw.items())}" for o, kw in meta["oracle_kwargs"].items() if kw
@@ -789,8 +807,7 @@ def write_report(path: Path, out: Path, objects, controllers, oracles, condition
     parts += [
         "## Time",
         "",
-        f"{meta['episodes']} episodes in {meta['wall_s']:.0f} s with {meta['workers']} workers on {meta['machine']}. "
-        "Per episode (one worker; reset, episode and metrics):",
+        f"{run_line(meta)}. Per episode (one worker; reset, episode and metrics):",
         "",
         timing_table(meta),
         "",

@@ -29,6 +29,7 @@ from baselines.controllers import CONTROLLERS
 from baselines.controllers.oracles import ORACLES
 from baselines.evaluation import EVAL_ENV_KWARGS, run_episode, tuning_seeds
 from baselines.jobs import map_jobs
+from baselines.markdown import md_table
 
 POLICIES = {**CONTROLLERS, **ORACLES}
 
@@ -110,17 +111,17 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
     t0 = time.perf_counter()
     results = map_jobs(_job, jobs, workers=args.workers, progress=False)
     print(f"{len(jobs)} episodes, options {args.kwargs}, {env_kwargs}, {time.perf_counter() - t0:.0f} s")
-    print("| object | policy | reached | held | saturated after reach (median) | contour px (median, p90) "
-          "| not held |")
-    print("|---|---|---|---|---|---|---|")
+    table = []
     for obj in args.objects:
         for name in args.controllers:
             rows = [r for r in results if r[0] == shapeservo_gym.resolve_env_id(obj) and r[1] == name]
             shares = [r[5] for r in rows if r[5] is not None]
             cd = np.array([r[6] for r in rows])
-            print(
-                f"| {obj} | {name} | {np.mean([r[3] for r in rows]):.0%} | {np.mean([r[4] for r in rows]):.0%} | "
-                f"{np.median(shares) if shares else float('nan'):.0%} | "
-                f"{np.median(cd):.1f}, {np.percentile(cd, 90):.1f} | "
-                f"{[r[2] for r in rows if not r[4]]} |"
-            )
+            table.append([
+                obj, name, f"{np.mean([r[3] for r in rows]):.0%}", f"{np.mean([r[4] for r in rows]):.0%}",
+                f"{np.median(shares) if shares else float('nan'):.0%}",
+                f"{np.median(cd):.1f}, {np.percentile(cd, 90):.1f}", f"{[r[2] for r in rows if not r[4]]}",
+            ])  # fmt: skip
+    header = ["object", "policy", "reached", "held", "saturated after reach (median)", "contour px (median, p90)",
+              "not held"]  # fmt: skip
+    print(md_table(header, table))

@@ -26,6 +26,7 @@ from tqdm import tqdm
 from baselines import reporting
 from baselines.evaluation import EVAL_ENV_KWARGS, run_episode, task_seeds
 from baselines.jobs import map_jobs
+from baselines.markdown import md_table
 from baselines.rl.agent import DISPLAY_NAMES, load_agent
 from baselines.rl.envs import object_name
 from baselines.rl.hyperparams import ALGO_NAMES
@@ -246,7 +247,7 @@ def run_report(
         "hyperparams": {r["config"]["algo"]: _key_hyperparams(r["config"]["hyperparams"]) for r in runs},
         "verdict": verdict_text(stats, env_ids, controllers, agent_names, summaries, results[0]["curves"]["tolerance"]),
     }
-    (out / "run.json").write_text(json.dumps(meta, indent=2))
+    reporting.write_run_json(meta, out)
     if report is not None:
         write_report(Path(report), out, env_ids, tables, meta)
     return {"rows": rows, "stats": stats, "wall_s": wall, "runs": meta["runs"]}
@@ -376,10 +377,7 @@ def verdict_text(
     """
     if not controllers or not agents:
         return "No verdict: it needs both controllers and agents."
-    lines = [
-        "| object | best controller: held, IAE, final ‖e1‖ | best agent: held, IAE, final ‖e1‖ | the best agent |",
-        "|---|---|---|---|",
-    ]
+    table = []
     verdicts, loose = [], []
     for env_id in env_ids:
         c, a = _best(stats, env_id, controllers), _best(stats, env_id, agents)
@@ -391,13 +389,15 @@ def verdict_text(
         drifts = cs["final_error"][0] <= tolerance < as_["final_error"][0]  # the controller holds, the agent not
         if drifts:
             loose.append(f"{a} on {object_name(env_id)} ({as_['final_error'][0] / cs['final_error'][0]:.1f}x {c}'s)")
-        lines.append(
-            f"| {object_name(env_id)} | {c}: {cs['held'][0]:.0%}, {cs['IAE'][0]:.3f}, "
-            f"{cs['final_error'][0]:.4f} | {a}: {as_['held'][0]:.0%}, {as_['IAE'][0]:.3f}, "
-            f"{as_['final_error'][0]:.4f} | {v} the controllers"
-            f"{'; reaches the target but does not hold it' if drifts else ''} |"
-        )
-    lines += [
+        table.append([
+            object_name(env_id),
+            f"{c}: {cs['held'][0]:.0%}, {cs['IAE'][0]:.3f}, {cs['final_error'][0]:.4f}",
+            f"{a}: {as_['held'][0]:.0%}, {as_['IAE'][0]:.3f}, {as_['final_error'][0]:.4f}",
+            f"{v} the controllers{'; reaches the target but does not hold it' if drifts else ''}",
+        ])  # fmt: skip
+    header = ["object", "best controller: held, IAE, final ‖e1‖", "best agent: held, IAE, final ‖e1‖", "the best agent"]
+    lines = [
+        md_table(header, table),
         "",
         f"Rule: {VERDICT_RULE} Holding the target: a mean final ‖e1‖ within the success tolerance ({tolerance:g}).",
         "",
@@ -446,18 +446,15 @@ def _duration(seconds: float | None) -> str:
 
 
 def _runs_table(runs: list[dict[str, Any]]) -> str:
-    lines = [
-        "| algorithm | object | seed | env steps | wall time | env steps/s (no eval) | n_envs | env kwargs |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for r in runs:
-        wall = _duration(r["wall_s"])
-        rate = "—" if r["env_steps_per_s"] is None else f"{r['env_steps_per_s']:.0f}"
-        lines.append(
-            f"| {DISPLAY_NAMES[r['algo']]} | {object_name(r['env_id'])} | {r['seed']} | {r['timesteps']} | "
-            f"{wall} | {rate} | {r['n_envs']} | {json.dumps(r['env_kwargs']) if r['env_kwargs'] else '—'} |"
-        )
-    return "\n".join(lines)
+    """The runs table of the report: one row per training run."""
+    table = [
+        [DISPLAY_NAMES[r["algo"]], object_name(r["env_id"]), r["seed"], r["timesteps"], _duration(r["wall_s"]),
+         "—" if r["env_steps_per_s"] is None else f"{r['env_steps_per_s']:.0f}", r["n_envs"],
+         json.dumps(r["env_kwargs"]) if r["env_kwargs"] else "—"]
+        for r in runs
+    ]  # fmt: skip
+    header = ["algorithm", "object", "seed", "env steps", "wall time", "env steps/s (no eval)", "n_envs", "env kwargs"]
+    return md_table(header, table)
 
 
 def write_report(path: Path, out: Path, env_ids: list[str], tables: dict[str, str], meta: dict[str, Any]) -> None:

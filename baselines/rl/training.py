@@ -31,8 +31,8 @@ from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.noise import ActionNoise, NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from baselines.benchmarking import machine_description
 from baselines.evaluation import task_seeds
+from baselines.markdown import machine_description
 from baselines.rl.agent import ALGOS, is_off_policy
 from baselines.rl.callbacks import CheckpointSaver, TaskEvalCallback, TqdmProgress, truncate_eval_csv
 from baselines.rl.envs import (
@@ -52,7 +52,7 @@ NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
 
 def machine() -> str:
-    """CPU, core count, Python, torch and SB3 versions (:func:`~baselines.benchmarking.machine_description`)."""
+    """The machine of a training run: :func:`baselines.markdown.machine_description` with torch and SB3."""
     return machine_description("torch", "stable-baselines3")
 
 
