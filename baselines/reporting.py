@@ -11,7 +11,8 @@ embedding of 100 shapes (Fig. 41/44).
 
 With :mod:`baselines.markdown` (the table writer, the page stamp and the machine line, which need no matplotlib)
 this is the reporting kit of every study: :func:`aggregate`, :func:`column_stats`, :func:`format_cell` and
-:func:`rate_cell` for the cells, :func:`write_csv` and :func:`write_run_json` for the files.
+:func:`rate_cell` for the cells (:func:`finite_values` for the raw values), :func:`write_csv` and
+:func:`write_run_json` for the files.
 """
 
 from __future__ import annotations
@@ -111,14 +112,15 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _finite(values: list[Any]) -> np.ndarray:
+def finite_values(values: list[Any]) -> np.ndarray:
+    """The finite values as a float array: None, "", NaN and inf left out, bools and their CSV text as 0/1."""
     arr = np.array([_value(v) for v in values], dtype=float)
     return arr[np.isfinite(arr)]
 
 
 def column_stats(values: list[Any]) -> ColumnStats:
     """:class:`ColumnStats` of the finite values (None, "", NaN and inf are left out; bools count 0/1)."""
-    vals = _finite(values)
+    vals = finite_values(values)
     if not len(vals):
         return ColumnStats(math.nan, 0.0, 0, math.nan, math.nan)
     return ColumnStats(
@@ -192,7 +194,7 @@ def markdown_table(env_id: str, stats: dict, policies: list[str]) -> str:
 
 def rate_cell(rows: list[dict[str, Any]], key: str) -> str:
     """The rate of the 0/1 column ``key`` over the rows that have a value, with its count: ``"90% (27/30)"``."""
-    vals = _finite([r.get(key) for r in rows])
+    vals = finite_values([r.get(key) for r in rows])
     return md_rate_cell(int(vals.sum()), len(vals))
 
 
@@ -357,7 +359,7 @@ def plot_held_and_distance(
         for obj in objects:
             g = groups.get((obj, policy), [])
             rates.append(column_stats([r.get("held") for r in g]).mean if g else np.nan)
-            dists.append(np.maximum(_finite([r.get("final_contour_distance") for r in g]), DISTANCE_FLOOR_PX))
+            dists.append(np.maximum(finite_values([r.get("final_contour_distance") for r in g]), DISTANCE_FLOOR_PX))
         color = POLICY_COLORS.get(policy)
         label = policy_label(policy, policy in oracles)
         ax0.bar(x + offset, rates, width, color=color, label=label, hatch="//" if policy in oracles else None,

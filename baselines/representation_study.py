@@ -348,7 +348,7 @@ def run_study(
     reporting.write_csv(task_rows, out / "tasks.csv")
     names = [object_name(e) for e in objects]
     figure_controller = FIGURE_CONTROLLER if FIGURE_CONTROLLER in controllers else controllers[0]
-    title = f"{', '.join(controllers)} pooled, {difficulty} goals, seeds {suite._seed_range(seeds)}"
+    title = f"{', '.join(controllers)} pooled, {difficulty} goals, seeds {suite.seed_range(seeds)}"
     plot_held(rows, names, labels, out / "held.png", title=title)
     plot_final_contours(curves, names, labels, figure_controller, out / "final_contours.png")
     meta = {
@@ -641,7 +641,7 @@ def write_report(path: Path, out: Path, rows, task_rows, meta: dict[str, Any]) -
         generated_by(command, meta, f" ({meta['tasks']} tasks x {len(labels)} feature sets x {len(controllers)} "
                      "controllers)"),
         "",
-        f"**Seeds.** The reporting seeds {suite._seed_range(seeds)} ({len(seeds)} task"
+        f"**Seeds.** The reporting seeds {suite.seed_range(seeds)} ({len(seeds)} task"
         f"{'s' if len(seeds) > 1 else ''} per object, `baselines.evaluation.task_seeds`); nothing here was tuned "
         f"(the controllers' defaults were chosen on the tuning seeds {meta['tuning_seed_base']}+ with the paper's "
         "features and are not retuned per set).",

@@ -53,9 +53,9 @@ from tqdm import tqdm
 
 import shapeservo_gym
 from baselines import reporting, statistics, suite
-from baselines.benchmarking import machine_description
 from baselines.controllers import CONTROLLERS
 from baselines.evaluation import EVAL_ENV_KWARGS, REPORTING_SEED_BASE, TUNING_SEED_BASE, run_episode, task_seeds
+from baselines.markdown import generated_by, md_table, rate_cell, run_line, run_stamp
 from shapeservo_gym import object_name
 from shapeservo_gym.perturbations import FAMILIES, LEVELS, PerturbationConfig
 from shapeservo_gym.validation import check_bool, check_choice, check_int
@@ -309,7 +309,7 @@ def run_study(
     reporting.write_csv(rows, out / "metrics.csv")
     reporting.write_csv(cells, out / "cells.csv")
     (out / "verdicts.json").write_text(json.dumps([v.as_dict() for v in verdicts], indent=2))
-    seeds_text = suite._seed_range(seeds)
+    seeds_text = suite.seed_range(seeds)
     plot_vs_level(rows, controllers, families, levels, out / "held_vs_level.png", "held",
                   f"held rate, {len(names)} object(s) x {len(seeds)} tasks pooled (seeds {seeds_text})")
     plot_vs_level(rows, controllers, families, levels, out / "distance_vs_level.png", "final_contour_distance",
@@ -318,11 +318,7 @@ def run_study(
     meta = {
         "wall_s": wall,
         "workers": workers,
-        "n_seeds": n_seeds,
-        "seeds": seeds,
-        "tuning_seed_base": TUNING_SEED_BASE,
-        "machine": machine_description(),
-        "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        **run_stamp(n_seeds, seeds, TUNING_SEED_BASE),
         "episodes": len(rows),
         "objects": objects,
         "controllers": controllers,
@@ -332,7 +328,7 @@ def run_study(
         "command": command,
         "timing": suite.timing(rows),
     }
-    (out / "run.json").write_text(json.dumps(meta, indent=2))
+    reporting.write_run_json(meta, out)
     if report is not None:
         write_report(Path(report), out, rows, cells, verdicts, meta)
     return {"rows": rows, "cells": cells, "verdicts": verdicts, "wall_s": wall, "meta": meta}
@@ -674,66 +670,62 @@ def overview_table(cells: list[dict[str, Any]], controllers: list[str], families
                    name: str = "all") -> str:
     """Controller x family rows: held rate (count) and median final contour distance per level."""
     idx = {(c["object"], c["controller"], c["family"], c["level"]): c for c in cells}
-    head = " | ".join(f"held L{lev}" for lev in levels) + " | " + " | ".join(f"dist. L{lev} (px)" for lev in levels)
-    lines = [f"| controller | family | {head} |", "|---|---|" + "---|" * (2 * len(levels))]
+    header = ["controller", "family", *(f"held L{lev}" for lev in levels), *(f"dist. L{lev} (px)" for lev in levels)]
+    table = []
     for ctrl in controllers:
         for fam in families:
             cs = [idx.get((name, ctrl, fam, lev)) for lev in levels]
-            held = [f"{_pct(c['held'])} ({c['held_count']}/{c['n']})" if c else "—" for c in cs]
+            held = [rate_cell(c["held_count"], c["n"]) if c else "—" for c in cs]
             dist = [f"{c['distance_median']:.1f}" if c else "—" for c in cs]
-            lines.append(f"| {ctrl} | {fam} | " + " | ".join(held + dist) + " |")
-    return "\n".join(lines)
+            table.append([ctrl, fam, *held, *dist])
+    return md_table(header, table)
 
 
 def drops_table(rows: list[dict[str, Any]], controllers: list[str], families: list[str], levels: list[int]) -> str:
     """Paired held-rate drop ``held(level) - held(nominal)``, mean [95% CI] (tasks), per controller, family, level."""
     lv = [lev for lev in levels if lev > 0]
-    lines = ["| controller | family | " + " | ".join(f"L{lev} - L0" for lev in lv) + " |",
-             "|---|---|" + "---|" * len(lv)]  # fmt: skip
-    for ctrl in controllers:
-        for fam in families:
-            cells = [held_drop(rows, ctrl, fam, lev).text("{:+.0%}") for lev in lv]
-            lines.append(f"| {ctrl} | {fam} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    table = [
+        [ctrl, fam, *(held_drop(rows, ctrl, fam, lev).text("{:+.0%}") for lev in lv)]
+        for ctrl in controllers
+        for fam in families
+    ]
+    return md_table(["controller", "family", *(f"L{lev} - L0" for lev in lv)], table)
 
 
 def object_table(cells: list[dict[str, Any]], name: str) -> str:
     """Every cell of one object (or ``"all"``): held, distance median / p90, IAE median, failures."""
-    lines = [
-        "| controller | family | level | episodes | held | contour dist. median (px) | contour dist. p90 (px) | "
-        "IAE median | failures |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for c in cells:
-        if c["object"] != name:
-            continue
-        lines.append(
-            f"| {c['controller']} | {c['family']} | {c['level']} | {c['n']} | {_pct(c['held'])} ({c['held_count']}) | "
-            f"{c['distance_median']:.1f} | {c['distance_p90']:.1f} | {c['IAE_median']:.3f} | {c['failures']} |"
-        )
-    return "\n".join(lines)
+    header = ["controller", "family", "level", "episodes", "held", "contour dist. median (px)",
+              "contour dist. p90 (px)", "IAE median", "failures"]  # fmt: skip
+    table = [
+        [c["controller"], c["family"], c["level"], c["n"], f"{_pct(c['held'])} ({c['held_count']})",
+         f"{c['distance_median']:.1f}", f"{c['distance_p90']:.1f}", f"{c['IAE_median']:.3f}", c["failures"]]
+        for c in cells
+        if c["object"] == name
+    ]  # fmt: skip
+    return md_table(header, table)
 
 
 def drawn_table(rows: list[dict[str, Any]], families: list[str], levels: list[int]) -> str:
     """Range (min-max) over the episodes of each value drawn at reset (``p_<family>_<name>``), per family and level."""
-    lines = ["| family | level | drawn value | min | max |", "|---|---|---|---|---|"]
+    table = []
     for fam in families:
         for lev in [lev for lev in levels if lev > 0]:
             g = select(rows, fam, lev)
             keys = sorted({k for r in g for k in r if k.startswith(f"p_{fam}_")})
             for k in keys:
-                vals = reporting._finite([r.get(k) for r in g])
+                vals = reporting.finite_values([r.get(k) for r in g])
                 if len(vals) and np.any(vals != 0.0):  # a value never drawn (the ramp's period) is left out
-                    lines.append(f"| {fam} | {lev} | {k[len(f'p_{fam}_'):]} | {vals.min():.3g} | {vals.max():.3g} |")
-    return "\n".join(lines)
+                    table.append([fam, lev, k[len(f"p_{fam}_"):], f"{vals.min():.3g}", f"{vals.max():.3g}"])
+    return md_table(["family", "level", "drawn value", "min", "max"], table)
 
 
-def _verdict_lines(verdicts: list[Verdict], rows: list[dict[str, Any]]) -> list[str]:
-    lines = ["| claim | scope | verdict | evidence: mean [95% CI] (tasks) |", "|---|---|---|---|"]
-    for v in verdicts:
-        ev = "; ".join(f"{k} {d.text('{:+.1%}')}" for k, d in v.evidence.items())
-        lines.append(f"| {v.claim} | {v.scope} | **{v.verdict}** | {ev} |")
-    return lines
+def _verdict_table(verdicts: list[Verdict]) -> str:
+    """One row per verdict: claim, scope, the word (bold) and its evidence, mean [95% CI] (tasks)."""
+    table = [
+        [v.claim, v.scope, f"**{v.verdict}**", "; ".join(f"{k} {d.text('{:+.1%}')}" for k, d in v.evidence.items())]
+        for v in verdicts
+    ]
+    return md_table(["claim", "scope", "verdict", "evidence: mean [95% CI] (tasks)"], table)
 
 
 def _rate(rows: list[dict[str, Any]]) -> float:
@@ -792,11 +784,9 @@ def write_report(path: Path, out: Path, rows, cells, verdicts: list[Verdict], me
     parts = [
         "# Robustness study: the reference controllers under each perturbation family",
         "",
-        f"Generated by `{command}` on {meta['machine']}, {meta['date_utc']}: {meta['episodes']} episodes in "
-        f"{meta['wall_s']:.0f} s wall time ({meta['wall_s'] / 60:.1f} min) with {meta['workers']} workers. "
-        "Do not edit by hand: rerun the command.",
+        generated_by(command, meta, wall_detail=f" ({meta['wall_s'] / 60:.1f} min)"),
         "",
-        f"**Seeds.** The reporting seeds {suite._seed_range(seeds)} ({len(seeds)} task"
+        f"**Seeds.** The reporting seeds {suite.seed_range(seeds)} ({len(seeds)} task"
         f"{'s' if len(seeds) > 1 else ''} per object, `baselines.evaluation.task_seeds`), the same for every "
         f"controller, family and level. Nothing here was tuned (the controllers' defaults were chosen on the tuning "
         f"seeds {meta['tuning_seed_base']}+). **Every number on this page is a rate, a median or a p90 over those "
@@ -809,21 +799,22 @@ def write_report(path: Path, out: Path, rows, cells, verdicts: list[Verdict], me
         "`perturbations=None` (the evaluation's env, one run shared by every family); level k of a family is "
         "`PerturbationConfig.level(family, k)` (`shapeservo_gym.perturbations`), the other families off:",
         "",
-        "| family | level | parameters |",
-        "|---|---|---|",
+        md_table(
+            ["family", "level", "parameters"],
+            [[fam, lev, describe_level(fam, lev)] for fam in families for lev in levels if lev > 0],
+        ),
     ]
-    for fam in families:
-        for lev in [lev for lev in levels if lev > 0]:
-            parts.append(f"| {fam} | {lev} | {describe_level(fam, lev)} |")
     parts += [
         "",
         "**Same tasks.** A task is (object, seed). Largest distance over the episodes of a family from the nominal "
         "episode of the same object, controller and seed (start and goal contour centroids, px; initial ||e1||):",
         "",
-        "| family | episodes | start centroid (px) | goal centroid (px) | initial error | identical to nominal |",
-        "|---|---|---|---|---|---|",
-        *[f"| {f} | {s['episodes']} | {s['start_px']:.3g} | {s['goal_px']:.3g} | {s['initial_error']:.3g} | "
-          f"{s['identical']} |" for f, s in same.items()],
+        md_table(
+            ["family", "episodes", "start centroid (px)", "goal centroid (px)", "initial error",
+             "identical to nominal"],
+            [[f, s["episodes"], f"{s['start_px']:.3g}", f"{s['goal_px']:.3g}", f"{s['initial_error']:.3g}",
+              s["identical"]] for f, s in same.items()],
+        ),
         "",
         "*Identical to nominal*: the same IAE, final ||e1|| and final contour distance as the nominal episode, to "
         "the last bit." + "".join(
@@ -866,7 +857,7 @@ def write_report(path: Path, out: Path, rows, cells, verdicts: list[Verdict], me
         "",
     ]
     if verdicts:
-        parts += [*_verdict_lines(verdicts, rows), "", *_verdict_summary(verdicts, rows)]
+        parts += [_verdict_table(verdicts), "", *_verdict_summary(verdicts, rows)]
     else:
         parts += [f"No verdict: level {VERDICT_LEVEL} was not run.", ""]
     parts += [
@@ -897,8 +888,7 @@ def write_report(path: Path, out: Path, rows, cells, verdicts: list[Verdict], me
         "",
         "## Time",
         "",
-        f"{meta['episodes']} episodes in {meta['wall_s']:.0f} s with {meta['workers']} workers on {meta['machine']}. "
-        "Per episode (one worker; reset, episode and metrics), the condition being family@level:",
+        f"{run_line(meta)}. Per episode (one worker; reset, episode and metrics), the condition being family@level:",
         "",
         suite.timing_table(meta),
         "",

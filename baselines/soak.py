@@ -49,6 +49,7 @@ import gymnasium as gym
 import numpy as np
 
 import shapeservo_gym
+from baselines.markdown import md_table
 from shapeservo_gym.perturbations import FAMILIES, PerturbationConfig
 from shapeservo_gym.sim.pymunk_fast import fast_path_enabled
 
@@ -449,38 +450,31 @@ def markdown(
         "step count over the long run (RSS sampled every 1000 steps, the first tenth of the run not fitted; it",
         "includes the growth of the episodes' own resets).",
         "",
-        "| id | steps | episodes | violations | exceptions | "
-        + " | ".join(f"failure `{k}`" for k in kinds)
-        + (" | " if kinds else "")
-        + "success | truncated | probe resets | RSS start → end (MB) | kB / reset | kB / 1000 steps | wall (s) |",
-        "|---|" + "---:|" * (10 + len(kinds)),
     ]
+    header = ["id", "steps", "episodes", "violations", "exceptions", *(f"failure `{k}`" for k in kinds), "success",
+              "truncated", "probe resets", "RSS start → end (MB)", "kB / reset", "kB / 1000 steps",
+              "wall (s)"]  # fmt: skip
+    table = []
     for r in results:
         mem = r["memory"] or {}
         ends = r["ends"]
         counts = [sum(v for k, v in r["failures"].items() if k.endswith("/" + kind)) for kind in kinds]
-        lines.append(
-            f"| {r['env_id']} | {r['steps']} | {r['episodes']} | {r['violations']} | {r['exceptions']} | "
-            + "".join(f"{c} | " for c in counts)
-            + f"{ends.get('success', 0)} | {ends.get('truncated', 0)} | {len(mem.get('rss_kb', []))} | "
-            f"{_fmt(mem.get('start_kb', math.nan) / 1024, '.1f')} → {_fmt(mem.get('end_kb', math.nan) / 1024, '.1f')}"
-            f" | {_fmt(mem.get('kb_per_reset', math.nan), '.3f')} | {_fmt(r['kb_per_1000_steps'], '.2f')} | "
-            f"{r['wall_s']['total']:.0f} |"
-        )
-    lines += ["", *_condition_table(results, kinds), "", *_memory_lines(results, max_kb_per_reset), "",
-              *_violation_lines(results)]  # fmt: skip
+        rss = (f"{_fmt(mem.get('start_kb', math.nan) / 1024, '.1f')} → "
+               f"{_fmt(mem.get('end_kb', math.nan) / 1024, '.1f')}")  # fmt: skip
+        table.append([
+            r["env_id"], r["steps"], r["episodes"], r["violations"], r["exceptions"], *counts, ends.get("success", 0),
+            ends.get("truncated", 0), len(mem.get("rss_kb", [])), rss, _fmt(mem.get("kb_per_reset", math.nan), ".3f"),
+            _fmt(r["kb_per_1000_steps"], ".2f"), f"{r['wall_s']['total']:.0f}",
+        ])  # fmt: skip
+    lines += [_numbers_table(header, table), "", *_condition_table(results, kinds), "",
+              *_memory_lines(results, max_kb_per_reset), "", *_violation_lines(results)]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
 def _condition_table(results: list[dict[str, Any]], kinds: list[str]) -> list[str]:
     """Steps, episodes and failures per condition, all ids summed."""
-    lines = [
-        "Per condition, all ids summed (steps / episodes per policy; failures: episodes):",
-        "",
-        "| condition | " + " | ".join(f"{p} steps / episodes" for p in POLICIES)
-        + "".join(f" | failure `{k}`" for k in kinds) + " |",
-        "|---|" + "---:|" * (len(POLICIES) + len(kinds)),
-    ]  # fmt: skip
+    header = ["condition", *(f"{p} steps / episodes" for p in POLICIES), *(f"failure `{k}`" for k in kinds)]
+    table = []
     for name, _ in CONDITIONS:
         cells = []
         for p in POLICIES:
@@ -488,8 +482,17 @@ def _condition_table(results: list[dict[str, Any]], kinds: list[str]) -> list[st
             e = sum(r["episodes_by_cell"].get(f"{name}/{p}", 0) for r in results)
             cells.append(f"{s} / {e}")
         fails = [sum(r["failures"].get(f"{name}/{k}", 0) for r in results) for k in kinds]
-        lines.append(f"| {name} | " + " | ".join(cells) + "".join(f" | {f}" for f in fails) + " |")
-    return lines
+        table.append([name, *cells, *fails])
+    return [
+        "Per condition, all ids summed (steps / episodes per policy; failures: episodes):",
+        "",
+        _numbers_table(header, table),
+    ]
+
+
+def _numbers_table(header: list[str], rows: list[list[Any]]) -> str:
+    """A table whose first column names the row and whose other columns are numbers (right-aligned)."""
+    return md_table(header, rows, align=" " + "r" * (len(header) - 1))
 
 
 def _memory_lines(results: list[dict[str, Any]], max_kb_per_reset: float) -> list[str]:

@@ -662,7 +662,8 @@ def mirror_section(rows: list[dict[str, Any]], names: list[str], controllers: li
     return parts
 
 
-def _seed_range(seeds: list[int]) -> str:
+def seed_range(seeds: list[int]) -> str:
+    """The seeds of a run as text: ``"1000"`` for one, ``"1000-1009"`` (first-last) for more."""
     return f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
 
 
@@ -687,7 +688,7 @@ def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta
         "",
         generated_by(command, meta),
         "",
-        f"**Seeds.** Every number here comes from the reporting seeds {_seed_range(seeds)} ({len(seeds)} "
+        f"**Seeds.** Every number here comes from the reporting seeds {seed_range(seeds)} ({len(seeds)} "
         f"task{'s' if len(seeds) > 1 else ''} per "
         "object and condition; every policy of a condition runs on the same tasks). The defaults of the "
         f"controllers and of the protocol were chosen on the tuning seeds {meta['tuning_seed_base']} and up "
@@ -700,7 +701,7 @@ def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta
     for c in conditions:
         pols = ", ".join(controllers + ([f"{o}{reporting.ORACLE_MARK}" for o in oracles] if c.oracles else []))
         jac = (
-            f"every {meta['oracle_every']} steps, seeds {_seed_range(meta['oracle_seeds'])}"
+            f"every {meta['oracle_every']} steps, seeds {seed_range(meta['oracle_seeds'])}"
             if c.jacobian_error and meta["oracle_every"]
             else "—"
         )
@@ -713,7 +714,7 @@ def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta
         parts += [
             "",
             f"The oracles run on the first {len(meta['oracle_seeds'])} reporting seeds of each object "
-            f"({_seed_range(meta['oracle_seeds'])}, the controllers' tasks)"
+            f"({seed_range(meta['oracle_seeds'])}, the controllers' tasks)"
             + (f"; options {opts}" if opts else "")
             + ".",
         ]
@@ -778,7 +779,7 @@ def write_report(path: Path, out: Path, objects, controllers, oracles, condition
             "gripper poses. The gap of a controller to Oracle-J is what its estimator and law lose; the gap "
             "of Oracle-J to Oracle-pose is the limit of the features (shapes they cannot tell apart, local minima of "
             "||e1||). Best controller: highest held rate, ties by the lower median final contour distance. "
-            f"On the oracles' tasks only (seeds {_seed_range(meta['oracle_seeds'])}).",
+            f"On the oracles' tasks only (seeds {seed_range(meta['oracle_seeds'])}).",
             "",
         ]
         parts += oracle_section(rows, conditions, names, controllers, oracles, meta["oracle_seeds"])

@@ -31,8 +31,8 @@ from typing import Any
 
 import shapeservo_gym
 from baselines import soak
-from baselines.benchmarking import machine_description
 from baselines.cli import options
+from baselines.markdown import machine_description
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
