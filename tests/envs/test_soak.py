@@ -5,6 +5,7 @@ code path has no violation, extreme action sequences under every perturbation fa
 from __future__ import annotations
 
 import json
+import mmap
 import sys
 
 import gymnasium as gym
@@ -136,7 +137,11 @@ class Corrupt(gym.Wrapper):
     def reset(self, **kwargs):
         self.t = 0
         if self.fault == "leak":
-            self.hoard.append(np.full(32 * 1024, 1.0))  # 256 kB kept per reset
+            # 256 kB kept per reset, in a fresh anonymous mapping written through: the pages are new to the
+            # process whatever the allocator has free (a heap block could reuse pages already resident)
+            block = mmap.mmap(-1, 256 * 1024)
+            block.write(b"\x01" * (256 * 1024))
+            self.hoard.append(block)
         return self.env.reset(**kwargs)
 
     def step(self, action):
@@ -220,6 +225,8 @@ def test_an_env_that_always_raises_is_abandoned_not_looped(monkeypatch):
 
 def test_the_memory_probe_sees_an_injected_leak(monkeypatch):
     _inject(monkeypatch, "leak")
+    freed = [np.full(32 * 1024, 1.0) for _ in range(48)]  # resident heap blocks, freed: what earlier tests leave
+    del freed
     rec = soak._Record()
     mem = soak.memory_probe("ShapeServo/RigidBox-v1", 24, np.random.default_rng(0), rec, None, warmup=2)
     assert rec.violations == 0 and len(mem["rss_kb"]) == 24
