@@ -233,11 +233,10 @@ def _thread_buffers() -> tuple[Any, dict[int, tuple[Any, np.ndarray]]]:
     """This thread's read ``pymunk.batch.Buffer`` and its write buffers by record count, made once.
 
     Pymunk 7.4 never frees a ``Buffer``'s C arrays (``pmFloatArrayNew`` / ``pmIntArrayNew`` with no
-    destructor), so the two buffers a scene used to make leaked about 2 kB each on every reset's scene
-    copies, and handing a new array to ``set_float_buf`` on every write leaked a few bytes a call. So the
-    read buffer is shared by all the scenes of a thread (every read copies its data out at once), and a
-    write goes through a fixed float64 array bound once to a buffer per length. Per thread because cffi
-    releases the GIL inside the C calls.
+    destructor), so the buffers every scene used to make leaked about 2 kB each on every reset's scene
+    copies. So the read buffer is shared by all the scenes of a thread (every read copies its data out at
+    once), and a write goes through a fixed float64 array bound once to a buffer per record length (a write
+    allocates nothing). Per thread because cffi releases the GIL inside the C calls.
     """
     state = getattr(_buffers, "state", None)
     if state is None:
