@@ -93,6 +93,8 @@ _TINY = 1e-12
 ROTATION_WEIGHT = 1.0
 #: Bases of the exploratory motions (see :class:`ShapeServoController`).
 EXPLORATION_BASES = ("axes", "dual")
+#: Models of the exploration fit of ``J(0)`` (see :class:`ShapeServoController`).
+EXPLORATION_FITS = ("global", "trend")
 
 
 def damped_pinv_solve(J: np.ndarray, b: np.ndarray, damping: float, rcond: float = 0.0) -> np.ndarray:
@@ -204,6 +206,14 @@ class ShapeServoController:
         jump_threshold: None or a float > 0. If set, a step change ``||s_k - s_{k-1}||`` above it is taken as
             a new episode (reset). Off by default: a new episode is detected by ``episode_start`` or a change
             of ``s_d``.
+        exploration_fit: The least-squares model of ``J(0)``: ``"global"`` (default: the features on the
+            displacement with one intercept) or ``"trend"`` (an intercept and a linear drift in time per
+            exploration direction: a creep of the object during a direction's strokes, which the
+            antisymmetric out-through-back stroke pattern correlates with, is not read as its response).
+        exploration_shrink: Soft threshold (>= 0, in standard errors) on the ``"global"`` fit: each entry of
+            ``J(0)`` moves towards zero by ``exploration_shrink`` times its standard error (from the fit's
+            residual variance per feature and ``(R^T R)^-1``), and to zero if it is within that; default 0
+            (off). An entry the strokes do not resolve above the image noise then does not steer the law.
         rotation_weight: Weight (> 0) of the two angular axes in the pseudo-inverse's metric ``L_w`` (see the
             module docstring); default 1.
         hold_band: The hold band on the low-passed ``||e1||`` (see the module docstring), >= 0: hold below
@@ -238,6 +248,8 @@ class ShapeServoController:
         release_band: float = 0.024,
         slew_rate: float = 0.0,
         rotation_weight: float = ROTATION_WEIGHT,
+        exploration_fit: str = "global",
+        exploration_shrink: float = 0.0,
     ) -> None:
         self.n_features = check_int(n_features, "n_features", low=1)
         self.control_dt = check_real(control_dt, "control_dt", low=0.0, low_open=True)
@@ -260,6 +272,8 @@ class ShapeServoController:
         self.damping = check_real(damping, "damping", low=0.0)
         self.pinv_rcond = check_real(pinv_rcond, "pinv_rcond", low=0.0, high=1.0, high_open=True)
         self.exploration_basis = check_choice(exploration_basis, "exploration_basis", EXPLORATION_BASES)
+        self.exploration_fit = check_choice(exploration_fit, "exploration_fit", EXPLORATION_FITS)
+        self.exploration_shrink = check_real(exploration_shrink, "exploration_shrink", low=0.0)
         self.derivative_tau = check_real(derivative_tau, "derivative_tau", low=0.0)
         self._alpha = lowpass_alpha(self.control_dt, self.derivative_tau)
         self.jump_threshold = (
@@ -495,12 +509,49 @@ class ShapeServoController:
             self._explore_r.append(self._r.copy())
             S = np.asarray(self._explore_s)
             R = np.asarray(self._explore_r)
-            J0 = fit_jacobian_least_squares(S - S.mean(axis=0), R - R.mean(axis=0))
+            J0 = self._fit_exploration(S, R)
             dR = np.diff(R, axis=0)  # the applied per-step displacements u_k dt
         self._J = J0
         self._controlling = True
         self._explore_s, self._explore_r = [], []
         self._initialise(J0, dR)
+
+    def _fit_exploration(self, S: np.ndarray, R: np.ndarray) -> np.ndarray:
+        """``J(0)`` from the exploration's features ``S`` (m+1, n) and displacements ``R`` (m+1, 6).
+
+        ``"global"``: ``S - mean(S)`` on ``R - mean(R)``. ``"trend"``: the samples of direction ``j`` (its
+        ``4 exploration_steps + 3 exploration_pause`` steps, the closing sample in the last direction) get
+        their own intercept and time columns, ``S = J R + sum_j 1_j (c_j + d_j (t - t_j))`` solved jointly
+        by least squares (``t_j`` the direction's mean time). A jump between two directions changes
+        neither fit (each direction's stroke pattern has zero mean); a linear drift within a direction,
+        which biases the global fit (the pattern is antisymmetric in time, like the drift), leaves this one
+        exact.
+        """
+        if self.exploration_fit == "global":
+            X = R - R.mean(axis=0)
+            Y = S - S.mean(axis=0)
+            J0 = fit_jacobian_least_squares(Y, X)
+            k = self.exploration_shrink
+            if k > 0.0 and len(S) > N_INPUTS + 1:
+                # soft threshold at k standard errors: J_ij <- sign(J_ij) max(|J_ij| - k se_ij, 0)
+                dof = len(S) - N_INPUTS - 1
+                sigma2 = np.sum((Y - X @ J0.T) ** 2, axis=0) / dof  # (n,) residual variance per feature
+                diag = np.diag(np.linalg.pinv(X.T @ X))  # (6,)
+                se = np.sqrt(np.outer(sigma2, diag))
+                J0 = np.sign(J0) * np.maximum(np.abs(J0) - k * se, 0.0)
+            return J0
+        m = len(S)
+        block = len(self._schedule) // (N_INPUTS)
+        which = np.minimum(np.arange(m) // block, N_INPUTS - 1)
+        columns = [R]
+        for j in range(N_INPUTS):
+            inside = (which == j).astype(np.float64)
+            columns.append(inside[:, None])
+            t = np.arange(m, dtype=np.float64) - np.mean(np.flatnonzero(inside))
+            columns.append((inside * t)[:, None])
+        X = np.concatenate(columns, axis=1)
+        coef = np.linalg.lstsq(X, S, rcond=None)[0]
+        return coef[:N_INPUTS].T
 
     def _output(self, u: np.ndarray) -> np.ndarray:
         """Saturate (uniform scaling), convert to an action and remember what the env will apply."""

@@ -214,6 +214,48 @@ def test_exploration_pause_rests_after_each_stroke_and_fits_the_same_jacobian(na
     assert np.linalg.norm(policy.jacobian - J) / np.linalg.norm(J) < 1e-3
 
 
+def _explored_jacobian(policy, J, drift=None, jump_at=None, jump=None, noise=0.0, seed=0):
+    """Run the exploration on ``s = J r (+ drift k) (+ a jump from step jump_at) (+ white noise)``; return J(0)."""
+    rng = np.random.default_rng(seed)
+    s_d, r = np.ones(10), np.zeros(6)
+    for k in range(10**4):
+        s = J @ r + rng.normal(0.0, noise, 10)
+        if drift is not None:
+            s = s + drift * k
+        if jump_at is not None and k >= jump_at:
+            s = s + jump
+        a, _ = policy.predict(obs(s, s_d))
+        if not policy.is_exploring:
+            return policy.jacobian
+        r = r + a.astype(np.float64) * LIMITS * DT
+    raise AssertionError("the exploration did not end")
+
+
+def test_trend_fit_reads_a_linear_drift_as_drift_and_a_jump_between_directions_as_a_level():
+    J = well_conditioned_jacobian(6)
+    drift = np.linspace(-1.0, 1.0, 10) * 2e-4  # per step: about the features' response to one stroke step
+    biased = _explored_jacobian(RLS(), J, drift=drift)
+    exact = _explored_jacobian(RLS(exploration_fit="trend"), J, drift=drift)
+    assert np.linalg.norm(biased - J) / np.linalg.norm(J) > 0.01  # the global fit reads the drift as response
+    np.testing.assert_allclose(exact, J, atol=1e-6)  # float32 actions
+    # a jump between two directions (at the start of the third one, step 24) changes neither fit
+    jump = np.linspace(1.0, 2.0, 10) * 0.01
+    for fit in ("global", "trend"):
+        np.testing.assert_allclose(_explored_jacobian(RLS(exploration_fit=fit), J, jump_at=24, jump=jump), J, atol=1e-6)
+
+
+def test_exploration_shrink_zeroes_what_the_noise_cannot_resolve_and_keeps_what_it_can():
+    J = well_conditioned_jacobian(6)
+    J[:7] *= 1e-3  # shape rows far below the noise; centroid and angle rows far above it
+    plain = _explored_jacobian(RLS(), J, noise=2e-4, seed=3)
+    shrunk = _explored_jacobian(RLS(exploration_shrink=2.0), J, noise=2e-4, seed=3)
+    assert np.count_nonzero(plain[:7]) == 42  # least squares fits noise into every shape entry
+    assert np.count_nonzero(shrunk[:7]) < 10  # most are inside two standard errors: zero
+    big = np.abs(J[7:]) > 0.1
+    np.testing.assert_allclose(shrunk[7:][big], J[7:][big], rtol=0.1)  # the resolved entries are kept
+    assert np.all(np.abs(shrunk) <= np.abs(plain) + 1e-15)  # a soft threshold only shrinks
+
+
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("case", ["zero_plant", "at_goal", "huge", "random", "rank_deficient"])
 def test_degenerate_inputs_give_bounded_finite_actions(name, case):
@@ -516,6 +558,10 @@ BASE_ARGUMENTS = [
     ({"exploration_pause": 1.0}, TypeError, "exploration_pause"),
     ({"exploration_pause": -1}, ValueError, "exploration_pause"),
     ({"rotation_weight": 0.0}, ValueError, "rotation_weight"),
+    ({"exploration_fit": "trnd"}, ValueError, "exploration_fit"),
+    ({"exploration_fit": 1}, TypeError, "exploration_fit"),
+    ({"exploration_shrink": -1.0}, ValueError, "exploration_shrink"),
+    ({"exploration_shrink": "2"}, TypeError, "exploration_shrink"),
     ({"rotation_weight": NAN}, ValueError, "rotation_weight"),
     ({"rotation_weight": "1"}, TypeError, "rotation_weight"),
     ({"initial_jacobian": np.zeros((10, 6), complex)}, TypeError, "initial_jacobian"),
