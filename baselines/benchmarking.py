@@ -622,6 +622,102 @@ def _reset_lines(results: dict[str, Any]) -> list[str]:
     return lines + [md_table(header, rows)]
 
 
+#: The speed targets of issue 13: (ratio to the peer, resets excluded) for the cable and for every other id,
+#: (resets included) for the cable, one reset in cable steps, the 2-env vector env against one process, PPO's
+#: rollout collection through the SB3 face against ``SubprocVecEnv``, and FTSMC's ``predict`` (ms).
+SPEED_TARGETS = {
+    "cable_excl": 1.5, "cable_incl": 1.2, "other_excl": 1.5, "reset_steps": 30.0,
+    "vector": 1.7, "ppo": 1.5, "predict_ms": 0.2,
+}  # fmt: skip
+#: The id the step and reset targets name.
+TARGET_ENV = "ShapeServo/ElasticCable-v1"
+
+
+def _met(ok: bool) -> str:
+    return "yes" if ok else "**no**"
+
+
+def targets_lines(results: dict[str, Any]) -> list[str]:
+    """The targets of issue 13 against this run, and what bounds the step and the reset (from the profiles).
+
+    Needs the peer comparison for the step and reset rows; a row whose measurement is absent is left out. The
+    *bound* paragraph divides the step budget that 1.5x the peer allows (``1e6 / (1.5 * peer steps/s)`` us)
+    among the measured stages of a cable step, and compares the physics of a reset (control periods x the
+    physics per period) with the 30 steps the target allows.
+    """
+    tg, rows, notes = SPEED_TARGETS, [], []
+    ids = results.get("peer", {}).get("ids", {})
+    cable = ids.get(TARGET_ENV)
+    if cable is not None:
+        rows.append([f"{TARGET_ENV}: >= {tg['cable_excl']}x the peer, resets excluded",
+                     f"{cable['excl']['ratio']:.2f}x", _met(cable["excl"]["ratio"] >= tg["cable_excl"])])
+        rows.append([f"{TARGET_ENV}: >= {tg['cable_incl']}x the peer, resets included",
+                     f"{cable['incl']['ratio']:.2f}x", _met(cable["incl"]["ratio"] >= tg["cable_incl"])])
+        others = {k: v["excl"]["ratio"] for k, v in ids.items() if k != TARGET_ENV}
+        if others:
+            worst = min(others, key=others.get)
+            rows.append([f"every other id: >= {tg['other_excl']}x the peer, resets excluded",
+                         f"worst {worst}: {others[worst]:.2f}x", _met(others[worst] >= tg["other_excl"])])
+        rows.append([f"one reset <= {tg['reset_steps']:.0f} {TARGET_ENV} steps",
+                     f"{cable['reset']['in_steps']:.0f} steps", _met(cable["reset"]["in_steps"] <= tg["reset_steps"])])
+    rates = results.get("vector", {}).get("rates", {})
+    if "ShapeServoVectorEnv" in rates:
+        speedup = rates["ShapeServoVectorEnv"]["speedup"]
+        bound = results["vector"].get("lockstep_bound")
+        rows.append([f"2-env vector env >= {tg['vector']}x one process on the same work",
+                     f"{speedup:.2f}x" + ("" if bound is None else f" (lockstep bound {bound:.2f}x)"),
+                     _met(speedup >= tg["vector"])])
+    ppo = results.get("ppo_rollout")
+    if ppo is not None:
+        ratio = ppo["shapeservo"] / ppo["subproc"]
+        rows.append([f"PPO rollouts, 2 envs, SB3 face >= {tg['ppo']}x `SubprocVecEnv`", f"{ratio:.2f}x",
+                     _met(ratio >= tg["ppo"])])
+    if "FTSMC" in results.get("predict_ms", {}):
+        ms = results["predict_ms"]["FTSMC"]["median"]
+        rows.append([f"FTSMC `predict` < {tg['predict_ms']} ms", f"{ms:.3f} ms", _met(ms < tg["predict_ms"])])
+    if not rows:
+        return []
+    lines = ["## Targets (issue #13)", "", "Measured in this run; the step and reset rows against the peer.", "",
+             md_table(["target", "this run", "met"], rows)]  # fmt: skip
+    stages = results.get("breakdown_us", {}).get(TARGET_ENV)
+    if cable is not None and stages is not None:
+        budget = 1e6 / (tg["cable_excl"] * cable["excl"]["peer"])
+        physics, outline, contour = stages["physics"], stages["outline"], stages["contour+features"]
+        fixed = physics + outline + contour
+        room = budget - physics - outline
+        notes.append(
+            f"*What bounds the step.* {tg['cable_excl']}x the peer's {cable['excl']['peer']:.0f} steps/s leaves "
+            f"{budget:.0f} us per cable step. The step profile below measures {physics:.0f} us of physics (the "
+            f"ids' substeps and solver iterations; SPEC section 2's stability rule bounds the substep), "
+            f"{outline:.0f} us for the outline and {contour:.0f} us for the default image pipeline (mask, "
+            f"`findContours`, resampling, features): {fixed:.0f} us before any validation, obs or info, "
+            f"{fixed / budget:.2f}x the budget. "
+            + (
+                f"Physics and outline alone take {(physics + outline) / budget:.0%} of it; the image pipeline "
+                f"would have to run in {room:.0f} us, {contour / room:.1f}x faster than it does."
+                if room > 0
+                else "Physics and outline alone exceed it."
+            )
+        )
+    anatomy = results.get("reset_anatomy", {}).get(TARGET_ENV)
+    if cable is not None and anatomy is not None and stages is not None:
+        per_period_ms = anatomy["physics_ms"] / anatomy["physics_steps"]
+        allowed_ms = tg["reset_steps"] * stages["step"] / 1e3
+        notes.append(
+            f"*What bounds the reset.* A cable reset steps {anatomy['physics_steps']:.0f} control periods of "
+            f"physics (the start drive, the goal candidates' drives, and settling each to rest: the task rule "
+            f"that starts and goals are at rest), {per_period_ms * 1e3:.0f} us each: {anatomy['physics_ms']:.1f} "
+            f"ms, {anatomy['physics_ms'] / allowed_ms:.1f}x the {allowed_ms:.1f} ms of {tg['reset_steps']:.0f} "
+            f"steps, which would pay for {allowed_ms / per_period_ms:.0f} of the "
+            f"{anatomy['physics_steps']:.0f} periods. "
+            "A cheaper reset needs a different rest rule, hence a different task distribution and a new id "
+            "version."
+        )
+    for note in notes:
+        lines += ["", note]
+    return lines
+
+
 def markdown(results: dict[str, Any]) -> str:
     """The benchmark tables in Markdown."""
     lines = [
@@ -639,6 +735,9 @@ def markdown(results: dict[str, Any]) -> str:
         ),
         "",
     ]
+    targets = targets_lines(results)
+    if targets:
+        lines += [*targets, "", "## Measurements", ""]
     if "peer" in results:
         from baselines.peer import peer_markdown
 

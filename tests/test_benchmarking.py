@@ -105,3 +105,44 @@ def test_markdown_has_the_peer_ppo_and_reset_tables():
         "step, v0 info",
     ):
         assert needle in text, needle
+
+
+def test_targets_table_and_the_bounds_follow_from_the_measurements():
+    from baselines.benchmarking import targets_lines
+
+    results = fake_results()
+    results["ppo_rollout"] = {"env_id": ENV_ID, "n_envs": 2, "shapeservo": 900.0, "subproc": 600.0, "dummy": 700.0}
+    results["reset_anatomy"] = {
+        ENV_ID: {"reset_ms": 50.0, "physics_steps": 400.0, "physics_ms": 40.0, "physics_share": 0.8}
+    }
+    other = "ShapeServo/RigidBox-v1"
+    results["peer"] = {
+        "peer": {"name": "pusht", "env_id": "gym_pusht/PushT-v0", "gym-pusht": "0.1.8", "pymunk": "6.11.1"},
+        "ids": {
+            ENV_ID: {"excl": {"ours": 2000.0, "peer": 2500.0, "ratio": 0.8, "ratios": [0.8]},
+                     "incl": {"ours": 1000.0, "peer": 2500.0, "ratio": 0.4, "ratios": [0.4]},
+                     "reset": {"ours_ms": 50.0, "peer_ms": 0.5, "in_steps": 100.0}},
+            other: {"excl": {"ours": 4000.0, "peer": 2500.0, "ratio": 1.6, "ratios": [1.6]},
+                    "incl": {"ours": 3000.0, "peer": 2500.0, "ratio": 1.2, "ratios": [1.2]},
+                    "reset": {"ours_ms": 5.0, "peer_ms": 0.5, "in_steps": 10.0}},
+        },
+    }  # fmt: skip
+    text = "\n".join(targets_lines(results))
+    for needle in (
+        f"| {ENV_ID}: >= 1.5x the peer, resets excluded | 0.80x | **no** |",
+        f"| {ENV_ID}: >= 1.2x the peer, resets included | 0.40x | **no** |",
+        f"| every other id: >= 1.5x the peer, resets excluded | worst {other}: 1.60x | yes |",
+        f"| one reset <= 30 {ENV_ID} steps | 100 steps | **no** |",
+        "| 2-env vector env >= 1.7x one process on the same work | 0.62x (lockstep bound 1.87x) | **no** |",
+        "| PPO rollouts, 2 envs, SB3 face >= 1.5x `SubprocVecEnv` | 1.50x | yes |",
+        "| FTSMC `predict` < 0.2 ms | 0.080 ms | yes |",
+        # 1e6 / (1.5 * 2500) = 267 us; physics + outline + contour = 300 us; room 267 - 200 = 67 us
+        "leaves 267 us per cable step", "300 us before any validation, obs or info, 1.12x the budget",
+        "Physics and outline alone take 75% of it; the image pipeline would have to run in 67 us, 1.5x faster",
+        # 400 periods of 100 us = 40 ms against 30 steps of 100 us = 3 ms
+        "400 control periods of physics", "100 us each: 40.0 ms, 13.3x the 3.0 ms of 30 steps",
+        "would pay for 30 of the 400 periods",
+    ):
+        assert needle in text, needle
+    assert markdown(results).index("## Targets (issue #13)") < markdown(results).index("## Measurements")
+    assert targets_lines({"machine": "m", "predict_ms": {}}) == []  # nothing measured, no section

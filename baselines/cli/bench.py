@@ -63,6 +63,7 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
     if args.from_json:
         results = json.loads(args.from_json.read_text())
         args.evaluation = results.get("evaluation_s", {}).get("n", 0)
+        args.peer = results.get("peer", {}).get("peer", {}).get("name")  # the run's own options
     else:
         ids = [f"ShapeServo/{n}-v1" for n in args.ids] if args.ids else None
         results = run_benchmarks(ids, quick=args.quick, peer=args.peer)
