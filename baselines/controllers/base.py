@@ -214,6 +214,13 @@ class ShapeServoController:
             ``J(0)`` moves towards zero by ``exploration_shrink`` times its standard error (from the fit's
             residual variance per feature and ``(R^T R)^-1``), and to zero if it is within that; default 0
             (off). An entry the strokes do not resolve above the image noise then does not steer the law.
+        exploration_retries: How many times (an int >= 0; default 0) the exploration is run again when the
+            features do not come back with the grippers: the strokes end where they started, so an object
+            that responds elastically returns to its start features; if ``||s_end - s_start||`` exceeds
+            ``exploration_return_tol`` (default 0.02, a few times the image-noise floor) the exploration saw
+            a path-dependent event (a buckled cable snapping through, a slip) that the linear fit would read
+            as a response, and it is repeated from where the object now is, its samples alone giving ``J(0)``.
+        exploration_return_tol: See ``exploration_retries``; a float > 0.
         rotation_weight: Weight (> 0) of the two angular axes in the pseudo-inverse's metric ``L_w`` (see the
             module docstring); default 1.
         hold_band: The hold band on the low-passed ``||e1||`` (see the module docstring), >= 0: hold below
@@ -250,6 +257,8 @@ class ShapeServoController:
         rotation_weight: float = ROTATION_WEIGHT,
         exploration_fit: str = "global",
         exploration_shrink: float = 0.0,
+        exploration_retries: int = 0,
+        exploration_return_tol: float = 0.02,
     ) -> None:
         self.n_features = check_int(n_features, "n_features", low=1)
         self.control_dt = check_real(control_dt, "control_dt", low=0.0, low_open=True)
@@ -274,6 +283,10 @@ class ShapeServoController:
         self.exploration_basis = check_choice(exploration_basis, "exploration_basis", EXPLORATION_BASES)
         self.exploration_fit = check_choice(exploration_fit, "exploration_fit", EXPLORATION_FITS)
         self.exploration_shrink = check_real(exploration_shrink, "exploration_shrink", low=0.0)
+        self.exploration_retries = check_int(exploration_retries, "exploration_retries", low=0)
+        self.exploration_return_tol = check_real(
+            exploration_return_tol, "exploration_return_tol", low=0.0, low_open=True
+        )
         self.derivative_tau = check_real(derivative_tau, "derivative_tau", low=0.0)
         self._alpha = lowpass_alpha(self.control_dt, self.derivative_tau)
         self.jump_threshold = (
@@ -332,6 +345,8 @@ class ShapeServoController:
     def reset(self) -> None:
         """Forget the episode: exploration restarts, filters and estimates are cleared."""
         self.step_count = 0
+        self._explore_from = 0  # step at which the current exploration started
+        self._retries_left = self.exploration_retries
         self._goal: np.ndarray | None = None
         self._s_prev: np.ndarray | None = None
         self._r = np.zeros(N_INPUTS)  # commanded displacement since the episode start
@@ -440,10 +455,13 @@ class ShapeServoController:
             self.reset()
         self._goal = s_d
         self._observe(s, s_d)
-        if self.step_count < len(self._schedule):
+        if self.step_count - self._explore_from == len(self._schedule) and self._explore_again(s):
+            self._explore_from = self.step_count
+            self._explore_s, self._explore_r = [], []
+        if self.step_count - self._explore_from < len(self._schedule):
             self._explore_s.append(s)
             self._explore_r.append(self._r.copy())
-            u = self._schedule[self.step_count] if u_ext is None else u_ext
+            u = self._schedule[self.step_count - self._explore_from] if u_ext is None else u_ext
         else:
             # the hold band acts in closed loop only: an imposed motion (observe) keeps the estimator on
             holding = self._update_hold() and u_ext is None
@@ -458,6 +476,15 @@ class ShapeServoController:
         action = self._output(u)
         self.step_count += 1
         return action
+
+    def _explore_again(self, s: np.ndarray) -> bool:
+        """At the end of an exploration: True (one retry used) if the features did not come back."""
+        if self._retries_left <= 0 or not self._explore_s:
+            return False
+        if float(np.linalg.norm(s - self._explore_s[0])) <= self.exploration_return_tol:
+            return False
+        self._retries_left -= 1
+        return True
 
     def _is_new_episode(self, s: np.ndarray, s_d: np.ndarray, episode_start: Any) -> bool:
         if episode_start is not None and bool(np.any(episode_start)):

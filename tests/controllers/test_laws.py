@@ -256,6 +256,27 @@ def test_exploration_shrink_zeroes_what_the_noise_cannot_resolve_and_keeps_what_
     assert np.all(np.abs(shrunk) <= np.abs(plain) + 1e-15)  # a soft threshold only shrinks
 
 
+def test_exploration_retry_repeats_after_a_snap_and_fits_on_the_second_pass_alone():
+    J = well_conditioned_jacobian(6)
+    jump = np.linspace(1.0, 2.0, 10) * 0.01  # ||jump|| = 0.05 > the 0.02 return tolerance
+    policy = RLS(exploration_retries=1)
+    s_d, r, steps = np.ones(10), np.zeros(6), 0
+    while True:
+        s = J @ r + (jump if steps >= 30 else 0.0)  # a snap in the middle of the third direction
+        a, _ = policy.predict(obs(s, s_d))
+        if not policy.is_exploring:
+            break
+        steps += 1
+        r = r + a.astype(np.float64) * LIMITS * DT
+    assert steps == 2 * 72  # explored twice
+    np.testing.assert_allclose(policy.jacobian, J, atol=1e-6)  # the second pass saw no jump
+    # without the retry the snap inside a direction biases J(0); with a plant that returns, no retry is made
+    assert np.linalg.norm(_explored_jacobian(RLS(), J, jump_at=30, jump=jump) - J) > 1e-3
+    policy = RLS(exploration_retries=1)
+    np.testing.assert_allclose(_explored_jacobian(policy, J), J, atol=1e-6)
+    assert policy.step_count == 73
+
+
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("case", ["zero_plant", "at_goal", "huge", "random", "rank_deficient"])
 def test_degenerate_inputs_give_bounded_finite_actions(name, case):
@@ -562,6 +583,9 @@ BASE_ARGUMENTS = [
     ({"exploration_fit": 1}, TypeError, "exploration_fit"),
     ({"exploration_shrink": -1.0}, ValueError, "exploration_shrink"),
     ({"exploration_shrink": "2"}, TypeError, "exploration_shrink"),
+    ({"exploration_retries": -1}, ValueError, "exploration_retries"),
+    ({"exploration_retries": 1.0}, TypeError, "exploration_retries"),
+    ({"exploration_return_tol": 0.0}, ValueError, "exploration_return_tol"),
     ({"rotation_weight": NAN}, ValueError, "rotation_weight"),
     ({"rotation_weight": "1"}, TypeError, "rotation_weight"),
     ({"initial_jacobian": np.zeros((10, 6), complex)}, TypeError, "initial_jacobian"),
