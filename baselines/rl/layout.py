@@ -103,3 +103,36 @@ def find_runs(root: Path) -> list[RunLayout]:
     if not root.is_dir():
         return []
     return [RunLayout(p.parent) for p in sorted(root.glob("*/*/seed*/config.json"))]
+
+
+#: What :func:`export_finished` copies of a finished run (the rest, checkpoints and TensorBoard logs, stays).
+EXPORTED = ("config.json", "train.json", "eval.csv", "final_model.zip", "final_vecnormalize.pkl", "train.log")
+
+
+def export_finished(src: Path, dst: Path) -> list[RunLayout]:
+    """Copy the finished runs under ``src`` (those with a ``final_model.zip``) to ``dst``, without checkpoints.
+
+    Each run keeps its folder (``<algo>/<Object>/seed<k>``) and gets the files of :data:`EXPORTED` that it has
+    and its ``monitor/``: enough for ``shapeservo report`` and for loading the final model, a few MB instead of
+    the checkpoints' replay buffers. Runs already in ``dst`` are copied again (a file is replaced only if it
+    differs). Returns the exported runs' layouts under ``dst``, sorted by path.
+    """
+    import filecmp
+    import shutil
+
+    out = []
+    for run in find_runs(src):
+        if not run.final_model.exists():
+            continue
+        target = RunLayout(Path(dst) / run.root.relative_to(Path(src)))
+        target.root.mkdir(parents=True, exist_ok=True)
+        names = [n for n in EXPORTED if (run.root / n).exists()]
+        if run.monitor_dir.is_dir():
+            target.monitor_dir.mkdir(exist_ok=True)
+            names += [f"monitor/{p.name}" for p in sorted(run.monitor_dir.iterdir()) if p.is_file()]
+        for name in names:
+            a, b = run.root / name, target.root / name
+            if not b.exists() or not filecmp.cmp(a, b, shallow=False):
+                shutil.copy2(a, b)
+        out.append(target)
+    return out
