@@ -221,6 +221,12 @@ class ShapeServoController:
             a path-dependent event (a buckled cable snapping through, a slip) that the linear fit would read
             as a response, and it is repeated from where the object now is, its samples alone giving ``J(0)``.
         exploration_return_tol: See ``exploration_retries``; a float > 0.
+        median_window: Odd int >= 1; default 1 (off). With ``w > 1`` every step first replaces the features
+            and the commanded displacement by their per-component medians over the last ``w`` steps (fewer at
+            the episode start), and everything downstream (``e1``, the derivative filters, the exploration fit,
+            the estimator, the law) reads those: a single-frame spike of a log-Hu feature (an invariant
+            crossing zero; up to 0.1 on the deformables) is removed, at a delay of ``(w - 1) / 2`` steps that
+            the displacement's median shares, so the matched filter pair stays matched.
         rotation_weight: Weight (> 0) of the two angular axes in the pseudo-inverse's metric ``L_w`` (see the
             module docstring); default 1.
         hold_band: The hold band on the low-passed ``||e1||`` (see the module docstring), >= 0: hold below
@@ -259,6 +265,7 @@ class ShapeServoController:
         exploration_shrink: float = 0.0,
         exploration_retries: int = 0,
         exploration_return_tol: float = 0.02,
+        median_window: int = 1,
     ) -> None:
         self.n_features = check_int(n_features, "n_features", low=1)
         self.control_dt = check_real(control_dt, "control_dt", low=0.0, low_open=True)
@@ -284,6 +291,9 @@ class ShapeServoController:
         self.exploration_fit = check_choice(exploration_fit, "exploration_fit", EXPLORATION_FITS)
         self.exploration_shrink = check_real(exploration_shrink, "exploration_shrink", low=0.0)
         self.exploration_retries = check_int(exploration_retries, "exploration_retries", low=0)
+        self.median_window = check_int(median_window, "median_window", low=1)
+        if self.median_window % 2 == 0:
+            raise ValueError(f"median_window must be odd, got {median_window!r}")
         self.exploration_return_tol = check_real(
             exploration_return_tol, "exploration_return_tol", low=0.0, low_open=True
         )
@@ -350,6 +360,7 @@ class ShapeServoController:
         self._goal: np.ndarray | None = None
         self._s_prev: np.ndarray | None = None
         self._r = np.zeros(N_INPUTS)  # commanded displacement since the episode start
+        self._history: list[np.ndarray] = []  # the last median_window [s, r] (median_window > 1)
         self._u1 = np.zeros(N_INPUTS)  # u_{k-1}
         # derivative filter states for x = [s, r] (n + 6): last sample, first and second derivative
         p = self.n_features
@@ -454,19 +465,24 @@ class ShapeServoController:
         if self._is_new_episode(s, s_d, episode_start):
             self.reset()
         self._goal = s_d
-        self._observe(s, s_d)
+        r = self._r
+        if self.median_window > 1:
+            self._history = [*self._history[1 - self.median_window :], np.concatenate((s, r))]
+            x = np.median(np.asarray(self._history), axis=0)
+            s, r = x[: self.n_features], x[self.n_features :]
+        self._observe(s, s_d, r)
         if self.step_count - self._explore_from == len(self._schedule) and self._explore_again(s):
             self._explore_from = self.step_count
             self._explore_s, self._explore_r = [], []
         if self.step_count - self._explore_from < len(self._schedule):
             self._explore_s.append(s)
-            self._explore_r.append(self._r.copy())
+            self._explore_r.append(r.copy())
             u = self._schedule[self.step_count - self._explore_from] if u_ext is None else u_ext
         else:
             # the hold band acts in closed loop only: an imposed motion (observe) keeps the estimator on
             holding = self._update_hold() and u_ext is None
             if not self._controlling:
-                self._start_control(s)
+                self._start_control(s, r)
             elif not holding:
                 self._update_estimate()
             if u_ext is not None:  # noqa: SIM108
@@ -497,11 +513,14 @@ class ShapeServoController:
             and np.linalg.norm(s - self._s_prev) > self.jump_threshold
         )
 
-    def _observe(self, s: np.ndarray, s_d: np.ndarray) -> None:
+    def _observe(self, s: np.ndarray, s_d: np.ndarray, r: np.ndarray) -> None:
         """Update ``e1``, ``ds``, ``dr`` and the matched derivative filters on ``[s, r]``."""
         self.e1 = s - s_d
-        self.dr = self._u1 * self.control_dt
-        x = np.concatenate((s, self._r))
+        if self.median_window == 1:
+            self.dr = self._u1 * self.control_dt
+        else:  # the change of the median displacement, matched to that of the median features
+            self.dr = np.zeros(N_INPUTS) if self._x_last is None else r - self._x_last[self.n_features :]
+        x = np.concatenate((s, r))
         if self._x_last is None:
             self.ds = np.zeros(self.n_features)
         else:
@@ -527,13 +546,13 @@ class ShapeServoController:
             self.holding = err <= self.hold_band
         return self.holding
 
-    def _start_control(self, s: np.ndarray) -> None:
+    def _start_control(self, s: np.ndarray, r: np.ndarray) -> None:
         if self.initial_jacobian is not None:
             J0 = self.initial_jacobian.copy()
             dR = np.zeros((0, N_INPUTS))
         else:
             self._explore_s.append(s)
-            self._explore_r.append(self._r.copy())
+            self._explore_r.append(r.copy())
             S = np.asarray(self._explore_s)
             R = np.asarray(self._explore_r)
             J0 = self._fit_exploration(S, R)

@@ -277,6 +277,25 @@ def test_exploration_retry_repeats_after_a_snap_and_fits_on_the_second_pass_alon
     assert policy.step_count == 73
 
 
+def test_median_window_removes_single_frame_spikes_from_the_exploration_fit():
+    J = well_conditioned_jacobian(6)
+    spikes = np.zeros((73, 10))
+    spikes[5::7, 6] = 0.08  # a log-Hu feature jumping for one frame, every 7th frame
+    def explored(policy):
+        s_d, r = np.ones(10), np.zeros(6)
+        for k in range(10**4):
+            a, _ = policy.predict(obs(J @ r + spikes[min(k, 72)], s_d))
+            if not policy.is_exploring:
+                return policy.jacobian
+            r = r + a.astype(np.float64) * LIMITS * DT
+    raw, median = explored(RLS()), explored(RLS(median_window=3))
+    assert np.linalg.norm(raw[6] - J[6]) > 0.1  # the spikes leak into the fit of s7's row
+    # isolated spikes vanish; the median delays s and r alike (exactly within a direction's strokes, nearly
+    # where the window spans two directions)
+    assert np.linalg.norm(median - J) / np.linalg.norm(J) < 0.03
+    assert np.linalg.norm(median[6] - J[6]) < 0.1 * np.linalg.norm(raw[6] - J[6])
+
+
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("case", ["zero_plant", "at_goal", "huge", "random", "rank_deficient"])
 def test_degenerate_inputs_give_bounded_finite_actions(name, case):
@@ -586,6 +605,9 @@ BASE_ARGUMENTS = [
     ({"exploration_retries": -1}, ValueError, "exploration_retries"),
     ({"exploration_retries": 1.0}, TypeError, "exploration_retries"),
     ({"exploration_return_tol": 0.0}, ValueError, "exploration_return_tol"),
+    ({"median_window": 2}, ValueError, "median_window"),
+    ({"median_window": 0}, ValueError, "median_window"),
+    ({"median_window": 3.0}, TypeError, "median_window"),
     ({"rotation_weight": NAN}, ValueError, "rotation_weight"),
     ({"rotation_weight": "1"}, TypeError, "rotation_weight"),
     ({"initial_jacobian": np.zeros((10, 6), complex)}, TypeError, "initial_jacobian"),
