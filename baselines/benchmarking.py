@@ -713,6 +713,17 @@ def targets_lines(results: dict[str, Any]) -> list[str]:
             "A cheaper reset needs a different rest rule, hence a different task distribution and a new id "
             "version."
         )
+    vector = results.get("vector", {})
+    if "ShapeServoVectorEnv" in rates and "independent" in vector and vector.get("single"):
+        parallel = vector["independent"]["total"] / vector["single"]
+        speedup = rates["ShapeServoVectorEnv"]["speedup"]
+        notes.append(
+            f"*What bounds the vector env.* Two independent single-env processes, one per core, reached "
+            f"{parallel:.2f}x one env alone in this run: what the host gave two copies of this work at once "
+            f"(pure-Python jobs: {vector['parallel_efficiency']['median']:.2f}x). `ShapeServoVectorEnv` reached "
+            f"{speedup:.2f}x, {speedup / parallel:.0%} of that"
+            + (f", against the target of {tg['vector']}x." if parallel < tg["vector"] else ".")
+        )
     for note in notes:
         lines += ["", note]
     return lines

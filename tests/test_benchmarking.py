@@ -142,6 +142,8 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
         # 400 periods of 100 us = 40 ms against 30 steps of 100 us = 3 ms
         "400 control periods of physics", "100 us each: 40.0 ms, 13.3x the 3.0 ms of 30 steps",
         "would pay for 30 of the 400 periods",
+        # independent: 3500 / 1800 = 1.94x; ShapeServoVectorEnv 1000 / 1600 = 0.62x, 32 % of it
+        "reached 1.94x one env alone in this run", "(pure-Python jobs: 1.97x)", "reached 0.62x, 32% of that.",
     ):
         assert needle in text, needle
     assert markdown(results).index("## Targets (issue #13)") < markdown(results).index("## Measurements")
