@@ -22,8 +22,8 @@ from baselines.rl.report import REFERENCE_CONTROLLERS, run_report
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``shapeservo report`` / ``scripts/rl_report.py``."""
-    parser.add_argument("--runs", type=Path, default=Path("runs"), metavar="DIR",
-                        help="root of the training runs (default runs)")
+    parser.add_argument("--runs", type=Path, nargs="+", default=[Path("runs")], metavar="DIR",
+                        help="roots of the training runs, e.g. a study and its longer runs (default runs)")
     options.add_out(parser, "docs/rl", "tables, CSV and figures")
     options.add_report(parser, "docs/rl.md", "the Markdown report")
     options.add_seeds(parser, 10, "task seeds per object (1000, 1001, ...)")

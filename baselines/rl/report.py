@@ -46,15 +46,32 @@ def _controllers() -> dict[str, Any]:
     return CONTROLLERS
 
 
-def _score_job(job: tuple[str, str, str, int, int | None]) -> dict[str, Any]:
-    """One episode: ``("agent", run_folder, env_id, seed, max_steps)`` or ``("controller", name, ...)``."""
-    kind, what, env_id, seed, max_steps = job
+def _steps_text(steps: int) -> str:
+    return f"{steps // 1_000_000}M" if steps % 1_000_000 == 0 else f"{steps / 1000:g}k"
+
+
+def agent_label(config: dict[str, Any], budgets: dict[str, set[int]] | None = None) -> str:
+    """The name of a run's policy in the tables: its algorithm's (``"SAC+HER"``), and when ``budgets`` (algorithm ->
+    the budgets of the report's runs of it) holds several budgets for that algorithm, the run's own as well
+    (``"SAC+HER 200k"``, ``"SAC+HER 1M"``), so that runs of one algorithm with different budgets are reported
+    side by side.
+    """
+    name = DISPLAY_NAMES[config["algo"]]
+    if budgets is not None and len(budgets.get(config["algo"], ())) > 1:
+        return f"{name} {_steps_text(int(config['steps']))}"
+    return name
+
+
+def _score_job(job: tuple) -> dict[str, Any]:
+    """One episode: ``("agent", run_folder, env_id, seed, max_steps[, label])`` or ``("controller", name, ...)``."""
+    kind, what, env_id, seed, max_steps = job[:5]
     env = gym.make(env_id, **EVAL_ENV_KWARGS)
     try:
         if kind == "agent":
             policy = load_agent(what, env_id)
             config = json.loads(RunLayout(Path(what)).config.read_text())
-            name, extra = policy.name, {"train_seed": config["seed"], "algo": config["algo"]}
+            name = job[5] if len(job) > 5 else agent_label(config)
+            extra = {"train_seed": config["seed"], "algo": config["algo"]}
         else:
             policy = _controllers()[what].from_env(env)
             name, extra = what, {}
@@ -158,9 +175,9 @@ def plot_learning_curves(
     fig.savefig(path, dpi=110)
 
 
-def _load_runs(runs_root: Path, objects: list[str] | None, algos: list[str] | None) -> list[dict[str, Any]]:
+def _load_runs(roots: list[Path], objects: list[str] | None, algos: list[str] | None) -> list[dict[str, Any]]:
     found = []
-    for layout in find_runs(runs_root):
+    for layout in (layout for root in roots for layout in find_runs(root)):
         config = json.loads(layout.config.read_text())
         if objects and object_name(config["env_id"]) not in objects:
             continue
@@ -175,7 +192,7 @@ def _load_runs(runs_root: Path, objects: list[str] | None, algos: list[str] | No
 
 
 def run_report(
-    runs_root: Path,
+    runs_root: Path | list[Path],
     out: Path,
     report: Path | None = None,
     *,
@@ -189,6 +206,9 @@ def run_report(
     command: str | None = None,
 ) -> dict[str, Any]:
     """Score the runs under ``runs_root`` and the ``controllers``; write ``out/`` and the Markdown ``report``.
+
+    ``runs_root`` is one folder or a list of them (e.g. a study and its longer runs); a run's policy is named
+    by :func:`agent_label`.
 
     ``controllers=None`` means all four reference controllers; ``[]`` none. ``max_steps`` caps every episode
     (for quick checks only: the report says so). ``command`` is quoted in the report. ``workers``: processes
@@ -207,9 +227,11 @@ def run_report(
     if max_steps is not None:
         max_steps = check_int(max_steps, "max_steps", low=1)
     progress = check_bool(progress, "progress")
-    runs = _load_runs(Path(runs_root), objects, algos)
+    roots = [Path(runs_root)] if isinstance(runs_root, (str, Path)) else [Path(r) for r in runs_root]
+    runs = _load_runs(roots, objects, algos)
     if not runs:
-        raise FileNotFoundError(f"no finished runs under {runs_root}: train some with scripts/train.py first")
+        where = " or ".join(str(r) for r in roots)
+        raise FileNotFoundError(f"no finished runs under {where}: train some with scripts/train.py first")
     controllers = list(REFERENCE_CONTROLLERS) if controllers is None else list(controllers)
     for name in controllers:
         check_choice(name, "controllers", _controllers())
@@ -217,7 +239,16 @@ def run_report(
     jobs = [
         ("controller", name, env_id, seed, max_steps) for env_id in env_ids for name in controllers for seed in seeds
     ]
-    jobs += [("agent", str(r["layout"].root), r["config"]["env_id"], seed, max_steps) for r in runs for seed in seeds]
+    budgets: dict[str, set[int]] = defaultdict(set)
+    for r in runs:
+        budgets[r["config"]["algo"]].add(int(r["config"]["steps"]))
+    for r in runs:
+        r["label"] = agent_label(r["config"], budgets)
+    jobs += [
+        ("agent", str(r["layout"].root), r["config"]["env_id"], seed, max_steps, r["label"])
+        for r in runs
+        for seed in seeds
+    ]
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -228,14 +259,16 @@ def run_report(
     rows = [r["row"] for r in results]
     reporting.write_csv(rows, out / "metrics.csv")
     stats = reporting.aggregate(rows)
-    agent_names = [DISPLAY_NAMES[a] for a in ALGO_NAMES if any(r["config"]["algo"] == a for r in runs)]
+    labels = {r["label"]: (ALGO_NAMES.index(r["config"]["algo"]), r["config"]["steps"]) for r in runs}
+    agent_names = sorted(labels, key=labels.get)  # by algorithm, then budget
     tables = {
         env_id: _object_outputs(env_id, runs, results, stats, controllers + agent_names, seeds[0], out)
         for env_id in env_ids
     }
     summaries = [_run_summary(r) for r in runs]
     meta = {
-        "command": command or f"python scripts/rl_report.py --runs {runs_root} --out {out} --report {report}",
+        "command": command
+        or f"python scripts/rl_report.py --runs {' '.join(map(str, roots))} --out {out} --report {report}",
         "scoring_wall_s": wall,
         "workers": workers,
         "controllers": controllers,
@@ -278,7 +311,7 @@ def _object_outputs(
             evals = read_eval_csv(r["layout"].eval_csv)
             if r["config"].get("env_kwargs", {}).get("terminate_on_success", True):  # held means nothing there
                 evals = {t: {**v, "held": float("nan")} for t, v in evals.items()}
-            curves[DISPLAY_NAMES[r["config"]["algo"]]].append(evals)
+            curves[r["label"]].append(evals)
     ours = [res for res in results if res["row"]["env_id"] == env_id]
     reference = {
         row["policy"]: stats[(env_id, row["policy"])]["T_max"][0]
@@ -301,6 +334,7 @@ def _run_summary(run: dict[str, Any]) -> dict[str, Any]:
     return {
         "path": str(run["layout"].root),
         "algo": config["algo"],
+        "label": run.get("label", agent_label(config)),
         "env_id": config["env_id"],
         "seed": config["seed"],
         "budget": config["steps"],
@@ -416,7 +450,7 @@ def verdict_text(
         ]
     by_algo: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in runs:
-        by_algo[DISPLAY_NAMES[r["algo"]]].append(r)
+        by_algo[r.get("label", DISPLAY_NAMES[r["algo"]])].append(r)
     costs = []
     for name in agents:
         rs = by_algo.get(name, [])
@@ -448,7 +482,8 @@ def _duration(seconds: float | None) -> str:
 def _runs_table(runs: list[dict[str, Any]]) -> str:
     """The runs table of the report: one row per training run."""
     table = [
-        [DISPLAY_NAMES[r["algo"]], object_name(r["env_id"]), r["seed"], r["timesteps"], _duration(r["wall_s"]),
+        [r.get("label", DISPLAY_NAMES[r["algo"]]), object_name(r["env_id"]), r["seed"], r["timesteps"],
+         _duration(r["wall_s"]),
          "—" if r["env_steps_per_s"] is None else f"{r['env_steps_per_s']:.0f}", r["n_envs"],
          json.dumps(r["env_kwargs"]) if r["env_kwargs"] else "—"]
         for r in runs

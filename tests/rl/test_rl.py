@@ -540,6 +540,23 @@ def test_report_scores_agents_beside_a_controller(trained, tmp_path):
             run_report(runs_root, tmp_path / "x", None, **kwargs)
 
 
+def test_report_takes_several_roots_and_names_runs_of_one_algorithm_by_budget(trained, tmp_path):
+    from baselines.rl.report import agent_label, run_report
+
+    longer = train(tiny_config("sac", tmp_path / "long", steps=STEPS + 50))  # the same algorithm, a larger budget
+    roots = [trained["sac"].layout.root.parents[2], tmp_path / "long"]
+    report = tmp_path / "rl.md"
+    result = run_report(roots, tmp_path / "rl", report, n_seeds=1, controllers=[], algos=["sac"], max_steps=4,
+                        progress=False)  # fmt: skip
+    short, long_ = f"SAC {STEPS / 1000:g}k", f"SAC {(STEPS + 50) / 1000:g}k"
+    assert {row["policy"] for row in result["rows"]} == {short, long_}
+    text = report.read_text()
+    assert f"| {short} | ElasticCable | 0 |" in text and f"| {long_} | ElasticCable | 0 |" in text
+    config = json.loads(longer.layout.config.read_text())
+    assert agent_label(config) == "SAC" == agent_label(config, {"sac": {STEPS + 50}})
+    assert agent_label({**config, "steps": 1_000_000}, {"sac": {200_000, 1_000_000}}) == "SAC 1M"
+
+
 def test_report_scores_on_the_protocol_env(trained, monkeypatch):
     import baselines.rl.report as report
     from baselines.evaluation import EVAL_ENV_KWARGS
