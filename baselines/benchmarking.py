@@ -638,12 +638,13 @@ def _met(ok: bool) -> str:
 
 
 def targets_lines(results: dict[str, Any]) -> list[str]:
-    """The targets of issue 13 against this run, and what bounds the step and the reset (from the profiles).
+    """The targets of issue 13 against this run, and what bounds the step, the reset and the vector env.
 
     Needs the peer comparison for the step and reset rows; a row whose measurement is absent is left out. The
     *bound* paragraph divides the step budget that 1.5x the peer allows (``1e6 / (1.5 * peer steps/s)`` us)
     among the measured stages of a cable step, and compares the physics of a reset (control periods x the
-    physics per period) with the 30 steps the target allows.
+    physics per period) with the 30 steps the target allows, and sets the vector env's speed-up beside that of
+    two independent processes of the same run.
     """
     tg, rows, notes = SPEED_TARGETS, [], []
     ids = results.get("peer", {}).get("ids", {})
@@ -660,10 +661,11 @@ def targets_lines(results: dict[str, Any]) -> list[str]:
                          f"worst {worst}: {others[worst]:.2f}x", _met(others[worst] >= tg["other_excl"])])
         rows.append([f"one reset <= {tg['reset_steps']:.0f} {TARGET_ENV} steps",
                      f"{cable['reset']['in_steps']:.0f} steps", _met(cable["reset"]["in_steps"] <= tg["reset_steps"])])
-    rates = results.get("vector", {}).get("rates", {})
+    vector = results.get("vector", {})
+    rates = vector.get("rates", {})
     if "ShapeServoVectorEnv" in rates:
         speedup = rates["ShapeServoVectorEnv"]["speedup"]
-        bound = results["vector"].get("lockstep_bound")
+        bound = vector.get("lockstep_bound")
         rows.append([f"2-env vector env >= {tg['vector']}x one process on the same work",
                      f"{speedup:.2f}x" + ("" if bound is None else f" (lockstep bound {bound:.2f}x)"),
                      _met(speedup >= tg["vector"])])
@@ -713,10 +715,8 @@ def targets_lines(results: dict[str, Any]) -> list[str]:
             "A cheaper reset needs a different rest rule, hence a different task distribution and a new id "
             "version."
         )
-    vector = results.get("vector", {})
     if "ShapeServoVectorEnv" in rates and "independent" in vector and vector.get("single"):
         parallel = vector["independent"]["total"] / vector["single"]
-        speedup = rates["ShapeServoVectorEnv"]["speedup"]
         notes.append(
             f"*What bounds the vector env.* Two independent single-env processes, one per core, reached "
             f"{parallel:.2f}x one env alone in this run: what the host gave two copies of this work at once "

@@ -150,6 +150,13 @@ def check_backend(args: argparse.Namespace, parser: argparse.ArgumentParser) -> 
         parser.error("--address: expected a Ray address (auto, HOST:6379 or ray://HOST:10001), got ''")
 
 
+def check_no_repeats(parser: argparse.ArgumentParser, lists: dict[str, list | None]) -> None:
+    """Exit with a usage error when one of the list options (flag -> its values) names a value twice."""
+    for flag, values in lists.items():
+        if values is not None and len(set(values)) != len(values):
+            parser.error(f"argument {flag}: a value is given twice: {' '.join(map(str, values))}")
+
+
 @dataclass(frozen=True)
 class Invocation:
     """How a job was called: the command prefix (``python scripts/evaluate.py`` or ``shapeservo evaluate``) and

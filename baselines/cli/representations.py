@@ -64,10 +64,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, invocation: options.Invocation, parser: argparse.ArgumentParser) -> None:
     """Run the study of ``args`` and print where its outputs went."""
-    for flag, names in (("--objects", args.objects), ("--controllers", args.controllers),
-                        ("--features", args.features)):  # fmt: skip
-        if len(set(names)) != len(names):
-            parser.error(f"argument {flag}: a name is given twice: {' '.join(names)}")
+    options.check_no_repeats(
+        parser, {"--objects": args.objects, "--controllers": args.controllers, "--features": args.features}
+    )
     unknown = sorted(set(args.feature_params or {}) - set(args.features))
     if unknown:
         parser.error(f"argument --feature-params: {', '.join(unknown)} not among --features {' '.join(args.features)}")

@@ -43,10 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, invocation: options.Invocation, parser: argparse.ArgumentParser) -> None:
     """Run the study of ``args`` and print where its outputs went."""
-    for flag, names in (("--objects", args.objects), ("--controllers", args.controllers),
-                        ("--families", args.families), ("--levels", args.levels)):  # fmt: skip
-        if len(set(names)) != len(names):
-            parser.error(f"argument {flag}: a value is given twice: {' '.join(map(str, names))}")
+    options.check_no_repeats(parser, {"--objects": args.objects, "--controllers": args.controllers,
+                                      "--families": args.families, "--levels": args.levels})  # fmt: skip
     if 0 not in args.levels:
         parser.error(f"argument --levels: must include 0 (the nominal baseline every drop is measured from), got "
                      f"{' '.join(map(str, args.levels))}")

@@ -587,14 +587,14 @@ class ShapeServoController:
                 J0 = np.sign(J0) * np.maximum(np.abs(J0) - k * se, 0.0)
             return J0
         m = len(S)
-        block = len(self._schedule) // (N_INPUTS)
+        block = len(self._schedule) // N_INPUTS
         which = np.minimum(np.arange(m) // block, N_INPUTS - 1)
+        steps = np.arange(m, dtype=np.float64)
         columns = [R]
         for j in range(N_INPUTS):
             inside = (which == j).astype(np.float64)
             columns.append(inside[:, None])
-            t = np.arange(m, dtype=np.float64) - np.mean(np.flatnonzero(inside))
-            columns.append((inside * t)[:, None])
+            columns.append((inside * (steps - steps[which == j].mean()))[:, None])
         X = np.concatenate(columns, axis=1)
         coef = np.linalg.lstsq(X, S, rcond=None)[0]
         return coef[:N_INPUTS].T

@@ -334,7 +334,7 @@ def _run_summary(run: dict[str, Any]) -> dict[str, Any]:
     return {
         "path": str(run["layout"].root),
         "algo": config["algo"],
-        "label": run.get("label", agent_label(config)),
+        "label": run["label"],  # set by run_report
         "env_id": config["env_id"],
         "seed": config["seed"],
         "budget": config["steps"],
