@@ -89,34 +89,73 @@ def reset_anatomy(env_id: str, resets: int = 10) -> dict[str, float]:
     and times them, so ``physics_ms / reset_ms`` is the part of a reset that is physics stepping; the rest
     is building scenes, copying them, observing candidates and their noise floors. ``physics_steps`` is
     the floor of a reset at this task distribution (starts and goals recorded at rest, SPEC section 7).
+    Per reset, also: ``settle_steps`` (the periods of :func:`shapeservo_gym.tasks.settle`, at rest after a
+    drive), ``candidates`` (drives, :func:`shapeservo_gym.tasks.drive_to`) and ``kept_steps``, the periods of
+    the two candidates a reset keeps (the start and the goal, drive and settle): the physics a reset needs
+    even when no candidate is rejected.
     """
+    from shapeservo_gym import tasks as tasks_module
+    from shapeservo_gym.envs import task as task_module
     from shapeservo_gym.sim import scene as scene_module
 
     env = gym.make(env_id)
     env.reset(seed=0)
-    original = scene_module.Scene.step
-    count, spent = [0], [0.0]
+    step, settle, drive, sample = (
+        scene_module.Scene.step, tasks_module.settle, tasks_module.drive_to, task_module.sample_goal
+    )  # fmt: skip
+    count, spent, settled, drives, kept = [0], [0.0], [0], [0], [0]
+    periods: dict[int, int] = {}  # id(candidate scene) -> its periods (drive and settle)
 
-    def counted(self: Any, velocity: Any) -> None:
+    def counted_step(self: Any, velocity: Any) -> None:
         t0 = time.perf_counter()
-        original(self, velocity)
+        step(self, velocity)
         spent[0] += time.perf_counter() - t0
         count[0] += 1
 
-    scene_module.Scene.step = counted
+    def counted_settle(scene: Any, config: Any) -> int:
+        k = settle(scene, config)
+        settled[0] += k
+        return k
+
+    def counted_drive(scene: Any, *args: Any) -> bool:
+        before = count[0]
+        ok = drive(scene, *args)
+        drives[0] += 1
+        periods[id(scene)] = count[0] - before
+        return ok
+
+    def counted_sample(*args: Any, **kwargs: Any) -> Any:
+        goal, candidate = sample(*args, **kwargs)
+        kept[0] += periods.get(id(candidate), 0)
+        return goal, candidate
+
+    patches = [
+        (scene_module.Scene, "step", counted_step), (tasks_module, "settle", counted_settle),
+        (tasks_module, "drive_to", counted_drive), (task_module, "drive_to", counted_drive),
+        (task_module, "sample_goal", counted_sample),
+    ]  # fmt: skip
+    originals = [(owner, name, getattr(owner, name)) for owner, name, _ in patches]
+    for owner, name, fn in patches:
+        setattr(owner, name, fn)
     try:
         t0 = time.perf_counter()
         for k in range(resets):
             env.reset(seed=7000 + k)
+            periods.clear()
         total = time.perf_counter() - t0
     finally:
-        scene_module.Scene.step = original
+        for owner, name, fn in originals:
+            setattr(owner, name, fn)
     env.close()
     return {
         "reset_ms": total / resets * 1e3,
         "physics_steps": count[0] / resets,
         "physics_ms": spent[0] / resets * 1e3,
         "physics_share": spent[0] / total,
+        "settle_steps": settled[0] / resets,
+        "candidates": drives[0] / resets,
+        "kept_steps": kept[0] / resets,
+        "control_dt": float(env.unwrapped.control_dt),
     }
 
 
@@ -589,11 +628,13 @@ def _ppo_lines(results: dict[str, Any]) -> list[str]:
         "",
         f"PPO rollout collection (`baselines.rl.vec_env.ppo_rollout_rate`: `collect_rollouts` only, no gradient "
         f"update), {pr['env_id']}, {pr['n_envs']} envs, env steps/s (median), and the ratio to SB3's "
-        "`SubprocVecEnv`; `shapeservo` is `ShapeServoSB3VecEnv`, the SB3 face of `ShapeServoVectorEnv`:",
+        "`SubprocVecEnv`; `shapeservo` is `ShapeServoSB3VecEnv`, the SB3 face of `ShapeServoVectorEnv`; "
+        "`replay` (`ReplayVecEnv`) replays recorded transitions and steps no env, so its rate is PPO's own work:",
         "",
         md_table(
             ["vec env", "steps/s", "vs SubprocVecEnv"],
-            [[k, f"{pr[k]:.0f}", f"{pr[k] / base:.2f}x"] for k in ("shapeservo", "subproc", "dummy") if k in pr],
+            [[k, f"{pr[k]:.0f}", f"{pr[k] / base:.2f}x"]
+             for k in ("shapeservo", "subproc", "dummy", "replay") if k in pr],  # fmt: skip
         ),
     ]
     return lines
@@ -608,17 +649,23 @@ def _reset_lines(results: dict[str, Any]) -> list[str]:
         "",
         "What a reset is made of (`baselines.benchmarking.reset_anatomy`, 10 seeded resets): the control "
         "periods of physics it steps (start drive, goal-candidate drives and the settles to rest, scene "
-        "copies included), their time, and that time in env steps (the `step` column of the profile above):",
+        "copies included), how many of them settle to rest after a drive, the candidates drawn (drives), the "
+        "periods of the two candidates kept (start and goal), the time of the physics, and that time in env "
+        "steps (the `step` column of the profile above):",
         "",
     ]
     rows = []
     for env_id, r in results["reset_anatomy"].items():
         step_us = results.get("breakdown_us", {}).get(env_id, {}).get("step", float("nan"))
+        split = ["-"] * 3
+        if "kept_steps" in r:  # runs before the split was measured have only the totals
+            split = [f"{r['settle_steps']:.0f}", f"{r['candidates']:.1f}", f"{r['kept_steps']:.0f}"]
         rows.append([
-            env_id, f"{r['reset_ms']:.1f}", f"{r['physics_steps']:.0f}", f"{r['physics_ms']:.1f}",
+            env_id, f"{r['reset_ms']:.1f}", f"{r['physics_steps']:.0f}", *split, f"{r['physics_ms']:.1f}",
             f"{r['physics_share']:.0%}", f"{r['physics_ms'] * 1e3 / step_us:.0f}",
         ])  # fmt: skip
-    header = ["env id", "reset (ms)", "physics periods", "physics (ms)", "physics share", "physics, in env steps"]
+    header = ["env id", "reset (ms)", "physics periods", "of them settling", "candidates", "periods kept",
+              "physics (ms)", "physics share", "physics, in env steps"]  # fmt: skip
     return lines + [md_table(header, rows)]
 
 
@@ -635,6 +682,60 @@ TARGET_ENV = "ShapeServo/ElasticCable-v1"
 
 def _met(ok: bool) -> str:
     return "yes" if ok else "**no**"
+
+
+def _reset_bound(results: dict[str, Any], cable: dict | None, stages: dict | None) -> str:
+    """*What bounds the reset*: its physics periods against what the target's steps pay for ('' if unmeasured)."""
+    tg = SPEED_TARGETS
+    anatomy = results.get("reset_anatomy", {}).get(TARGET_ENV)
+    if cable is None or anatomy is None or stages is None:
+        return ""
+    per_period_ms = anatomy["physics_ms"] / anatomy["physics_steps"]
+    allowed_ms = tg["reset_steps"] * stages["step"] / 1e3
+    allowed_periods = allowed_ms / per_period_ms
+    note = (
+        f"*What bounds the reset.* A cable reset steps {anatomy['physics_steps']:.0f} control periods of "
+        f"physics (the start drive, the goal candidates' drives, and settling each to rest: the task rule "
+        f"that starts and goals are at rest), {per_period_ms * 1e3:.0f} us each: {anatomy['physics_ms']:.1f} "
+        f"ms, {anatomy['physics_ms'] / allowed_ms:.1f}x the {allowed_ms:.1f} ms of {tg['reset_steps']:.0f} "
+        f"steps, which would pay for {allowed_periods:.0f} of the {anatomy['physics_steps']:.0f} periods. "
+    )
+    if "kept_steps" in anatomy:
+        kept = anatomy["kept_steps"]
+        note += (
+            f"{anatomy['settle_steps']:.0f} of them are settling to rest after a drive. Of the "
+            f"{anatomy['candidates']:.1f} candidates drawn per reset, the two it keeps (the start and the "
+            f"goal) take {kept:.0f} periods ({kept * anatomy['control_dt']:.1f} s of simulated time), "
+            f"{kept / allowed_periods:.1f}x what {tg['reset_steps']:.0f} steps pay for: early rejection of the "
+            "other candidates cannot bring a reset under the target. "
+        )
+    return note + (
+        "A cheaper reset needs a different rest rule, hence a different task distribution and a new id version."
+    )
+
+
+def _ppo_bound(results: dict[str, Any]) -> str:
+    """*What bounds the PPO rollouts*: the learner's own share per env step ('' without the replay kind)."""
+    tg = SPEED_TARGETS
+    ppo, vector = results.get("ppo_rollout"), results.get("vector", {})
+    rates = vector.get("rates", {})
+    if ppo is None or "replay" not in ppo or "ShapeServoVectorEnv" not in rates or "independent" not in vector:
+        return ""
+    learner_us = 1e6 / ppo["replay"]
+    sub_us = 1e6 / ppo["subproc"]
+    best_env_us = 1e6 / vector["independent"]["total"]
+    ceiling = sub_us / (learner_us + best_env_us)
+    face_env_us = 1e6 / ppo["shapeservo"] - learner_us
+    return (
+        f"*What bounds the PPO rollouts.* PPO's own work per env step (policy inference, `VecNormalize`, the "
+        f"rollout buffer: the `replay` row, `ReplayVecEnv`, which steps no env) took {learner_us:.0f} us in this "
+        f"run, and a step through `SubprocVecEnv` {sub_us:.0f} us in all. Even a vector env as fast as two "
+        f"independent processes ({best_env_us:.0f} us per env step) would leave {learner_us + best_env_us:.0f} "
+        f"us, a ceiling of {ceiling:.2f}x `SubprocVecEnv`"
+        + (f", below the target of {tg['ppo']}x" if ceiling < tg["ppo"] else "")
+        + f". Through the SB3 face the env part took {face_env_us:.0f} us per env step "
+        f"(`ShapeServoVectorEnv` alone: {1e6 / rates['ShapeServoVectorEnv']['median']:.0f} us)."
+    )
 
 
 def targets_lines(results: dict[str, Any]) -> list[str]:
@@ -701,20 +802,12 @@ def targets_lines(results: dict[str, Any]) -> list[str]:
                 else "Physics and outline alone exceed it."
             )
         )
-    anatomy = results.get("reset_anatomy", {}).get(TARGET_ENV)
-    if cable is not None and anatomy is not None and stages is not None:
-        per_period_ms = anatomy["physics_ms"] / anatomy["physics_steps"]
-        allowed_ms = tg["reset_steps"] * stages["step"] / 1e3
-        notes.append(
-            f"*What bounds the reset.* A cable reset steps {anatomy['physics_steps']:.0f} control periods of "
-            f"physics (the start drive, the goal candidates' drives, and settling each to rest: the task rule "
-            f"that starts and goals are at rest), {per_period_ms * 1e3:.0f} us each: {anatomy['physics_ms']:.1f} "
-            f"ms, {anatomy['physics_ms'] / allowed_ms:.1f}x the {allowed_ms:.1f} ms of {tg['reset_steps']:.0f} "
-            f"steps, which would pay for {allowed_ms / per_period_ms:.0f} of the "
-            f"{anatomy['physics_steps']:.0f} periods. "
-            "A cheaper reset needs a different rest rule, hence a different task distribution and a new id "
-            "version."
-        )
+    reset_note = _reset_bound(results, cable, stages)
+    if reset_note:
+        notes.append(reset_note)
+    ppo_note = _ppo_bound(results)
+    if ppo_note:
+        notes.append(ppo_note)
     if "ShapeServoVectorEnv" in rates and "independent" in vector and vector.get("single"):
         parallel = vector["independent"]["total"] / vector["single"]
         notes.append(

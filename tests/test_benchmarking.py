@@ -68,14 +68,49 @@ def test_the_script_renders_a_saved_run_again(tmp_path):
 
 def test_reset_anatomy_counts_the_physics_and_restores_the_scene():
     from baselines.benchmarking import reset_anatomy
+    from shapeservo_gym import tasks
+    from shapeservo_gym.envs import task
     from shapeservo_gym.sim.scene import Scene
 
-    step = Scene.step
+    patched = (Scene.step, tasks.settle, tasks.drive_to, task.drive_to, task.sample_goal)
     r = reset_anatomy("ShapeServo/RigidBox-v1", resets=1)
-    assert Scene.step is step
+    assert (Scene.step, tasks.settle, tasks.drive_to, task.drive_to, task.sample_goal) == patched
     # a start drive and at least one goal drive, each settled for at least GoalConfig.settle_steps (15)
     assert r["physics_steps"] >= 30
     assert 0.0 < r["physics_ms"] < r["reset_ms"] and 0.0 < r["physics_share"] < 1.0
+    assert r["candidates"] >= 2 and r["candidates"] == int(r["candidates"])
+    assert 30 <= r["settle_steps"] < r["physics_steps"]
+    assert 30 <= r["kept_steps"] <= r["physics_steps"]
+
+
+def test_reset_anatomy_counts_the_periods_of_the_same_seeded_reset():
+    """Cross-check on one reset: every Scene.step counted directly, and the two draws (start, goal)."""
+    import gymnasium as gym
+
+    from baselines.benchmarking import reset_anatomy
+    from shapeservo_gym.envs import task
+    from shapeservo_gym.sim.scene import Scene
+
+    env = gym.make("ShapeServo/PlasticFolder-v1")
+    env.reset(seed=0)
+    count, kept, sample, step = [0], [], task.sample_goal, Scene.step
+
+    def counted(self, velocity):
+        count[0] += 1
+        step(self, velocity)
+
+    def sampled(*args, **kwargs):
+        kept.append(1)
+        return sample(*args, **kwargs)
+
+    Scene.step, task.sample_goal = counted, sampled
+    try:
+        env.reset(seed=7000)
+    finally:
+        Scene.step, task.sample_goal = step, sample
+    r = reset_anatomy("ShapeServo/PlasticFolder-v1", resets=1)
+    assert r["physics_steps"] == count[0]  # the same seed, the same reset
+    assert len(kept) == 2
 
 
 def test_markdown_has_the_peer_ppo_and_reset_tables():
@@ -101,7 +136,7 @@ def test_markdown_has_the_peer_ppo_and_reset_tables():
         f"| {ENV_ID} | **0.80x** | **0.40x** | 2000 (2500) | 1000 (2500) | 50.0 (0.50) | 100 |",
         "| shapeservo | 900 | 1.50x |",
         "| dummy | 700 | 1.17x |",
-        f"| {ENV_ID} | 50.0 | 400 | 40.0 | 80% | 400 |",
+        f"| {ENV_ID} | 50.0 | 400 | - | - | - | 40.0 | 80% | 400 |",  # a run from before the split
         "step, v0 info",
     ):
         assert needle in text, needle
@@ -111,10 +146,12 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
     from baselines.benchmarking import targets_lines
 
     results = fake_results()
-    results["ppo_rollout"] = {"env_id": ENV_ID, "n_envs": 2, "shapeservo": 900.0, "subproc": 600.0, "dummy": 700.0}
+    results["ppo_rollout"] = {"env_id": ENV_ID, "n_envs": 2, "shapeservo": 900.0, "subproc": 600.0, "dummy": 700.0,
+                              "replay": 2000.0}  # fmt: skip
     results["reset_anatomy"] = {
-        ENV_ID: {"reset_ms": 50.0, "physics_steps": 400.0, "physics_ms": 40.0, "physics_share": 0.8}
-    }
+        ENV_ID: {"reset_ms": 50.0, "physics_steps": 400.0, "physics_ms": 40.0, "physics_share": 0.8,
+                 "settle_steps": 300.0, "candidates": 4.5, "kept_steps": 150.0, "control_dt": 1 / 30}
+    }  # fmt: skip
     other = "ShapeServo/RigidBox-v1"
     results["peer"] = {
         "peer": {"name": "pusht", "env_id": "gym_pusht/PushT-v0", "gym-pusht": "0.1.8", "pymunk": "6.11.1"},
@@ -141,7 +178,15 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
         "Physics and outline alone take 75% of it; the image pipeline would have to run in 67 us, 1.5x faster",
         # 400 periods of 100 us = 40 ms against 30 steps of 100 us = 3 ms
         "400 control periods of physics", "100 us each: 40.0 ms, 13.3x the 3.0 ms of 30 steps",
-        "would pay for 30 of the 400 periods",
+        "would pay for 30 of the 400 periods", "300 of them are settling to rest after a drive",
+        # kept: 150 periods = 5.0 s at 30 Hz, 150 / 30 = 5.0x
+        "Of the 4.5 candidates drawn per reset, the two it keeps (the start and the goal) take 150 periods "
+        "(5.0 s of simulated time), 5.0x what 30 steps pay for",
+        # PPO: learner 1e6 / 2000 = 500 us; subproc 1e6 / 600 = 1667 us; two processes 1e6 / 3500 = 286 us;
+        # ceiling 1667 / 786 = 2.12x; face env part 1e6 / 900 - 500 = 611 us; vector env alone 1e6 / 1000
+        "took 500 us in this run, and a step through `SubprocVecEnv` 1667 us in all",
+        "(286 us per env step) would leave 786 us, a ceiling of 2.12x `SubprocVecEnv`. Through the SB3 face the "
+        "env part took 611 us per env step (`ShapeServoVectorEnv` alone: 1000 us).",
         # independent: 3500 / 1800 = 1.94x; ShapeServoVectorEnv 1000 / 1600 = 0.62x, 32 % of it
         "reached 1.94x one env alone in this run", "(pure-Python jobs: 1.97x)", "reached 0.62x, 32% of that.",
     ):

@@ -34,10 +34,10 @@ from shapeservo_gym.vector import shape_servo_vector_env as _sve
 from shapeservo_gym.vector.shape_servo_vector_env import ShapeServoVectorEnv
 from shapeservo_gym.vector.workers import SPIN_S
 
-__all__ = ["BENCH_KINDS", "ShapeServoSB3VecEnv", "ppo_rollout_rate"]
+__all__ = ["BENCH_KINDS", "ReplayVecEnv", "ShapeServoSB3VecEnv", "ppo_rollout_rate"]
 
-#: The ``vec_env`` kinds :func:`ppo_rollout_rate` compares.
-BENCH_KINDS = ("shapeservo", "subproc", "dummy")
+#: The ``vec_env`` kinds :func:`ppo_rollout_rate` compares; ``"replay"`` is :class:`ReplayVecEnv` (no env cost).
+BENCH_KINDS = ("shapeservo", "subproc", "dummy", "replay")
 
 # exceptions a worker reports by name that come back as themselves (AttributeError above all: SB3's
 # VecEnv.__init__ and has_attr() rely on get_attr raising it); any other one comes back as a RuntimeError
@@ -420,22 +420,93 @@ class ShapeServoSB3VecEnv(VecEnv):
 
 
 # ---------------------------------------------------------------------- benchmark
+class ReplayVecEnv(VecEnv):
+    """A ``VecEnv`` that costs nothing to step: it replays transitions recorded once from a real one.
+
+    At construction it resets ``venv`` (seeded with ``seed``), steps it ``length`` times with seeded random
+    actions (``action_space.sample()``), keeps the observations, rewards, dones and infos (terminal
+    observations included) and closes it. ``reset()`` returns the recorded first observation and
+    ``step_wait()`` the recorded transitions in order, again from the first after the last, whatever the
+    actions. So a learner's rollout collection over it costs what the learner's own process spends per step
+    (policy inference, ``VecNormalize``, the rollout buffer, callbacks): :func:`ppo_rollout_rate`'s
+    ``"replay"`` kind, the share of a rollout that no vector env can remove. A benchmark tool, not an env.
+
+    Raises:
+        TypeError, ValueError: ``length`` or ``seed`` is not an int >= 1 (>= 0 for ``seed``).
+    """
+
+    def __init__(self, venv: VecEnv, length: int, seed: int = 0) -> None:
+        length = check_int(length, "length", low=1)
+        seed = check_int(seed, "seed", low=0)
+        try:
+            venv.seed(seed)
+            venv.action_space.seed(seed)
+            self._first = venv.reset()
+            self._steps: list[VecEnvStepReturn] = []
+            for _ in range(length):
+                actions = np.stack([venv.action_space.sample() for _ in range(venv.num_envs)])
+                self._steps.append(venv.step(actions))
+        finally:
+            venv.close()
+        super().__init__(venv.num_envs, venv.observation_space, venv.action_space)
+        self._next = 0
+
+    def reset(self) -> VecEnvObs:
+        """The recorded first observation; the replay starts over."""
+        self._next = 0
+        return self._first
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Ignore the actions (the transitions are recorded)."""
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """The next recorded ``(obs, rewards, dones, infos)``, cycling."""
+        step = self._steps[self._next]
+        self._next = (self._next + 1) % len(self._steps)
+        return step
+
+    def close(self) -> None:
+        """Nothing to close (the recorded env was closed after recording)."""
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """``render_mode`` is None; any other attribute raises ``AttributeError``."""
+        if attr_name == "render_mode":  # asked by VecEnv.__init__: nothing renders
+            return [None] * len(self._get_indices(indices))
+        raise AttributeError(f"ReplayVecEnv keeps no env attributes ({attr_name!r})")
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Raise ``AttributeError``: there are no envs."""
+        raise AttributeError(f"ReplayVecEnv keeps no env attributes ({attr_name!r})")
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        """Raise ``AttributeError``: there are no envs."""
+        raise AttributeError(f"ReplayVecEnv has no envs to call ({method_name!r})")
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        """False for every env (none is wrapped: there are none)."""
+        return [False] * len(self._get_indices(indices))
+
+
 def _rollout_rate(env_id: str, kind: str, n_envs: int, n_steps: int, seed: int, warmup_steps: int) -> float:
     """Env steps/s of one timed ``collect_rollouts`` of PPO (project hyperparameters) on a fresh ``kind`` env."""
     from stable_baselines3 import PPO
 
-    from baselines.rl.envs import make_vec_env
+    from baselines.rl.envs import make_vec_env, normalize_vec_env
     from baselines.rl.hyperparams import META_KEYS, get_hyperparams
 
     hp = get_hyperparams("ppo", env_id)
-    venv = make_vec_env(
-        env_id,
-        n_envs,
-        env_kwargs=hp.get("env_kwargs"),
-        vec_env=kind,
-        normalize=hp.get("normalize", False),
-        gamma=hp.get("gamma", 0.99),
-    )
+    normalize, gamma = hp.get("normalize", False), hp.get("gamma", 0.99)
+    if kind == "replay":  # the real envs' transitions, recorded before the clock starts
+        real = make_vec_env(env_id, n_envs, env_kwargs=hp.get("env_kwargs"), vec_env="dummy")
+        venv = ReplayVecEnv(real, warmup_steps + n_steps, seed)
+        if normalize:
+            venv = normalize_vec_env(venv, normalize, gamma)
+    else:
+        venv = make_vec_env(
+            env_id, n_envs, env_kwargs=hp.get("env_kwargs"), vec_env=kind, normalize=normalize, gamma=gamma
+        )
     try:
         kwargs = {k: v for k, v in hp.items() if k not in META_KEYS}
         kwargs.update(n_steps=n_steps, batch_size=n_envs * n_steps, n_epochs=1)
@@ -471,7 +542,8 @@ def ppo_rollout_rate(
     ``warmup_steps`` steps of ``collect_rollouts``, then times one ``collect_rollouts`` of ``n_steps`` steps
     per env (policy inference, env steps, the rollout buffer; no gradient update, no env construction),
     and closes the envs, so no kind's workers or CPU pinning outlive its own measurement. The kinds take
-    turns, in reversed order every other repeat.
+    turns, in reversed order every other repeat. ``"replay"`` (:class:`ReplayVecEnv`) steps no env while
+    timed: its rate is that of the learner's own work per step, the ceiling of every vector env.
 
     Args:
         env_id: an object name or id.

@@ -306,3 +306,42 @@ def test_bad_arguments_raise_naming_them(kwargs, error, match):
 def test_benchmark_checks_its_arguments_before_running(kwargs, error, match):
     with pytest.raises(error, match=match):
         ppo_rollout_rate(**kwargs)
+
+
+def test_replay_vec_env_replays_the_real_transitions_in_a_cycle():
+    from baselines.rl.vec_env import ReplayVecEnv
+
+    length = EPISODE + 5  # across an episode's end: a done with its terminal observation
+    replay = ReplayVecEnv(dummy(), length, seed=3)
+    real = dummy()
+    real.seed(3)
+    real.action_space.seed(3)
+    assert_same(replay.reset(), real.reset(), "reset")
+    assert replay.num_envs == 2 and replay.render_mode is None
+    recorded = []
+    for k in range(length):
+        actions = np.stack([real.action_space.sample() for _ in range(2)])
+        expected = real.step(actions)
+        got = replay.step(np.zeros((2, 6), dtype=np.float32))  # the actions do not matter
+        for name, a, b in zip(("obs", "rewards", "dones", "infos"), got, expected, strict=True):
+            if name == "infos":
+                for i, (ia, ib) in enumerate(zip(a, b, strict=True)):
+                    ia, ib = dict(ia), dict(ib)
+                    ia.pop("episode", None), ib.pop("episode", None)  # Monitor's wall-clock times
+                    assert_same(ia, ib, f"step {k} info {i}")
+            else:
+                assert_same(a, b, f"step {k} {name}")
+        recorded.append(got)
+    real.close()
+    assert any(d.any() for _, _, d, _ in recorded)
+    again = replay.step(np.zeros((2, 6), dtype=np.float32))  # the cycle starts over
+    assert again[0]["achieved_goal"].tobytes() == recorded[0][0]["achieved_goal"].tobytes()
+    with pytest.raises(AttributeError, match="no env attributes"):
+        replay.get_attr("unwrapped")
+    with pytest.raises(ValueError, match="length"):
+        ReplayVecEnv(dummy(), 0)
+
+
+def test_replay_kind_measures_the_learner_alone():
+    rates = ppo_rollout_rate(ENV, vec_env="replay", n_steps=8, repeats=1, warmup_steps=2)
+    assert set(rates) == {"replay"} and rates["replay"] > 0.0
