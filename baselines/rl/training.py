@@ -13,6 +13,7 @@ reset from :func:`~baselines.rl.envs.train_env_seed`, away from the evaluation t
 from __future__ import annotations
 
 import copy
+import csv
 import inspect
 import json
 import time
@@ -317,6 +318,44 @@ def _append_train_info(layout: RunLayout, segment: dict[str, Any]) -> float:
     return info["total_wall_s"]
 
 
+def record_lost_segment(layout: RunLayout, checkpoint: int) -> float:
+    """Account for a segment that was killed outright (SIGKILL, the machine stopped): 0 when there was none.
+
+    A clean stop (Ctrl-C) or the end of training appends its segment to ``train.json``; a killed process
+    leaves only its checkpoints and its ``eval.csv`` rows. When the checkpoint a run resumes from lies past
+    the last recorded segment, this appends the lost one (``start_timestep`` the end of the recorded
+    ones, ``end_timestep`` the checkpoint, ``interrupted`` and ``killed`` true) with the wall time that
+    ``eval.csv`` recorded for it: its last row at or before the checkpoint (its ``wall_s`` column counts from
+    the run's start), less the recorded segments' total; a lower bound, short by the time between that
+    evaluation and the checkpoint. Call it after ``eval.csv`` is truncated to the checkpoint. Returns the
+    lost segment's wall time (s).
+    """
+    info = json.loads(layout.train_info.read_text()) if layout.train_info.exists() else {"segments": []}
+    segments = info.get("segments", [])
+    recorded_end = max((int(s["end_timestep"]) for s in segments), default=0)
+    if checkpoint <= recorded_end:
+        return 0.0
+    recorded = sum(float(s["wall_s"]) for s in segments)
+    walls = [0.0]
+    if layout.eval_csv.exists():
+        with layout.eval_csv.open(newline="") as fh:
+            walls += [float(r["wall_s"]) for r in csv.DictReader(fh) if int(r["timesteps"]) <= checkpoint]
+    lost = max(walls[-1] - recorded, 0.0)
+    _append_train_info(
+        layout,
+        {
+            "start_timestep": recorded_end,
+            "end_timestep": checkpoint,
+            "wall_s": round(lost, 3),
+            "interrupted": True,
+            "killed": True,
+            "machine": machine(),
+            "note": "killed without a clean stop; wall time up to its last evaluation (eval.csv), a lower bound",
+        },
+    )
+    return lost
+
+
 def previous_wall_s(layout: RunLayout) -> float:
     """Wall time (s) of the earlier segments of a run (0 for a fresh one)."""
     if not layout.train_info.exists():
@@ -338,6 +377,8 @@ def train(config: TrainConfig) -> TrainResult:
     truncate_eval_csv(layout.eval_csv, -1 if checkpoint is None else checkpoint)
     if checkpoint is None:  # a fresh start, possibly over a run that died before its first checkpoint
         layout.train_info.unlink(missing_ok=True)
+    else:
+        record_lost_segment(layout, checkpoint)
     wall_offset = previous_wall_s(layout)
 
     venv = _build_env(config, saved, checkpoint)

@@ -406,6 +406,33 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path):
         train(tiny_config("td3", tmp_path, resume=True, hyperparams=None, env_kwargs=None))
 
 
+def test_a_killed_segment_keeps_its_wall_time_and_the_curve_stays_continuous(tmp_path):
+    first = train(tiny_config("sac", tmp_path, steps=200, eval_freq=100))
+    layout = first.layout
+    layout.train_info.unlink()  # as if the process had been killed after its checkpoint at 200 (no clean stop)
+    with layout.eval_csv.open() as fh:
+        lost = max(float(r["wall_s"]) for r in csv.DictReader(fh))
+    assert lost > 0.0
+    second = train(
+        tiny_config("sac", tmp_path, steps=300, eval_freq=100, resume=True, hyperparams=None, env_kwargs=None)
+    )
+    assert (second.start_timestep, second.timesteps) == (200, 300)
+    info = json.loads(layout.train_info.read_text())
+    killed, resumed = info["segments"]
+    assert (killed["start_timestep"], killed["end_timestep"], killed["killed"], killed["interrupted"]) == (
+        0, 200, True, True
+    )
+    assert killed["wall_s"] == pytest.approx(lost, abs=1e-3)
+    assert (resumed["start_timestep"], resumed["end_timestep"], resumed["interrupted"]) == (200, 300, False)
+    assert info["total_wall_s"] == pytest.approx(killed["wall_s"] + resumed["wall_s"], abs=2e-3)
+    with layout.eval_csv.open() as fh:
+        walls = [float(r["wall_s"]) for r in csv.DictReader(fh)]
+    assert walls == sorted(walls) and walls[-1] > lost  # the wall-time axis goes on from the killed segment
+    from baselines.cli.study import finished_steps
+
+    assert finished_steps(layout) == 300  # the killed segment does not count as finished
+
+
 def test_her_needs_a_finished_episode_before_learning(tmp_path):
     with pytest.raises(ValueError, match="learning_starts >= the episode length"):
         train(tiny_config("sac_her", tmp_path, hyperparams={**TINY["sac_her"], "learning_starts": 20}))
