@@ -819,7 +819,35 @@ def targets_lines(results: dict[str, Any]) -> list[str]:
         )
     for note in notes:
         lines += ["", note]
-    return lines
+    return lines + _step_budget_table(results)
+
+
+def _step_budget_table(results: dict[str, Any]) -> list[str]:
+    """Per id: the step that 1.5x the peer allows against the measured stages of a step ([] if unmeasured)."""
+    ids, profile = results.get("peer", {}).get("ids", {}), results.get("breakdown_us", {})
+    rows = []
+    for env_id, r in ids.items():
+        st = profile.get(env_id)
+        if st is None:
+            continue
+        budget = 1e6 / (SPEED_TARGETS["other_excl"] * r["excl"]["peer"])
+        stages = st["physics"] + st["outline"] + st["contour+features"]
+        rest = st["step"] - stages
+        rows.append([env_id, f"{budget:.0f}", f"{st['physics']:.0f}", f"{st['outline']:.0f}",
+                     f"{st['contour+features']:.0f}", f"{stages / budget:.2f}x", f"{rest:.0f}",
+                     f"{st['step'] / budget:.2f}x"])  # fmt: skip
+    if not rows:
+        return []
+    return [
+        "",
+        f"Every id's step against the {SPEED_TARGETS['other_excl']}x budget (`1e6 / (1.5 x peer steps/s)`, us) "
+        "and the profile of this run (us): physics, outline and image pipeline are the *stages*; *the rest* is "
+        "validation, obs, info and the wrappers. A stages/budget above 1 is out of reach without cheaper "
+        "physics or a cheaper image pipeline; below 1, the rest of the step is what exceeds the budget:",
+        "",
+        md_table(["env id", "budget", "physics", "outline", "image pipeline", "stages / budget", "the rest",
+                  "step / budget"], rows),  # fmt: skip
+    ]
 
 
 def markdown(results: dict[str, Any]) -> str:

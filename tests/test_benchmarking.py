@@ -189,7 +189,10 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
         "env part took 611 us per env step (`ShapeServoVectorEnv` alone: 1000 us).",
         # independent: 3500 / 1800 = 1.94x; ShapeServoVectorEnv 1000 / 1600 = 0.62x, 32 % of it
         "reached 1.94x one env alone in this run", "(pure-Python jobs: 1.97x)", "reached 0.62x, 32% of that.",
+        # the per-id budget table: only ids with a profile (RigidBox has none here)
+        f"| {ENV_ID} | 267 | 100 | 100 | 100 | 1.12x | -200 | 0.37x |",
     ):
         assert needle in text, needle
+    assert other not in text.split("Every id's step against")[1]
     assert markdown(results).index("## Targets (issue #13)") < markdown(results).index("## Measurements")
     assert targets_lines({"machine": "m", "predict_ms": {}}) == []  # nothing measured, no section
