@@ -628,8 +628,13 @@ def _ppo_lines(results: dict[str, Any]) -> list[str]:
         "",
         f"PPO rollout collection (`baselines.rl.vec_env.ppo_rollout_rate`: `collect_rollouts` only, no gradient "
         f"update), {pr['env_id']}, {pr['n_envs']} envs, env steps/s (median), and the ratio to SB3's "
-        "`SubprocVecEnv`; `shapeservo` is `ShapeServoSB3VecEnv`, the SB3 face of `ShapeServoVectorEnv`; "
-        "`replay` (`ReplayVecEnv`) replays recorded transitions and steps no env, so its rate is PPO's own work:",
+        "`SubprocVecEnv`; `shapeservo` is `ShapeServoSB3VecEnv`, the SB3 face of `ShapeServoVectorEnv`"
+        + (
+            "; `replay` (`ReplayVecEnv`) replays recorded transitions and steps no env, so its rate is PPO's own "
+            "work:"
+            if "replay" in pr
+            else ":"
+        ),
         "",
         md_table(
             ["vec env", "steps/s", "vs SubprocVecEnv"],
@@ -642,29 +647,33 @@ def _ppo_lines(results: dict[str, Any]) -> list[str]:
 
 def _reset_lines(results: dict[str, Any]) -> list[str]:
     """The reset anatomy table (empty without ``results['reset_anatomy']``)."""
-    lines: list[str] = []
     if "reset_anatomy" not in results:
-        return lines
-    lines += [
+        return []
+    split = all("kept_steps" in r for r in results["reset_anatomy"].values())  # older runs have only totals
+    what = (
+        ", how many of them settle to rest after a drive, the candidates drawn (drives), the periods of the two "
+        "candidates kept (start and goal)"
+        if split
+        else ""
+    )
+    lines = [
         "",
         "What a reset is made of (`baselines.benchmarking.reset_anatomy`, 10 seeded resets): the control "
         "periods of physics it steps (start drive, goal-candidate drives and the settles to rest, scene "
-        "copies included), how many of them settle to rest after a drive, the candidates drawn (drives), the "
-        "periods of the two candidates kept (start and goal), the time of the physics, and that time in env "
-        "steps (the `step` column of the profile above):",
+        f"copies included){what}, the time of the physics, and that time in env steps (the `step` column of "
+        "the profile above):",
         "",
     ]
     rows = []
     for env_id, r in results["reset_anatomy"].items():
         step_us = results.get("breakdown_us", {}).get(env_id, {}).get("step", float("nan"))
-        split = ["-"] * 3
-        if "kept_steps" in r:  # runs before the split was measured have only the totals
-            split = [f"{r['settle_steps']:.0f}", f"{r['candidates']:.1f}", f"{r['kept_steps']:.0f}"]
+        parts = [f"{r['settle_steps']:.0f}", f"{r['candidates']:.1f}", f"{r['kept_steps']:.0f}"] if split else []
         rows.append([
-            env_id, f"{r['reset_ms']:.1f}", f"{r['physics_steps']:.0f}", *split, f"{r['physics_ms']:.1f}",
+            env_id, f"{r['reset_ms']:.1f}", f"{r['physics_steps']:.0f}", *parts, f"{r['physics_ms']:.1f}",
             f"{r['physics_share']:.0%}", f"{r['physics_ms'] * 1e3 / step_us:.0f}",
         ])  # fmt: skip
-    header = ["env id", "reset (ms)", "physics periods", "of them settling", "candidates", "periods kept",
+    header = ["env id", "reset (ms)", "physics periods",
+              *(["of them settling", "candidates", "periods kept"] if split else []),
               "physics (ms)", "physics share", "physics, in env steps"]  # fmt: skip
     return lines + [md_table(header, rows)]
 

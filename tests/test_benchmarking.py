@@ -136,9 +136,16 @@ def test_markdown_has_the_peer_ppo_and_reset_tables():
         f"| {ENV_ID} | **0.80x** | **0.40x** | 2000 (2500) | 1000 (2500) | 50.0 (0.50) | 100 |",
         "| shapeservo | 900 | 1.50x |",
         "| dummy | 700 | 1.17x |",
-        f"| {ENV_ID} | 50.0 | 400 | - | - | - | 40.0 | 80% | 400 |",  # a run from before the split
+        f"| {ENV_ID} | 50.0 | 400 | 40.0 | 80% | 400 |",  # a run from before the split: no split columns
         "step, v0 info",
     ):
+        assert needle in text, needle
+    assert "of them settling" not in text and "`replay`" not in text  # what that run did not measure
+    results["reset_anatomy"][ENV_ID].update(settle_steps=300.0, candidates=4.5, kept_steps=150.0, control_dt=1 / 30)
+    results["ppo_rollout"]["replay"] = 2000.0
+    text = markdown(results)
+    for needle in (f"| {ENV_ID} | 50.0 | 400 | 300 | 4.5 | 150 | 40.0 | 80% | 400 |", "| replay | 2000 | 3.33x |",
+                   "the periods of the two candidates kept", "so its rate is PPO's own work"):
         assert needle in text, needle
 
 
@@ -190,7 +197,7 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
         # independent: 3500 / 1800 = 1.94x; ShapeServoVectorEnv 1000 / 1600 = 0.62x, 32 % of it
         "reached 1.94x one env alone in this run", "(pure-Python jobs: 1.97x)", "reached 0.62x, 32% of that.",
         # the per-id budget table: only ids with a profile (RigidBox has none here)
-        f"| {ENV_ID} | 267 | 100 | 100 | 100 | 1.12x | -200 | 0.37x |",
+        f"| {ENV_ID} | 267 | 100 | 100 | 100 | 1.12x | -200 | 0.38x |",
     ):
         assert needle in text, needle
     assert other not in text.split("Every id's step against")[1]
