@@ -459,12 +459,16 @@ def verdict_text(
         if rs:
             n_steps = int(np.median(steps))
             costs.append(
-                f"{name}: {len(rs)} runs of {n_steps:,} env steps ({n_steps // MAX_EPISODE_STEPS:,} episodes) each, "
+                f"{name}: {len(rs)} run{'s' if len(rs) != 1 else ''} of {n_steps:,} env steps "
+                f"({n_steps // MAX_EPISODE_STEPS:,} episodes){' each' if len(rs) != 1 else ''}, "
                 f"median {_duration(float(np.median(walls)))} of training wall time per run"
             )
-    summary = ", ".join(f"{verdicts.count(v)} {v}" for v in ("beats", "matches", "trails") if verdicts.count(v))
+    words = {"beats": "beats it on", "matches": "matches it on", "trails": "trails on"}
+    counts = [f"{words[v]} {verdicts.count(v)}" for v in ("beats", "matches", "trails") if verdicts.count(v)]
+    summary = counts[0] if len(counts) == 1 else ", ".join(counts[:-1]) + " and " + counts[-1]
+    noun = "object" if len(verdicts) == 1 else "objects"
     lines.append(
-        f"Over {len(verdicts)} object(s) the best agent {summary} the best controller. Cost: "
+        f"Against the best controller, the best agent {summary} of the {len(verdicts)} {noun}. Cost: "
         + "; ".join(costs)
         + ". The controllers need no training: they estimate the Jacobian online within each episode."
     )

@@ -510,7 +510,8 @@ def test_verdict_names_the_best_of_each_side():
     runs = [{"algo": a, "timesteps": 200_000, "wall_s": 600.0, "env_kwargs": {}} for a in ("sac", "ppo")]
     text = verdict_text(stats, [ENV], ["FTSMC", "RLS"], ["SAC", "PPO"], runs)
     assert "FTSMC: 100%, 0.500, 0.0100" in text and "SAC: 60%, 0.900" in text and "trails the controllers |" in text
-    assert "1 trails the best controller" in text and "SAC: 1 runs of 200,000 env steps (444 episodes)" in text
+    assert "Against the best controller, the best agent trails on 1 of the 1 object. Cost: SAC" in text
+    assert "SAC: 1 run of 200,000 env steps (444 episodes), median" in text
     assert "Reaching is not holding" not in text
     assert verdict_text(stats, [ENV], [], ["SAC"], runs).startswith("No verdict")
     # an agent holding as often as the controller but ending, on average, far from the target
