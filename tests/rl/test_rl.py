@@ -433,6 +433,28 @@ def test_a_killed_segment_keeps_its_wall_time_and_the_curve_stays_continuous(tmp
     assert finished_steps(layout) == 300  # the killed segment does not count as finished
 
 
+def test_record_lost_segment_only_adds_what_no_segment_covers(tmp_path):
+    from baselines.rl.callbacks import EVAL_COLUMNS
+    from baselines.rl.training import record_lost_segment
+
+    layout = RunLayout.of(tmp_path, "sac", "ElasticCable", 0)
+    layout.root.mkdir(parents=True)
+    layout.train_info.write_text(json.dumps({"segments": [{"start_timestep": 0, "end_timestep": 100, "wall_s": 5.0}],
+                                             "total_wall_s": 5.0}))  # fmt: skip
+    with layout.eval_csv.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=EVAL_COLUMNS, restval="")
+        writer.writeheader()
+        for step, wall in ((0, 0.5), (100, 5.5), (200, 12.0), (300, 20.0)):
+            writer.writerow({"timesteps": step, "wall_s": wall})
+    assert record_lost_segment(layout, 100) == 0.0  # the recorded segment reaches the checkpoint
+    assert len(json.loads(layout.train_info.read_text())["segments"]) == 1
+    assert record_lost_segment(layout, 250) == pytest.approx(7.0)  # eval.csv at 200 (12 s) less the 5 s recorded
+    info = json.loads(layout.train_info.read_text())
+    assert info["segments"][-1]["start_timestep"] == 100 and info["segments"][-1]["end_timestep"] == 250
+    assert info["total_wall_s"] == pytest.approx(12.0) and info["timesteps"] == 250
+    assert record_lost_segment(layout, 250) == 0.0  # now covered
+
+
 def test_her_needs_a_finished_episode_before_learning(tmp_path):
     with pytest.raises(ValueError, match="learning_starts >= the episode length"):
         train(tiny_config("sac_her", tmp_path, hyperparams={**TINY["sac_her"], "learning_starts": 20}))
