@@ -853,8 +853,8 @@ def _step_budget_table(results: dict[str, Any]) -> list[str]:
         "and the profile of this run (us): physics, outline and image pipeline are the *stages*; *the rest* is "
         "validation, obs, info and the wrappers. A stages/budget above 1 is out of reach without cheaper "
         "physics or a cheaper image pipeline. The profile times a resting scene under zero actions; the peer "
-        "comparison drives it with random actions, which cost more (the contour is longer, the solver works "
-        "harder), so a step/budget a little below 1 here can still miss the target there:",
+        "comparison drives it with random actions, so the two need not agree: a step/budget below 1 here can "
+        "still miss the target there (ArticulatedWallet and RigidBox in the committed run):",
         "",
         md_table(["env id", "budget", "physics", "outline", "image pipeline", "stages / budget", "the rest",
                   "step / budget"], rows),  # fmt: skip
