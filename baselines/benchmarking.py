@@ -834,7 +834,7 @@ def targets_lines(results: dict[str, Any]) -> list[str]:
 def _step_budget_table(results: dict[str, Any]) -> list[str]:
     """Per id: the step that 1.5x the peer allows against the measured stages of a step ([] if unmeasured)."""
     ids, profile = results.get("peer", {}).get("ids", {}), results.get("breakdown_us", {})
-    rows = []
+    rows, disagree = [], []
     for env_id, r in ids.items():
         st = profile.get(env_id)
         if st is None:
@@ -842,6 +842,8 @@ def _step_budget_table(results: dict[str, Any]) -> list[str]:
         budget = 1e6 / (SPEED_TARGETS["other_excl"] * r["excl"]["peer"])
         stages = st["physics"] + st["outline"] + st["contour+features"]
         rest = st["step"] - stages
+        if st["step"] < budget and r["excl"]["ratio"] < SPEED_TARGETS["other_excl"]:
+            disagree.append(env_id)
         rows.append([env_id, f"{budget:.0f}", f"{st['physics']:.0f}", f"{st['outline']:.0f}",
                      f"{st['contour+features']:.0f}", f"{stages / budget:.2f}x", f"{rest:.0f}",
                      f"{st['step'] / budget:.2f}x"])  # fmt: skip
@@ -854,7 +856,9 @@ def _step_budget_table(results: dict[str, Any]) -> list[str]:
         "validation, obs, info and the wrappers. A stages/budget above 1 is out of reach without cheaper "
         "physics or a cheaper image pipeline. The profile times a resting scene under zero actions; the peer "
         "comparison drives it with random actions, so the two need not agree: a step/budget below 1 here can "
-        "still miss the target there (ArticulatedWallet and RigidBox in the committed run):",
+        "still miss the target there"
+        + (f" ({', '.join(disagree)} in this run)" if disagree else "")
+        + ":",
         "",
         md_table(["env id", "budget", "physics", "outline", "image pipeline", "stages / budget", "the rest",
                   "step / budget"], rows),  # fmt: skip
