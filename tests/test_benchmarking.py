@@ -198,6 +198,7 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
         "reached 1.94x one env alone in this run", "(pure-Python jobs: 1.97x)", "reached 0.62x, 32% of that.",
         # the per-id budget table: only ids with a profile (RigidBox has none here)
         f"| {ENV_ID} | 267 | 100 | 100 | 100 | 1.12x | -200 | 0.38x |",
+        f"still miss the target there ({ENV_ID} in this run):",  # its step fits 267 us, its 0.80x does not
     ):
         assert needle in text, needle
     assert other not in text.split("Every id's step against")[1]
