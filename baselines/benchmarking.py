@@ -748,13 +748,15 @@ def _ppo_bound(results: dict[str, Any]) -> str:
 
 
 def targets_lines(results: dict[str, Any]) -> list[str]:
-    """The targets of issue 13 against this run, and what bounds the step, the reset and the vector env.
+    """The targets of issue 13 against this run, what bounds the step, the reset, PPO and the vector env, and
+    every id's step against its budget (:func:`_step_budget_table`).
 
     Needs the peer comparison for the step and reset rows; a row whose measurement is absent is left out. The
     *bound* paragraph divides the step budget that 1.5x the peer allows (``1e6 / (1.5 * peer steps/s)`` us)
     among the measured stages of a cable step, and compares the physics of a reset (control periods x the
-    physics per period) with the 30 steps the target allows, and sets the vector env's speed-up beside that of
-    two independent processes of the same run.
+    physics per period, and the periods of the two kept candidates) with the 30 steps the target allows, sets
+    the ``SubprocVecEnv`` step beside PPO's own work (``ReplayVecEnv``) plus two independent processes' step,
+    and the vector env's speed-up beside that of two independent processes of the same run.
     """
     tg, rows, notes = SPEED_TARGETS, [], []
     ids = results.get("peer", {}).get("ids", {})
@@ -851,7 +853,8 @@ def _step_budget_table(results: dict[str, Any]) -> list[str]:
         return []
     return [
         "",
-        f"Every id's step against the {SPEED_TARGETS['other_excl']}x budget (`1e6 / (1.5 x peer steps/s)`, us) "
+        f"Every id's step against the {SPEED_TARGETS['other_excl']}x budget "
+        f"(`1e6 / ({SPEED_TARGETS['other_excl']} x peer steps/s)`, us) "
         "and the profile of this run (us): physics, outline and image pipeline are the *stages*; *the rest* is "
         "validation, obs, info and the wrappers. A stages/budget above 1 is out of reach without cheaper "
         "physics or a cheaper image pipeline. The profile times a resting scene under zero actions; the peer "
