@@ -123,12 +123,12 @@ def test_hold_band_sentence_states_what_the_numbers_show():
     inside = _rows("FTSMC", [0.006, 0.009, 0.03]) + _rows("RLS", [0.003]) + _rows("Oracle-J", [0.0015])
     assert hold_band_sentence(inside, ["FTSMC", "RLS"]) == (
         "Relative to the success tolerance the controllers end at 0.10-0.30 x (median final ||e1||), every one inside "
-        "its hold band (0.4 x); Oracle-J† ends below every controller: 0.05 x."
+        "its hold band (0.6 x); Oracle-J† ends below every controller: 0.05 x."
     )
-    mixed = _rows("FTSMC", [0.006]) + _rows("RLS", [0.015]) + _rows("Oracle-J", [0.009])
+    mixed = _rows("FTSMC", [0.006]) + _rows("RLS", [0.021]) + _rows("Oracle-J", [0.009])
     assert hold_band_sentence(mixed, ["FTSMC", "RLS"]) == (
-        "Relative to the success tolerance the controllers end at 0.20-0.50 x (median final ||e1||), 1 of 2 (FTSMC) "
-        "inside their hold band (0.4 x); Oracle-J† does not end below every controller: 0.30 x."
+        "Relative to the success tolerance the controllers end at 0.20-0.70 x (median final ||e1||), 1 of 2 (FTSMC) "
+        "inside their hold band (0.6 x); Oracle-J† does not end below every controller: 0.30 x."
     )
     outside = _rows("FTSMC", [0.06]) + _rows("Oracle-J", [0.003])
     assert "end at 2.00 x (median final ||e1||), none inside its hold band" in hold_band_sentence(outside, ["FTSMC"])

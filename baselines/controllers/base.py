@@ -47,8 +47,8 @@ Finally ``u`` is scaled down uniformly (direction kept) into the limits and mapp
 Discrete-time safeguard shared by the four laws, the **hold band** (SPEC section 8): with
 ``e1_f`` the error low-passed by the derivative filter (time constant ``derivative_tau``), the policy
 *holds* (commands ``u = 0`` and freezes the Jacobian adaptation) once ``||e1_f|| <= hold_band`` and
-resumes the law once ``||e1_f|| > release_band`` (hysteresis; defaults 0.4 and 0.8 times the env's
-success tolerance, 0.012 and 0.024). Why: inside the tolerance ``e1`` is a few times the image-noise
+resumes the law once ``||e1_f|| > release_band`` (hysteresis; defaults 0.6 and 0.9 times the env's
+success tolerance, 0.018 and 0.027). Why: inside the tolerance ``e1`` is a few times the image-noise
 floor (0.002-0.008), and every law maps it through ``J^+``, whose weak directions (gripper rotations)
 amplify noise into full-scale motion (without the band FTSMC saturated a velocity component on most
 steps after the first reach). An object at rest when the band is entered stays there; one reached
@@ -85,8 +85,8 @@ DEFAULT_VELOCITY_LIMITS = (0.06, 0.06, 0.2, 0.06, 0.06, 0.2)
 #: The env's default success tolerance on ``||e1||``; the hold bands are fractions of it.
 DEFAULT_SUCCESS_TOLERANCE = 0.03
 #: ``hold_band`` and ``release_band`` as fractions of the success tolerance (see ``from_env``).
-HOLD_FRACTION = 0.4
-RELEASE_FRACTION = 0.8
+HOLD_FRACTION = 0.6
+RELEASE_FRACTION = 0.9
 
 _TINY = 1e-12
 #: Default weight of the angular axes in the pseudo-inverse's metric (see :class:`ShapeServoController`).
@@ -230,8 +230,8 @@ class ShapeServoController:
         rotation_weight: Weight (> 0) of the two angular axes in the pseudo-inverse's metric ``L_w`` (see the
             module docstring); default 1.
         hold_band: The hold band on the low-passed ``||e1||`` (see the module docstring), >= 0: hold below
-            ``hold_band``; default 0.012 (:meth:`from_env`: 0.4 times the env's ``success_tolerance``).
-        release_band: Resume above ``release_band >= hold_band``; default 0.024 (:meth:`from_env`: 0.8 times
+            ``hold_band``; default 0.018 (:meth:`from_env`: 0.6 times the env's ``success_tolerance``).
+        release_band: Resume above ``release_band >= hold_band``; default 0.027 (:meth:`from_env`: 0.9 times
             the env's ``success_tolerance``); ``hold_band = release_band = 0`` disables the band.
         slew_rate: Largest change of each velocity component per second, in units of its limit (1/s, >= 0);
             default 0 (off).
@@ -257,8 +257,8 @@ class ShapeServoController:
         exploration_basis: str = "dual",
         derivative_tau: float = 0.2,
         jump_threshold: float | None = None,
-        hold_band: float = 0.012,
-        release_band: float = 0.024,
+        hold_band: float = 0.018,
+        release_band: float = 0.027,
         slew_rate: float = 0.0,
         rotation_weight: float = ROTATION_WEIGHT,
         exploration_fit: str = "global",
@@ -320,7 +320,7 @@ class ShapeServoController:
 
         ``n_features`` is ``env.observation_space["achieved_goal"].shape[0]`` (10 when the env has no
         observation space, as a bare stand-in); ``env.unwrapped.control_dt`` and ``velocity_limits`` set the
-        loop; the hold and release bands default to 0.4 and 0.8 times ``env.unwrapped.success_tolerance``
+        loop; the hold and release bands default to 0.6 and 0.9 times ``env.unwrapped.success_tolerance``
         (a task parameter a user knows, not simulator state; the feature set's by default).
         """
         base = env.unwrapped

@@ -145,13 +145,13 @@ def test_from_env_sets_the_bands_from_the_tolerance():
         unwrapped=types.SimpleNamespace(control_dt=0.05, velocity_limits=LIMITS, success_tolerance=0.1)
     )
     ctrl = RLS.from_env(env)
-    assert ctrl.hold_band == pytest.approx(0.04) and ctrl.release_band == pytest.approx(0.08)
+    assert ctrl.hold_band == pytest.approx(0.06) and ctrl.release_band == pytest.approx(0.09)
     ctrl = RLS.from_env(env, hold_band=0.01, release_band=0.02)  # explicit bands win
     assert (ctrl.hold_band, ctrl.release_band) == (0.01, 0.02)
     bare = types.SimpleNamespace(unwrapped=types.SimpleNamespace(control_dt=0.05, velocity_limits=LIMITS))
     ctrl = RLS.from_env(bare)
-    assert ctrl.hold_band == pytest.approx(0.4 * DEFAULT_SUCCESS_TOLERANCE)
-    assert ctrl.release_band == pytest.approx(0.8 * DEFAULT_SUCCESS_TOLERANCE)
+    assert ctrl.hold_band == pytest.approx(0.6 * DEFAULT_SUCCESS_TOLERANCE)
+    assert ctrl.release_band == pytest.approx(0.9 * DEFAULT_SUCCESS_TOLERANCE)
 
 
 def test_a_non_finite_estimate_is_refused():

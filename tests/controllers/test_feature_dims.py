@@ -21,7 +21,7 @@ def test_from_env_reads_the_feature_dimension(features, params, dim):
     for cls in CONTROLLERS.values():
         policy = cls.from_env(env)
         assert policy.n_features == dim and policy.jacobian.shape == (dim, 6)
-        assert (policy.hold_band, policy.release_band) == (0.4 * tol, 0.8 * tol)  # the set's tolerance
+        assert (policy.hold_band, policy.release_band) == (0.6 * tol, 0.9 * tol)  # the set's tolerance
     for cls in ORACLES.values():
         assert cls.from_env(env).n_features == dim
     env.close()

@@ -131,8 +131,8 @@ def test_documented_defaults_of_the_laws():
         assert (law.chi, law.gamma, law.beta0) == (1e-3, 1.0, 1e-3)
         assert (law.u_min, law.u_reg, law.sigma2_min, law.sigma2_damping) == (1e-3, 0.06, 1e-6, 0.2)
         assert law.max_jacobian_step == 0.05
-    for cls in (RLS, LKF, LSMC, FTSMC):  # the hold band of SPEC section 8 (from_env: 0.4 and 0.8 x tolerance)
-        assert (cls().hold_band, cls().release_band) == (0.012, 0.024)
+    for cls in (RLS, LKF, LSMC, FTSMC):  # the hold band of SPEC section 8 (from_env: 0.6 and 0.9 x tolerance)
+        assert (cls().hold_band, cls().release_band) == (0.018, 0.027)
     for cls in (RLS, LKF):
         assert cls().gain == 2.0
     rls, lkf = RLS(), LKF()
