@@ -47,6 +47,7 @@ import numpy as np
 import shapeservo_gym
 from baselines import reporting, statistics, suite
 from baselines.controllers import CONTROLLERS
+from baselines.controllers.base import HOLD_FRACTION, RELEASE_FRACTION
 from baselines.evaluation import EVAL_ENV_KWARGS, TUNING_SEED_BASE, run_episode, task_seeds
 from baselines.jobs import map_jobs
 from baselines.markdown import generated_by, md_table, run_line, run_stamp
@@ -648,7 +649,8 @@ def write_report(path: Path, out: Path, rows, task_rows, meta: dict[str, Any]) -
         "",
         *same_task_lines(rows, task_rows, labels, meta),
         f"**Protocol.** Controllers {', '.join(controllers)} with their defaults (`CONTROLLERS[name].from_env(env)`: "
-        "the feature dimension and the hold band, 0.4 / 0.8 x the tolerance, come from the env); episodes run the "
+        f"the feature dimension and the hold band, {HOLD_FRACTION:g} / {RELEASE_FRACTION:g} x the tolerance, come from "
+        "the env); episodes run the "
         "full horizon (`terminate_on_success=False`). *Held* and *reached* use each set's own success tolerance "
         "(`docs/feature_sets.md`): "
         + ", ".join(f"{lab} {', '.join(f'{x:.4g}' for x in tol[lab])}" for lab in labels)
