@@ -238,7 +238,8 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
         plot_losses(summary, figure)
         summary["figure"] = str(figure.relative_to(args.report.parent))
         args.report.write_text(report(summary))
-        print(f"report: {args.report}, figure: {figure}")
+        (figure.parent / "summary.json").write_text(json.dumps(summary, indent=2))  # what docs/rl.md quotes
+        print(f"report: {args.report}, figure: {figure}, summary: {figure.parent / 'summary.json'}")
     return 0
 
 

@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="algorithms whose runs to score (default: all found)")
     parser.add_argument("--max-steps", type=options.positive_int, default=None, metavar="N",
                         help="cap episodes (quick checks only)")
+    parser.add_argument("--demos", type=Path, default=Path("docs/bc/summary.json"), metavar="FILE",
+                        help="the summary.json of `shapeservo bc` to quote in a section on learning from "
+                        "demonstrations, if it exists (default docs/bc/summary.json)")
     options.add_workers(parser, 1, "processes for the episodes")
     options.add_no_progress(parser)
 
@@ -59,6 +62,7 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
             workers=args.workers,
             progress=not args.no_progress,
             command=" ".join([*invocation.prefix, *invocation.argv]),
+            demos=args.demos,
         )
     except (FileNotFoundError, TypeError, ValueError) as exc:
         raise SystemExit(f"error: {exc}") from None

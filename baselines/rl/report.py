@@ -204,6 +204,7 @@ def run_report(
     workers: int = 1,
     progress: bool = True,
     command: str | None = None,
+    demos: Path | str | None = None,
 ) -> dict[str, Any]:
     """Score the runs under ``runs_root`` and the ``controllers``; write ``out/`` and the Markdown ``report``.
 
@@ -212,7 +213,9 @@ def run_report(
 
     ``controllers=None`` means all four reference controllers; ``[]`` none. ``max_steps`` caps every episode
     (for quick checks only: the report says so). ``command`` is quoted in the report. ``workers``: processes
-    for the episodes (0 or 1: this one).
+    for the episodes (0 or 1: this one). ``demos``: the ``summary.json`` that ``shapeservo bc`` writes beside
+    its report (``docs/bc/summary.json``); when given and present, the report quotes its behaviour-cloning and
+    demonstration-seeded results in a section of their own (:func:`demos_lines`), scored by that command.
     Returns ``{"rows", "stats", "wall_s", "runs"}``.
 
     Raises:
@@ -280,6 +283,8 @@ def run_report(
         "hyperparams": {r["config"]["algo"]: _key_hyperparams(r["config"]["hyperparams"]) for r in runs},
         "verdict": verdict_text(stats, env_ids, controllers, agent_names, summaries, results[0]["curves"]["tolerance"]),
     }
+    if demos is not None and Path(demos).is_file():
+        meta["demos"] = {"path": str(demos), "summary": json.loads(Path(demos).read_text())}
     reporting.write_run_json(meta, out)
     if report is not None:
         write_report(Path(report), out, env_ids, tables, meta)
@@ -496,6 +501,47 @@ def _runs_table(runs: list[dict[str, Any]]) -> str:
     return md_table(header, table)
 
 
+def _held_cell(r: dict[str, Any]) -> str:
+    return f"{r['held']}/{r['n']} ({r['held'] / r['n']:.0%})" if r["n"] else "-"
+
+
+def demos_lines(summary: dict[str, Any], source: str) -> list[str]:
+    """The section on learning from the controllers' demonstrations, from ``shapeservo bc``'s ``summary.json``.
+
+    One row per object: the BC policy against the demonstrating controller on the same tasks (held, final
+    contour distance), then one row per demonstration-seeded RL variant. Numbers are quoted, not rescored:
+    the command that measured them is named (``summary["command"]``) with its task seeds.
+    """
+    ctrl = summary["controller"]
+    seeds = summary["seeds"]
+    where = f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
+    rows = []
+    for r in summary["results"]:
+        rows.append([r["object"], "BC", _held_cell(r["bc"]), f"{r['bc']['final_contour_distance_median']:.2f}",
+                     _held_cell(r["controller"]), f"{r['controller']['final_contour_distance_median']:.2f}"])
+    by_object = {r["object"]: r["controller"] for r in summary["results"]}
+    for r in summary.get("rl", []):
+        c = by_object.get(r["object"])
+        rows.append([r["object"], f"{r['name']} ({r['steps']:,} env steps)", _held_cell(r),
+                     f"{r['final_contour_distance_median']:.2f}",
+                     _held_cell(c) if c else "-", f"{c['final_contour_distance_median']:.2f}" if c else "-"])
+    bc_held = sum(r["bc"]["held"] for r in summary["results"])
+    ctrl_held = sum(r["controller"]["held"] for r in summary["results"])
+    n = sum(r["bc"]["n"] for r in summary["results"])
+    return [
+        "## Learning from the controllers' demonstrations",
+        "",
+        f"Measured by `{summary['command']}` ({summary['finished'][:10]}; details, datasets and training in "
+        f"`docs/bc.md`; numbers from `{source}`), on the reporting task seeds {where} "
+        f"({len(seeds)} per object): behaviour cloning on {ctrl}'s Minari datasets and SAC+HER with its replay "
+        f"buffer pre-filled from them, against {ctrl} on the same tasks. Over the objects BC holds "
+        f"{bc_held}/{n}, {ctrl} {ctrl_held}/{n}.",
+        "",
+        md_table(["object", "policy", "held", "final contour dist. (px, median)", f"{ctrl} held",
+                  f"{ctrl} final contour dist. (px, median)"], rows),
+    ]
+
+
 def write_report(path: Path, out: Path, env_ids: list[str], tables: dict[str, str], meta: dict[str, Any]) -> None:
     """``docs/rl.md``: budget, seeds, wall times and machines, the tables and the figures."""
     rel = os.path.relpath(out, path.parent)
@@ -545,6 +591,8 @@ def write_report(path: Path, out: Path, env_ids: list[str], tables: dict[str, st
         "",
         meta.get("verdict", ""),
     ]
+    if meta.get("demos"):
+        parts += ["", *demos_lines(meta["demos"]["summary"], meta["demos"]["path"])]
     parts += [
         "",
         "Each cell is mean ± std over episodes (for an agent: all training seeds x task seeds); t_d and t_s "

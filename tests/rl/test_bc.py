@@ -261,4 +261,10 @@ def test_the_bc_cli_builds_datasets_trains_scores_and_reports(tmp_path, capsys):
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert summary["results"][0]["dataset"]["episodes"] == 2 and summary["datasets"]["built"] == ["RigidBox"]
     assert BCPolicy.load(tmp_path / "o" / "RigidBox").config.hidden == (8,)
+    beside = json.loads((tmp_path / "bc" / "summary.json").read_text())  # beside the report: what docs/rl.md quotes
+    assert beside["results"] == summary["results"] and beside["figure"] == "bc/bc_losses.png"
+    from baselines.rl.report import demos_lines
+
+    section = "\n".join(demos_lines(beside, "bc/summary.json"))
+    assert "| RigidBox | BC | 0/1 (0%) |" in section and "`shapeservo bc --objects RigidBox" in section
     assert main(args) == 0 and "recording" not in capsys.readouterr().out  # the dataset is found the second time

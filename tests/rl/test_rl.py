@@ -546,12 +546,25 @@ def test_verdict_names_the_best_of_each_side():
     assert "never learned" not in verdict_text(stats, [ENV], ["FTSMC"], ["SAC"], runs, tolerance=0.03)
 
 
+_BC_SUMMARY = {  # the shape of shapeservo bc's summary.json, the fields the report quotes
+    "command": "shapeservo bc --seeds 4", "finished": "2026-12-15T14:22:19+00:00", "controller": "FTSMC",
+    "seeds": [1000, 1001, 1002, 1003],
+    "results": [{"object": "NHBeam", "bc": {"n": 4, "held": 1, "final_contour_distance_median": 18.2},
+                 "controller": {"n": 4, "held": 3, "final_contour_distance_median": 6.171}}],
+    "rl": [{"name": "SAC+HER + demos", "object": "NHBeam", "steps": 20000, "n": 4, "held": 0,
+            "final_contour_distance_median": 41.584}],
+}
+
+
 def test_report_scores_agents_beside_a_controller(trained, tmp_path):
     from baselines.rl.report import run_report
 
     runs_root = trained["sac"].layout.root.parents[2]
     report = tmp_path / "rl.md"
-    result = run_report(runs_root, tmp_path / "rl", report, n_seeds=1, controllers=["RLS"], max_steps=6, progress=False)
+    demos = tmp_path / "bc_summary.json"
+    demos.write_text(json.dumps(_BC_SUMMARY))
+    result = run_report(runs_root, tmp_path / "rl", report, n_seeds=1, controllers=["RLS"], max_steps=6, progress=False,
+                        demos=demos)
     policies = {row["policy"] for row in result["rows"]}
     assert policies == {"RLS", "PPO", "SAC", "TD3", "SAC+HER", "TQC+HER"}
     assert {row["seed"] for row in result["rows"]} == set(task_seeds(1))
@@ -568,6 +581,10 @@ def test_report_scores_agents_beside_a_controller(trained, tmp_path):
         "the best agent",
         "- SAC: ",
         "`train_freq=4`",
+        "## Learning from the controllers' demonstrations",
+        "| NHBeam | BC | 1/4 (25%) | 18.20 | 3/4 (75%) | 6.17 |",
+        "| NHBeam | SAC+HER + demos (20,000 env steps) | 0/4 (0%) | 41.58 | 3/4 (75%) | 6.17 |",
+        "BC holds 1/4, FTSMC 3/4",
     ):
         assert needle in text
     assert (tmp_path / "rl" / "learning_ElasticCable.png").stat().st_size > 0
