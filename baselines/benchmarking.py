@@ -7,6 +7,7 @@ reset time is then excluded from the step rate).
 
 from __future__ import annotations
 
+import math
 import os
 import statistics
 import time
@@ -827,10 +828,36 @@ def targets_lines(results: dict[str, Any]) -> list[str]:
             f"(pure-Python jobs: {vector['parallel_efficiency']['median']:.2f}x). `ShapeServoVectorEnv` reached "
             f"{speedup:.2f}x, {speedup / parallel:.0%} of that"
             + (f", against the target of {tg['vector']}x." if parallel < tg["vector"] else ".")
+            + _lockstep_note(vector, parallel)
         )
     for note in notes:
         lines += ["", note]
     return lines + _step_budget_table(results)
+
+
+def _lockstep_note(vector: dict[str, Any], parallel: float) -> str:
+    """The bound of a lockstep vector env on this host: the lockstep bound x the host's share per core.
+
+    A vector env that waits at every step for the slower env (Gymnasium's semantics) cannot beat the
+    lockstep bound of :func:`serial_rate` even with no overhead and both cores as fast as one alone; on a
+    host that gives each of two processes only ``parallel / 2`` of a core, its bound is the product.
+    """
+    bound = vector.get("lockstep_bound")
+    if bound is None:
+        return ""
+    host = math.floor(bound * parallel / 2 * 100) / 100  # rounded down: a bound just under the target says so
+    tg = SPEED_TARGETS["vector"]
+    text = (
+        f" A vector env that steps both envs at once but waits for the slower one at every step (the lockstep "
+        f"bound, {bound:.2f}x) on a host that gives each of two processes {parallel / 2:.0%} of a core cannot "
+        f"beat {bound:.2f} x {parallel / 2:.2f} = {host:.2f}x even with no overhead of its own"
+        + (f", below the target of {tg}x." if host < tg else ".")
+    )
+    step = vector.get("lockstep_us", {})
+    if {"vector_step", "slower_step"} <= step.keys():
+        text += (f" Its own overhead per vector step (the lockstep profile below): "
+                 f"{step['vector_step'] - step['slower_step']:.0f} us of {step['vector_step']:.0f}.")
+    return text
 
 
 def _step_budget_table(results: dict[str, Any]) -> list[str]:
