@@ -390,8 +390,7 @@ def report(summary: dict[str, Any]) -> str:
             f"`{', '.join(demo['demos']['datasets'])}` (baselines/rl/demos.py: added episode by episode, so HER "
             "relabels them like the agent's own); the plain run has the same seed, budget and hyperparameters. "
             "No evaluation during training; the final models scored as above."
-            + (" The models were trained by an earlier run of this command (same options) and reused; the wall "
-               "times are that run's (train.json)." if any(r.get("reused") for r in rl) else ""),
+            + _reused_sentence(rl),
             "",
             "| agent | env steps | training wall time | held | reached | final contour dist. (px, median) | "
             "IAE (median) | failures |",
@@ -413,6 +412,21 @@ def report(summary: dict[str, Any]) -> str:
             "measurement, not a verdict.",
         ]
     out = summary["out"]
-    lines += ["", f"Per-episode rows: `{out}/scores.csv`; the numbers of this page: `{out}/summary.json`; the BC "
-              f"policies: `{out}/<object>/` (`BCPolicy.load`).", ""]
+    beside = ""
+    if "figure" in summary:
+        beside = f" (a copy beside this page: `{Path(summary['figure']).parent}/summary.json`)"
+    lines += ["", f"Per-episode rows: `{out}/scores.csv`; the numbers of this page: `{out}/summary.json`{beside}; the "
+              f"BC policies: `{out}/<object>/` (`BCPolicy.load`).", ""]
     return "\n".join(lines)
+
+
+def _reused_sentence(rl: list[dict[str, Any]]) -> str:
+    """Which RL models an earlier run of the command trained (found, not retrained): their wall times are its."""
+    reused = [r["name"] for r in rl if r.get("reused")]
+    if not reused:
+        return ""
+    if len(reused) == len(rl):
+        return (" The models were trained by an earlier run of this command (same options) and reused; the wall "
+                "times are that run's (train.json).")
+    return (f" {', '.join(reused)} was trained by an earlier run of this command (same options) and reused; its wall "
+            "time is that run's (train.json), on a machine that may have been busier or quieter.")

@@ -268,3 +268,12 @@ def test_the_bc_cli_builds_datasets_trains_scores_and_reports(tmp_path, capsys):
     section = "\n".join(demos_lines(beside, "bc/summary.json"))
     assert "| RigidBox | BC | 0/1 (0%) |" in section and "`shapeservo bc --objects RigidBox" in section
     assert main(args) == 0 and "recording" not in capsys.readouterr().out  # the dataset is found the second time
+
+
+def test_the_report_names_the_reused_models_only():
+    from baselines.cli.bc import _reused_sentence
+
+    fresh, old = {"name": "SAC+HER + demos", "reused": False}, {"name": "SAC+HER", "reused": True}
+    assert _reused_sentence([fresh, dict(fresh, name="SAC+HER")]) == ""
+    assert _reused_sentence([fresh, old]).startswith(" SAC+HER was trained by an earlier run")
+    assert "The models were trained by an earlier run" in _reused_sentence([old, dict(old, name="x")])
