@@ -79,6 +79,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     options.add_out(parser, "runs/bc", "BC models, score tables and the RL runs")
     options.add_report(parser, "docs/bc.md", "the Markdown report")
     options.add_workers(parser, 1, "processes recording missing datasets")
+    parser.add_argument("--from-json", type=Path, default=None, metavar="FILE",
+                        help="write the report (and its figure) again from a saved summary.json (e.g. "
+                        "docs/bc/summary.json) without measuring anything")
 
 
 def _config(args: argparse.Namespace) -> Any:
@@ -187,6 +190,11 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
     from baselines.rl.bc import BCPolicy, load_demonstrations
     from baselines.rl.training import machine
 
+    if args.from_json is not None:
+        if not args.from_json.is_file():
+            parser.error(f"--from-json {args.from_json}: no such file")
+        _write_report(json.loads(args.from_json.read_text()), args.report)
+        return 0
     try:
         config = _config(args)
     except (TypeError, ValueError) as exc:
@@ -233,14 +241,19 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"scores: {args.out / 'scores.csv'}, summary: {args.out / 'summary.json'}")
     if args.report is not None:
-        args.report.parent.mkdir(parents=True, exist_ok=True)
-        figure = args.report.parent / args.report.stem / "bc_losses.png"
-        plot_losses(summary, figure)
-        summary["figure"] = str(figure.relative_to(args.report.parent))
-        args.report.write_text(report(summary))
-        (figure.parent / "summary.json").write_text(json.dumps(summary, indent=2))  # what docs/rl.md quotes
-        print(f"report: {args.report}, figure: {figure}, summary: {figure.parent / 'summary.json'}")
+        _write_report(summary, args.report)
     return 0
+
+
+def _write_report(summary: dict[str, Any], path: Path) -> None:
+    """The Markdown report at ``path``, its loss figure and a copy of ``summary`` in ``<path stem>/``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure = path.parent / path.stem / "bc_losses.png"
+    plot_losses(summary, figure)
+    summary = {**summary, "figure": str(figure.relative_to(path.parent))}
+    path.write_text(report(summary))
+    (figure.parent / "summary.json").write_text(json.dumps(summary, indent=2))  # what docs/rl.md quotes
+    print(f"report: {path}, figure: {figure}, summary: {figure.parent / 'summary.json'}")
 
 
 def plot_losses(summary: dict[str, Any], path: Path) -> None:

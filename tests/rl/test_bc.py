@@ -267,6 +267,10 @@ def test_the_bc_cli_builds_datasets_trains_scores_and_reports(tmp_path, capsys):
 
     section = "\n".join(demos_lines(beside, "bc/summary.json"))
     assert "| RigidBox | BC | 0/1 (0%) |" in section and "`shapeservo bc --objects RigidBox" in section
+    page = report.read_text()
+    report.unlink()
+    assert main(["bc", "--from-json", str(tmp_path / "bc" / "summary.json"), "--report", str(report)]) == 0
+    assert report.read_text() == page  # the same page again, from the saved numbers alone
     assert main(args) == 0 and "recording" not in capsys.readouterr().out  # the dataset is found the second time
 
 
