@@ -17,7 +17,7 @@ from pathlib import Path
 
 from baselines.cli import options
 from baselines.rl.hyperparams import ALGO_NAMES
-from baselines.rl.report import REFERENCE_CONTROLLERS, run_report
+from baselines.rl.report import REFERENCE_CONTROLLERS, render_report, run_report
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,12 +43,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--demos", type=Path, default=Path("docs/bc/summary.json"), metavar="FILE",
                         help="the summary.json of `shapeservo bc` to quote in a section on learning from "
                         "demonstrations, if it exists (default docs/bc/summary.json)")
+    parser.add_argument("--render-only", action="store_true",
+                        help="write the report again from <out>/run.json and <out>/table_*.md, scoring nothing")
     options.add_workers(parser, 1, "processes for the episodes")
     options.add_no_progress(parser)
 
 
 def run(args: argparse.Namespace, invocation: options.Invocation, parser: argparse.ArgumentParser) -> None:
     """Score the runs of ``args`` and write the report."""
+    if args.render_only:
+        try:
+            render_report(args.out, args.report)
+        except FileNotFoundError as exc:
+            raise SystemExit(f"error: {exc}") from None
+        print(f"wrote {args.report} from {args.out}/run.json")
+        return
     try:
         result = run_report(
             args.runs,

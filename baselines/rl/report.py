@@ -16,6 +16,7 @@ import json
 import os
 import time
 from collections import defaultdict
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -146,12 +147,13 @@ def plot_learning_curves(
     """
     fig, (ax0, ax1) = reporting.subplots(1, 2, figsize=(11, 4))
     for label, runs in curves.items():
-        color = None
+        color = reporting.POLICY_COLORS.get(label)
         for ax, key in ((ax0, "success"), (ax1, "T_max")):
             grid, mean, std = learning_curve(runs, key)
             if not len(grid):
                 continue
-            (line,) = ax.plot(grid, mean, label=f"{label} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
+            (line,) = ax.plot(grid, mean, color=color,
+                              label=f"{label} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
             ax.fill_between(grid, mean - std, mean + std, color=line.get_color(), alpha=0.2)
             color = line.get_color()
         grid, mean, _ = learning_curve(runs, "held")
@@ -264,10 +266,11 @@ def run_report(
     stats = reporting.aggregate(rows)
     labels = {r["label"]: (ALGO_NAMES.index(r["config"]["algo"]), r["config"]["steps"]) for r in runs}
     agent_names = sorted(labels, key=labels.get)  # by algorithm, then budget
-    tables = {
-        env_id: _object_outputs(env_id, runs, results, stats, controllers + agent_names, seeds[0], out)
-        for env_id in env_ids
-    }
+    with agent_colors(agent_names, {label: r["config"]["algo"] for label, r in ((r["label"], r) for r in runs)}):
+        tables = {
+            env_id: _object_outputs(env_id, runs, results, stats, controllers + agent_names, seeds[0], out)
+            for env_id in env_ids
+        }
     summaries = [_run_summary(r) for r in runs]
     meta = {
         "command": command
@@ -289,6 +292,56 @@ def run_report(
     if report is not None:
         write_report(Path(report), out, env_ids, tables, meta)
     return {"rows": rows, "stats": stats, "wall_s": wall, "runs": meta["runs"]}
+
+
+#: Colours of an algorithm's further budgets ("SAC+HER 1M" beside "SAC+HER 200k"), none of them a controller's.
+EXTRA_AGENT_COLORS = ("darkgreen", "navy", "maroon", "darkmagenta", "goldenrod", "teal")
+
+
+@contextmanager
+def agent_colors(labels: list[str], algos: dict[str, str]):
+    """Distinct colours for the agents' labels in :data:`baselines.reporting.POLICY_COLORS` while plotting.
+
+    An algorithm's first label (``labels`` is ordered by algorithm, then budget) takes the algorithm's own
+    colour (``SAC+HER``: olive), its further budgets the next of :data:`EXTRA_AGENT_COLORS`, so no agent
+    shares a colour with a controller or with another agent.
+    """
+    added: dict[str, str] = {}
+    extras = iter(EXTRA_AGENT_COLORS * (1 + len(labels) // len(EXTRA_AGENT_COLORS)))
+    taken: set[str] = set()
+    for label in labels:
+        if label in reporting.POLICY_COLORS:
+            continue
+        base = reporting.POLICY_COLORS.get(DISPLAY_NAMES.get(algos.get(label, ""), ""))
+        if base is not None and base not in taken:
+            added[label] = base
+        else:
+            added[label] = next(extras)
+        taken.add(added[label])
+    reporting.POLICY_COLORS.update(added)
+    try:
+        yield added
+    finally:
+        for label in added:
+            reporting.POLICY_COLORS.pop(label, None)
+
+
+def render_report(out: Path, report: Path) -> None:
+    """Write the Markdown ``report`` again from a finished run's ``out/run.json`` and ``out/table_*.md`` alone.
+
+    Nothing is scored or plotted: the page of :func:`run_report`, from the numbers it saved.
+
+    Raises:
+        FileNotFoundError: if ``out/run.json`` or an object's table is missing.
+    """
+    out = Path(out)
+    meta = json.loads((out / "run.json").read_text())
+    env_ids = sorted({r["env_id"] for r in meta["runs"]}, key=lambda e: object_name(e))
+    tables = {}
+    for env_id in env_ids:
+        text = (out / f"table_{object_name(env_id)}.md").read_text()
+        tables[env_id] = text.removeprefix(f"### {env_id}\n\n").removesuffix("\n")
+    write_report(Path(report), out, env_ids, tables, meta)
 
 
 def _run_jobs(jobs: list[tuple], workers: int, progress: bool) -> list[dict[str, Any]]:
@@ -591,12 +644,14 @@ def write_report(path: Path, out: Path, env_ids: list[str], tables: dict[str, st
         "",
         meta.get("verdict", ""),
     ]
-    if meta.get("demos"):
-        parts += ["", *demos_lines(meta["demos"]["summary"], meta["demos"]["path"])]
     parts += [
         "",
         "Each cell is mean ± std over episodes (for an agent: all training seeds x task seeds); t_d and t_s "
         "over the episodes that reach them (count in brackets when not all).",
+    ]
+    if meta.get("demos"):
+        parts += ["", *demos_lines(meta["demos"]["summary"], meta["demos"]["path"])]
+    parts += [
         "",
         "## Runs",
         "",

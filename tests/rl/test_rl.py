@@ -587,6 +587,11 @@ def test_report_scores_agents_beside_a_controller(trained, tmp_path):
         "BC holds 1/4, FTSMC 3/4",
     ):
         assert needle in text
+    from baselines.rl.report import render_report
+
+    again = tmp_path / "again.md"
+    render_report(tmp_path / "rl", again)
+    assert again.read_text() == text  # the same page from the saved numbers alone
     assert (tmp_path / "rl" / "learning_ElasticCable.png").stat().st_size > 0
     assert (tmp_path / "rl" / "errors_ElasticCable.png").stat().st_size > 0
     assert (tmp_path / "rl" / "metrics.csv").exists()
@@ -723,3 +728,18 @@ def test_rl_study_runs_the_grid_then_skips_finished_runs(tmp_path):
     again = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=300)
     assert again.returncode == 0 and "seed 0: ok, 0.0 min" in again.stdout
     assert len(json.loads(layout.train_info.read_text())["segments"]) == 1  # skipped, not retrained
+
+
+def test_every_agent_gets_a_colour_of_its_own_while_plotting():
+    from baselines import reporting
+    from baselines.rl.report import EXTRA_AGENT_COLORS, agent_colors
+
+    labels = ["SAC+HER 200k", "SAC+HER 1M", "TQC+HER"]
+    algos = {"SAC+HER 200k": "sac_her", "SAC+HER 1M": "sac_her", "TQC+HER": "tqc_her"}
+    with agent_colors(labels, algos) as added:
+        assert reporting.POLICY_COLORS["SAC+HER 200k"] == reporting.POLICY_COLORS["SAC+HER"]
+        assert reporting.POLICY_COLORS["SAC+HER 1M"] == EXTRA_AGENT_COLORS[0]
+        assert "TQC+HER" not in added  # its own entry already
+        controllers = {reporting.POLICY_COLORS[c] for c in ("RLS", "LKF", "LSMC", "FTSMC")}
+        assert len({reporting.POLICY_COLORS[lab] for lab in labels} | controllers) == len(labels) + 4
+    assert "SAC+HER 1M" not in reporting.POLICY_COLORS and "SAC+HER 200k" not in reporting.POLICY_COLORS
