@@ -593,12 +593,13 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False, peer: 
     vec["lockstep_us"] = lockstep_profile(vec_id, steps // 2)
     out["vector"] = vec
     try:  # the SB3 face of the vector env, if the `rl` extra is installed
-        from baselines.rl.vec_env import ppo_rollout_rate
+        from baselines.rl.vec_env import ppo_rollout_rate, ppo_step_anatomy
     except ImportError:
         pass
     else:
         n_steps, reps = (128, 1) if quick else (512, repeats)
         out["ppo_rollout"] = {"env_id": vec_id, "n_envs": 2, **ppo_rollout_rate(vec_id, n_steps=n_steps, repeats=reps)}
+        out["ppo_rollout"]["anatomy"] = ppo_step_anatomy(vec_id, n_steps=n_steps, repeats=1 if quick else 3)
     for name, cls in CONTROLLERS.items():
         out["predict_ms"][name] = predict_time(cls.from_env, repeats=repeats)
     out["breakdown_us"] = {env_id: step_breakdown(env_id, calls=200 if quick else 500) for env_id in env_ids}
@@ -745,6 +746,20 @@ def _ppo_bound(results: dict[str, Any]) -> str:
         + (f", below the target of {tg['ppo']}x" if ceiling < tg["ppo"] else "")
         + f". Through the SB3 face the env part took {face_env_us:.0f} us per env step "
         f"(`ShapeServoVectorEnv` alone: {1e6 / rates['ShapeServoVectorEnv']['median']:.0f} us)."
+        + _ppo_anatomy_text(ppo.get("anatomy"))
+    )
+
+
+def _ppo_anatomy_text(anatomy: dict[str, float] | None) -> str:
+    """What :func:`baselines.rl.vec_env.ppo_step_anatomy` found ('' without it)."""
+    if not anatomy:
+        return ""
+    ppo, loop = anatomy["env0_in_ppo_us"], anatomy["env0_in_loop_us"]
+    return (
+        f" Where that goes (`ppo_step_anatomy`, PPO's own actions replayed): env 0, which steps in the calling "
+        f"process, took {ppo:.0f} us per step beside PPO's work and {loop:.0f} us in a plain loop of the same "
+        f"actions ({ppo / loop - 1:+.0%}): the learner's work in the same process slows the env step itself; "
+        f"the face's whole step in that loop took {anatomy['loop_us_per_env_step']:.0f} us per env step."
     )
 
 

@@ -154,7 +154,9 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
 
     results = fake_results()
     results["ppo_rollout"] = {"env_id": ENV_ID, "n_envs": 2, "shapeservo": 900.0, "subproc": 600.0, "dummy": 700.0,
-                              "replay": 2000.0}  # fmt: skip
+                              "replay": 2000.0,
+                              "anatomy": {"env0_in_ppo_us": 600.0, "env0_in_loop_us": 400.0,
+                                          "loop_us_per_env_step": 350.0}}  # fmt: skip
     results["reset_anatomy"] = {
         ENV_ID: {"reset_ms": 50.0, "physics_steps": 400.0, "physics_ms": 40.0, "physics_share": 0.8,
                  "settle_steps": 300.0, "candidates": 4.5, "kept_steps": 150.0, "control_dt": 1 / 30}
@@ -194,6 +196,9 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
         "took 500 us in this run, and a step through `SubprocVecEnv` 1667 us in all",
         "(286 us per env step) would leave 786 us, a ceiling of 2.12x `SubprocVecEnv`. Through the SB3 face the "
         "env part took 611 us per env step (`ShapeServoVectorEnv` alone: 1000 us).",
+        # env 0: 600 us beside PPO against 400 us in the loop, +50 %
+        "took 600 us per step beside PPO's work and 400 us in a plain loop of the same actions (+50%)",
+        "the face's whole step in that loop took 350 us per env step.",
         # independent: 3500 / 1800 = 1.94x; ShapeServoVectorEnv 1000 / 1600 = 0.62x, 32 % of it
         "reached 1.94x one env alone in this run", "(pure-Python jobs: 1.97x)", "reached 0.62x, 32% of that.",
         # lockstep bound 1.87 x host share 1.94 / 2 = 0.97 -> 1.81x (rounded down); own overhead 640 - 560 = 80 us

@@ -34,7 +34,7 @@ from shapeservo_gym.vector import shape_servo_vector_env as _sve
 from shapeservo_gym.vector.shape_servo_vector_env import ShapeServoVectorEnv
 from shapeservo_gym.vector.workers import SPIN_S
 
-__all__ = ["BENCH_KINDS", "ReplayVecEnv", "ShapeServoSB3VecEnv", "ppo_rollout_rate"]
+__all__ = ["BENCH_KINDS", "ReplayVecEnv", "ShapeServoSB3VecEnv", "ppo_rollout_rate", "ppo_step_anatomy"]
 
 #: The ``vec_env`` kinds :func:`ppo_rollout_rate` compares; ``"replay"`` is :class:`ReplayVecEnv` (no env cost).
 BENCH_KINDS = ("shapeservo", "subproc", "dummy", "replay")
@@ -588,3 +588,99 @@ def ppo_rollout_rate(
     finally:
         torch.set_num_threads(threads)
     return {kind: statistics.median(values) for kind, values in rates.items()}
+
+
+def _timed_local_step(venv: ShapeServoSB3VecEnv) -> list[float]:
+    """Time every step of env 0 (the one in this process) of ``venv``; the list the times go to (s)."""
+    local = venv._venv._local
+    if local is None:
+        raise ValueError("the vector env has no env in this process")
+    times: list[float] = []
+    step = local.step
+
+    def timed() -> bytes:
+        t0 = time.perf_counter()
+        reply = step()
+        times.append(time.perf_counter() - t0)
+        return reply
+
+    local.step = timed
+    return times
+
+
+def _anatomy_once(env_id: str, n_steps: int, seed: int, warmup_steps: int) -> dict[str, float]:
+    from stable_baselines3 import PPO
+
+    from baselines.rl.envs import make_vec_env
+    from baselines.rl.hyperparams import META_KEYS, get_hyperparams
+
+    hp = get_hyperparams("ppo", env_id)
+    venv = make_vec_env(env_id, 2, env_kwargs=hp.get("env_kwargs"), vec_env="shapeservo",
+                        normalize=hp.get("normalize", False), gamma=hp.get("gamma", 0.99))
+    face = venv.venv if hasattr(venv, "venv") else venv
+    times, actions = _timed_local_step(face), []
+    step_async = face.step_async
+
+    def recorded(a: np.ndarray) -> None:
+        actions.append(np.array(a))
+        step_async(a)
+
+    face.step_async = recorded
+    try:
+        kwargs = {k: v for k, v in hp.items() if k not in META_KEYS}
+        kwargs.update(n_steps=n_steps, batch_size=2 * n_steps, n_epochs=1)
+        venv.seed(seed)
+        model = PPO(env=venv, seed=seed, device="cpu", **kwargs)
+        _, callback = model._setup_learn(10 * 2 * n_steps, None)
+        callback.on_training_start(locals(), globals())
+        model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=warmup_steps)
+        times.clear()
+        actions.clear()
+        model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=n_steps)
+        in_ppo = statistics.median(times)
+    finally:
+        venv.close()
+    loop = ShapeServoSB3VecEnv(env_id, 2, env_kwargs=hp.get("env_kwargs"))
+    try:
+        loop_times = _timed_local_step(loop)
+        loop.seed(seed)
+        loop.reset()
+        for a in actions[:warmup_steps]:
+            loop.step(a)
+        loop_times.clear()
+        t0 = time.perf_counter()
+        for a in actions:
+            loop.step(a)
+        loop_step = (time.perf_counter() - t0) / (2 * len(actions))
+    finally:
+        loop.close()
+    return {"env0_in_ppo_us": 1e6 * in_ppo, "env0_in_loop_us": 1e6 * statistics.median(loop_times),
+            "loop_us_per_env_step": 1e6 * loop_step}
+
+
+def ppo_step_anatomy(
+    env_id: str = "ElasticCable", n_steps: int = 512, repeats: int = 3, *, seed: int = 0, warmup_steps: int = 16
+) -> dict[str, float]:
+    """Where the SB3 face's env part of PPO's rollouts goes: env 0's own step beside PPO's work and without it.
+
+    Each repeat times PPO's ``collect_rollouts`` (2 envs through :class:`ShapeServoSB3VecEnv`, the project's
+    hyperparameters, ``n_steps`` per env after ``warmup_steps``) and records its actions, then replays those
+    actions through a fresh face in a plain loop. Env 0 steps in the calling process in both, so its step
+    time (``env0_in_ppo_us`` against ``env0_in_loop_us``, medians over the steps) tells how much the
+    learner's work in the same process (inference, ``VecNormalize``, the rollout buffer) slows it;
+    ``loop_us_per_env_step`` is the face's whole step in the loop, per env step. Medians over ``repeats``.
+    """
+    import torch
+
+    env_id = resolve_env_id(env_id)
+    n_steps = check_int(n_steps, "n_steps", low=1)
+    repeats = check_int(repeats, "repeats", low=1)
+    seed = check_int(seed, "seed", low=0)
+    warmup_steps = check_int(warmup_steps, "warmup_steps", low=1)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        runs = [_anatomy_once(env_id, n_steps, seed, warmup_steps) for _ in range(repeats)]
+    finally:
+        torch.set_num_threads(threads)
+    return {key: statistics.median(r[key] for r in runs) for key in runs[0]}

@@ -345,3 +345,13 @@ def test_replay_vec_env_replays_the_real_transitions_in_a_cycle():
 def test_replay_kind_measures_the_learner_alone():
     rates = ppo_rollout_rate(ENV, vec_env="replay", n_steps=8, repeats=1, warmup_steps=2)
     assert set(rates) == {"replay"} and rates["replay"] > 0.0
+
+
+def test_ppo_step_anatomy_times_env0_beside_ppo_and_in_a_loop():
+    from baselines.rl.vec_env import ppo_step_anatomy
+
+    r = ppo_step_anatomy("RigidBox", n_steps=6, repeats=1, warmup_steps=2)
+    assert set(r) == {"env0_in_ppo_us", "env0_in_loop_us", "loop_us_per_env_step"}
+    assert all(np.isfinite(v) and v > 0 for v in r.values())
+    with pytest.raises(ValueError, match="warmup_steps"):
+        ppo_step_anatomy("RigidBox", warmup_steps=0)
