@@ -295,7 +295,7 @@ def run_report(
 
 
 #: Colours of an algorithm's further budgets ("SAC+HER 1M" beside "SAC+HER 200k"), none of them a controller's.
-EXTRA_AGENT_COLORS = ("darkgreen", "navy", "maroon", "darkmagenta", "goldenrod", "teal")
+EXTRA_AGENT_COLORS = ("darkmagenta", "black", "saddlebrown", "navy", "goldenrod", "teal")
 
 
 @contextmanager
