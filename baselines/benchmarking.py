@@ -755,11 +755,18 @@ def _ppo_anatomy_text(anatomy: dict[str, float] | None) -> str:
     if not anatomy:
         return ""
     ppo, loop = anatomy["env0_in_ppo_us"], anatomy["env0_in_loop_us"]
+    change = ppo / loop - 1
+    if change >= 0.1:
+        verdict = "the learner's work in the same process slows the env step itself"
+    elif change <= -0.1:
+        verdict = "the env step was faster beside the learner's work than without it"
+    else:
+        verdict = "in this run the learner's work in the same process did not slow the env step itself (within 10%)"
     return (
         f" Where that goes (`ppo_step_anatomy`, PPO's own actions replayed): env 0, which steps in the calling "
         f"process, took {ppo:.0f} us per step beside PPO's work and {loop:.0f} us in a plain loop of the same "
-        f"actions ({ppo / loop - 1:+.0%}): the learner's work in the same process slows the env step itself; "
-        f"the face's whole step in that loop took {anatomy['loop_us_per_env_step']:.0f} us per env step."
+        f"actions ({change:+.0%}): {verdict}; the face's whole step in that loop took "
+        f"{anatomy['loop_us_per_env_step']:.0f} us per env step."
     )
 
 

@@ -197,7 +197,8 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
         "(286 us per env step) would leave 786 us, a ceiling of 2.12x `SubprocVecEnv`. Through the SB3 face the "
         "env part took 611 us per env step (`ShapeServoVectorEnv` alone: 1000 us).",
         # env 0: 600 us beside PPO against 400 us in the loop, +50 %
-        "took 600 us per step beside PPO's work and 400 us in a plain loop of the same actions (+50%)",
+        "took 600 us per step beside PPO's work and 400 us in a plain loop of the same actions (+50%): the "
+        "learner's work in the same process slows the env step itself",
         "the face's whole step in that loop took 350 us per env step.",
         # independent: 3500 / 1800 = 1.94x; ShapeServoVectorEnv 1000 / 1600 = 0.62x, 32 % of it
         "reached 1.94x one env alone in this run", "(pure-Python jobs: 1.97x)", "reached 0.62x, 32% of that.",
@@ -213,3 +214,13 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
     assert other not in text.split("Every id's step against")[1]
     assert markdown(results).index("## Targets (issue #13)") < markdown(results).index("## Measurements")
     assert targets_lines({"machine": "m", "predict_ms": {}}) == []  # nothing measured, no section
+
+
+def test_the_ppo_anatomy_sentence_follows_the_measurement():
+    from baselines.benchmarking import _ppo_anatomy_text
+
+    same = _ppo_anatomy_text({"env0_in_ppo_us": 746.0, "env0_in_loop_us": 734.0, "loop_us_per_env_step": 660.0})
+    assert "(+2%): in this run the learner's work in the same process did not slow" in same
+    assert "faster beside" in _ppo_anatomy_text({"env0_in_ppo_us": 300.0, "env0_in_loop_us": 400.0,
+                                                 "loop_us_per_env_step": 350.0})
+    assert _ppo_anatomy_text(None) == ""
