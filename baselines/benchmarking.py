@@ -871,9 +871,11 @@ def _lockstep_note(vector: dict[str, Any], parallel: float) -> str:
     tg = SPEED_TARGETS["vector"]
     text = (
         f" A vector env that steps both envs at once but waits for the slower one at every step (the lockstep "
-        f"bound, {bound:.2f}x) on a host that gives each of two processes {parallel / 2:.0%} of a core cannot "
-        f"beat {bound:.2f} x {parallel / 2:.2f} = {host:.2f}x even with no overhead of its own"
-        + (f", below the target of {tg}x." if host < tg else ".")
+        f"bound, {bound:.2f}x) on a host that gives each of two processes {parallel / 2:.0%} of a core would "
+        f"reach about {bound:.2f} x {parallel / 2:.2f} = {host:.2f}x at most, even with no overhead of its own"
+        + (f", below the target of {tg}x" if host < tg else "")
+        + (" (this run measured more: the host's speed changed between these measurements)."
+           if vector["rates"]["ShapeServoVectorEnv"]["speedup"] > host else ".")
     )
     step = vector.get("lockstep_us", {})
     if {"vector_step", "slower_step"} <= step.keys():

@@ -203,9 +203,9 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
         # independent: 3500 / 1800 = 1.94x; ShapeServoVectorEnv 1000 / 1600 = 0.62x, 32 % of it
         "reached 1.94x one env alone in this run", "(pure-Python jobs: 1.97x)", "reached 0.62x, 32% of that.",
         # lockstep bound 1.87 x host share 1.94 / 2 = 0.97 -> 1.81x (rounded down); own overhead 640 - 560 = 80 us
-        "bound, 1.87x) on a host that gives each of two processes 97% of a core cannot beat 1.87 x 0.97 = 1.81x "
-        "even with no overhead of its own. Its own overhead per vector step (the lockstep profile below): 80 us of "
-        "640.",
+        "bound, 1.87x) on a host that gives each of two processes 97% of a core would reach about 1.87 x 0.97 = "
+        "1.81x at most, even with no overhead of its own. Its own overhead per vector step (the lockstep profile "
+        "below): 80 us of 640.",
         # the per-id budget table: only ids with a profile (RigidBox has none here)
         f"| {ENV_ID} | 267 | 100 | 100 | 100 | 1.12x | -200 | 0.38x |",
         f"still miss the target there ({ENV_ID} in this run):",  # its step fits 267 us, its 0.80x does not
