@@ -21,6 +21,7 @@ import csv
 import json
 import math
 from collections import defaultdict
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -70,6 +71,17 @@ POLICY_COLORS = {
     "TQC+HER": "tab:cyan",
     "Oracle-J": "0.25", "Oracle-pose": "0.6",
 }
+
+
+@contextmanager
+def temporary_colors(added: dict[str, str]):
+    """``added`` (label -> colour) in :data:`POLICY_COLORS` for the duration of a plot, then removed."""
+    POLICY_COLORS.update(added)
+    try:
+        yield added
+    finally:
+        for label in added:
+            POLICY_COLORS.pop(label, None)
 
 
 class ColumnStats(NamedTuple):

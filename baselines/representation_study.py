@@ -36,7 +36,6 @@ import os
 import time
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -377,7 +376,6 @@ def run_study(
 
 
 # ---------------------------------------------------------------------- figures
-@contextmanager
 def _feature_colors(labels: Sequence[str]):
     """The feature sets' colours in :data:`baselines.reporting.POLICY_COLORS` for the duration of a plot."""
     added = {
@@ -385,12 +383,7 @@ def _feature_colors(labels: Sequence[str]):
         for label in labels
         if label.split("(")[0] in FEATURE_COLORS and label not in reporting.POLICY_COLORS
     }
-    reporting.POLICY_COLORS.update(added)
-    try:
-        yield
-    finally:
-        for label in added:
-            reporting.POLICY_COLORS.pop(label, None)
+    return reporting.temporary_colors(added)
 
 
 def by_feature_set(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

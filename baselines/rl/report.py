@@ -12,11 +12,11 @@ is the mean ± std over all (training seed, task seed) episodes. Learning curves
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import os
 import time
 from collections import defaultdict
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -266,7 +266,7 @@ def run_report(
     stats = reporting.aggregate(rows)
     labels = {r["label"]: (ALGO_NAMES.index(r["config"]["algo"]), r["config"]["steps"]) for r in runs}
     agent_names = sorted(labels, key=labels.get)  # by algorithm, then budget
-    with agent_colors(agent_names, {label: r["config"]["algo"] for label, r in ((r["label"], r) for r in runs)}):
+    with agent_colors(agent_names, {r["label"]: r["config"]["algo"] for r in runs}):
         tables = {
             env_id: _object_outputs(env_id, runs, results, stats, controllers + agent_names, seeds[0], out)
             for env_id in env_ids
@@ -298,7 +298,6 @@ def run_report(
 EXTRA_AGENT_COLORS = ("darkmagenta", "black", "saddlebrown", "navy", "goldenrod", "teal")
 
 
-@contextmanager
 def agent_colors(labels: list[str], algos: dict[str, str]):
     """Distinct colours for the agents' labels in :data:`baselines.reporting.POLICY_COLORS` while plotting.
 
@@ -307,23 +306,13 @@ def agent_colors(labels: list[str], algos: dict[str, str]):
     shares a colour with a controller or with another agent.
     """
     added: dict[str, str] = {}
-    extras = iter(EXTRA_AGENT_COLORS * (1 + len(labels) // len(EXTRA_AGENT_COLORS)))
-    taken: set[str] = set()
+    extras = itertools.cycle(EXTRA_AGENT_COLORS)
     for label in labels:
         if label in reporting.POLICY_COLORS:
             continue
         base = reporting.POLICY_COLORS.get(DISPLAY_NAMES.get(algos.get(label, ""), ""))
-        if base is not None and base not in taken:
-            added[label] = base
-        else:
-            added[label] = next(extras)
-        taken.add(added[label])
-    reporting.POLICY_COLORS.update(added)
-    try:
-        yield added
-    finally:
-        for label in added:
-            reporting.POLICY_COLORS.pop(label, None)
+        added[label] = base if base is not None and base not in added.values() else next(extras)
+    return reporting.temporary_colors(added)
 
 
 def render_report(out: Path, report: Path) -> None:

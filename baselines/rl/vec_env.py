@@ -489,12 +489,28 @@ class ReplayVecEnv(VecEnv):
         return [False] * len(self._get_indices(indices))
 
 
-def _rollout_rate(env_id: str, kind: str, n_envs: int, n_steps: int, seed: int, warmup_steps: int) -> float:
-    """Env steps/s of one timed ``collect_rollouts`` of PPO (project hyperparameters) on a fresh ``kind`` env."""
+def _ppo_collector(venv: VecEnv, hp: dict[str, Any], n_envs: int, n_steps: int, seed: int) -> tuple[Any, Any]:
+    """A PPO model with the hyperparameters ``hp`` on the seeded ``venv``, ready for ``collect_rollouts``.
+
+    ``n_steps`` per env, one batch and one epoch; returns ``(model, callback)`` (training started, no update).
+    """
     from stable_baselines3 import PPO
 
+    from baselines.rl.hyperparams import META_KEYS
+
+    kwargs = {k: v for k, v in hp.items() if k not in META_KEYS}
+    kwargs.update(n_steps=n_steps, batch_size=n_envs * n_steps, n_epochs=1)
+    venv.seed(seed)
+    model = PPO(env=venv, seed=seed, device="cpu", **kwargs)
+    _, callback = model._setup_learn(10 * n_envs * n_steps, None)
+    callback.on_training_start(locals(), globals())
+    return model, callback
+
+
+def _rollout_rate(env_id: str, kind: str, n_envs: int, n_steps: int, seed: int, warmup_steps: int) -> float:
+    """Env steps/s of one timed ``collect_rollouts`` of PPO (project hyperparameters) on a fresh ``kind`` env."""
     from baselines.rl.envs import make_vec_env, normalize_vec_env
-    from baselines.rl.hyperparams import META_KEYS, get_hyperparams
+    from baselines.rl.hyperparams import get_hyperparams
 
     hp = get_hyperparams("ppo", env_id)
     normalize, gamma = hp.get("normalize", False), hp.get("gamma", 0.99)
@@ -508,12 +524,7 @@ def _rollout_rate(env_id: str, kind: str, n_envs: int, n_steps: int, seed: int, 
             env_id, n_envs, env_kwargs=hp.get("env_kwargs"), vec_env=kind, normalize=normalize, gamma=gamma
         )
     try:
-        kwargs = {k: v for k, v in hp.items() if k not in META_KEYS}
-        kwargs.update(n_steps=n_steps, batch_size=n_envs * n_steps, n_epochs=1)
-        venv.seed(seed)
-        model = PPO(env=venv, seed=seed, device="cpu", **kwargs)
-        _, callback = model._setup_learn(10 * n_envs * n_steps, None)
-        callback.on_training_start(locals(), globals())
+        model, callback = _ppo_collector(venv, hp, n_envs, n_steps, seed)
         if warmup_steps:
             model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=warmup_steps)
         start = time.perf_counter()
@@ -609,10 +620,8 @@ def _timed_local_step(venv: ShapeServoSB3VecEnv) -> list[float]:
 
 
 def _anatomy_once(env_id: str, n_steps: int, seed: int, warmup_steps: int) -> dict[str, float]:
-    from stable_baselines3 import PPO
-
     from baselines.rl.envs import make_vec_env
-    from baselines.rl.hyperparams import META_KEYS, get_hyperparams
+    from baselines.rl.hyperparams import get_hyperparams
 
     hp = get_hyperparams("ppo", env_id)
     venv = make_vec_env(env_id, 2, env_kwargs=hp.get("env_kwargs"), vec_env="shapeservo",
@@ -627,12 +636,7 @@ def _anatomy_once(env_id: str, n_steps: int, seed: int, warmup_steps: int) -> di
 
     face.step_async = recorded
     try:
-        kwargs = {k: v for k, v in hp.items() if k not in META_KEYS}
-        kwargs.update(n_steps=n_steps, batch_size=2 * n_steps, n_epochs=1)
-        venv.seed(seed)
-        model = PPO(env=venv, seed=seed, device="cpu", **kwargs)
-        _, callback = model._setup_learn(10 * 2 * n_steps, None)
-        callback.on_training_start(locals(), globals())
+        model, callback = _ppo_collector(venv, hp, 2, n_steps, seed)
         model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=warmup_steps)
         times.clear()
         actions.clear()
