@@ -104,22 +104,25 @@ def rate_cell(hits: int, n: int) -> str:
     return "—" if n == 0 else f"{hits / n:.0%} ({hits}/{n})"
 
 
-def machine_description(*packages: str) -> str:
-    """One line: CPU model (from /proc/cpuinfo where available), core count, Python version, then the version of
-    each distribution in ``packages`` (e.g. ``machine_description("torch", "stable-baselines3")``).
-
-    The one description of the machine in every output of the project (benchmarks, evaluation, training, reports).
-    """
-    model = platform.processor() or platform.machine()
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo, else ``platform.processor()`` or the architecture."""
     try:
         with open("/proc/cpuinfo") as fh:
             for line in fh:
                 if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
+                    return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    parts = [model, f"{os.cpu_count()} cores", f"Python {platform.python_version()}"]
+    return platform.processor() or platform.machine()
+
+
+def machine_description(*packages: str) -> str:
+    """One line: CPU model (:func:`cpu_model`), core count, Python version, then the version of
+    each distribution in ``packages`` (e.g. ``machine_description("torch", "stable-baselines3")``).
+
+    The one description of the machine in every output of the project (benchmarks, evaluation, training, reports).
+    """
+    parts = [cpu_model(), f"{os.cpu_count()} cores", f"Python {platform.python_version()}"]
     for name in packages:
         try:
             parts.append(f"{name} {importlib.metadata.version(name)}")

@@ -56,7 +56,8 @@ while still moving creeps on, and the law resumes once it leaves the release ban
 decision reads the low-passed error because single frames spike: near a mirror-symmetric shape
 phi_7 -> 0 and the log-Hu s7 jumps from one frame to the next. The band acts in closed loop
 only: :meth:`observe` (an imposed motion) keeps estimating. Optional, off by default: a slew-rate
-limit ``|u_k - u_{k-1}| <= slew_rate * dt * limit`` per axis (``slew_rate`` in 1/s).
+limit ``|u_k - u_{k-1}| <= slew_rate * dt * limit`` per axis (``slew_rate`` in 1/s), and a stall rule that
+also holds once the low-passed error has made no progress for ``stall_hold`` seconds inside ``stall_band``.
 The measurements behind the band, the cutoff and the slew-rate default: ``docs/design_notes.md``.
 """
 
@@ -235,6 +236,12 @@ class ShapeServoController:
             the env's ``success_tolerance``); ``hold_band = release_band = 0`` disables the band.
         slew_rate: Largest change of each velocity component per second, in units of its limit (1/s, >= 0);
             default 0 (off).
+        stall_hold: Seconds (>= 0) without progress after which the policy also holds inside ``stall_band``;
+            default 0 (off). Progress: the low-passed ``||e1||`` falling below 98 % of its smallest value since
+            the law started or last resumed. An error stalled inside the tolerance but above ``hold_band`` then
+            stops the law instead of leaving it to act on its estimate there.
+        stall_band: The stall rule's band (>= 0, at most ``release_band``); default None: the midpoint of
+            ``hold_band`` and ``release_band`` (0.0225 by default), so a stalled hold keeps a hysteresis margin.
 
     Raises:
         TypeError: if an argument has the wrong type (a bool or a string for a number, a non-real array).
@@ -260,6 +267,8 @@ class ShapeServoController:
         hold_band: float = HOLD_FRACTION * DEFAULT_SUCCESS_TOLERANCE,
         release_band: float = RELEASE_FRACTION * DEFAULT_SUCCESS_TOLERANCE,
         slew_rate: float = 0.0,
+        stall_hold: float = 0.0,
+        stall_band: float | None = None,
         rotation_weight: float = ROTATION_WEIGHT,
         exploration_fit: str = "global",
         exploration_shrink: float = 0.0,
@@ -305,11 +314,20 @@ class ShapeServoController:
         self.hold_band = check_real(hold_band, "hold_band", low=0.0)
         self.release_band = check_real(release_band, "release_band", low=0.0)
         self.slew_rate = check_real(slew_rate, "slew_rate", low=0.0)
+        self.stall_hold = check_real(stall_hold, "stall_hold", low=0.0)
+        self.stall_band = (
+            0.5 * (self.hold_band + self.release_band)
+            if stall_band is None
+            else check_real(stall_band, "stall_band", low=0.0)
+        )
+        self._stall_steps = int(round(self.stall_hold / self.control_dt))
         self.rotation_weight = check_real(rotation_weight, "rotation_weight", low=0.0, low_open=True)
         # the metric of the pseudo-inverse: L_w = diag(limits) with the angular axes times rotation_weight
         self._pinv_scale = limits * np.where(np.arange(N_INPUTS) % 3 == 2, self.rotation_weight, 1.0)
         if self.release_band < self.hold_band:
             raise ValueError(f"release_band ({release_band!r}) must be >= hold_band ({hold_band!r})")
+        if self.stall_band > self.release_band:
+            raise ValueError(f"stall_band ({stall_band!r}) must be <= release_band ({release_band!r})")
         self._schedule = self._exploration_schedule()
         self.reset()
 
@@ -374,6 +392,8 @@ class ShapeServoController:
         self._controlling = False
         self._e1_f: np.ndarray | None = None  # low-passed e1 (the hold decision)
         self.holding = False
+        self._best_err = np.inf  # the stall rule: the smallest low-passed ||e1|| since the law (re)started
+        self._best_step = 0
         # signals of the current step (see module docstring)
         self.e1 = np.zeros(p)
         self.ds = np.zeros(p)
@@ -542,8 +562,17 @@ class ShapeServoController:
         err = float(np.linalg.norm(e1_f))
         if self.holding:
             self.holding = err <= self.release_band
+            if not self.holding:  # the law resumes: the stall rule measures progress from here
+                self._best_err, self._best_step = err, self.step_count
         else:
-            self.holding = err <= self.hold_band
+            if err < 0.98 * self._best_err:
+                self._best_err, self._best_step = err, self.step_count
+            stalled = (
+                self._stall_steps > 0
+                and err <= self.stall_band
+                and self.step_count - self._best_step >= self._stall_steps
+            )
+            self.holding = err <= self.hold_band or stalled
         return self.holding
 
     def _start_control(self, s: np.ndarray, r: np.ndarray) -> None:

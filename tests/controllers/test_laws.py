@@ -339,9 +339,10 @@ def test_damped_pinv_solve_truncation():
     b = np.random.default_rng(3).normal(size=10)
     # a cutoff below the smallest singular value changes nothing
     np.testing.assert_allclose(damped_pinv_solve(full, b, 0.05, 0.2), damped_pinv_solve(full, b, 0.05), atol=1e-12)
-    # a cutoff above it removes exactly the weak singular directions (0.12 and 0.1 < 0.5 * 0.3)
+    # a cutoff above it removes exactly the weak singular directions (0.12 and 0.1 < 0.45 * 0.3 < 0.15); not
+    # 0.5, whose cutoff 0.15 equals the fourth singular value and falls on either side of it by the CPU's rounding
     U, sv, Vt = np.linalg.svd(full, full_matrices=False)
-    x = damped_pinv_solve(full, b, 0.0, 0.5)
+    x = damped_pinv_solve(full, b, 0.0, 0.45)
     np.testing.assert_allclose(x, Vt[:4].T @ ((U[:, :4].T @ b) / sv[:4]), atol=1e-10)
     assert np.all(damped_pinv_solve(np.zeros((10, 6)), b, 0.05, 0.1) == 0.0)
     # through a controller: the RigidBox-like J with a noisy shape row keeps the command bounded
@@ -554,9 +555,35 @@ def test_hold_band_releases_on_disturbance():
     assert errors[-1] <= 0.015 and policy.holding
 
 
+def _stalled_rollout(name, **kwargs):
+    """A plant whose feature 0 no motion moves, 0.02 off its goal: the error stalls inside the tolerance."""
+    J = well_conditioned_jacobian(0)
+    J[0] = 0.0
+    s0 = np.random.default_rng(1).uniform(-0.3, 0.3, 10)
+    s_d = s0 + J @ np.array([0.04, -0.03, 0.2, -0.02, 0.05, -0.15])
+    s_d[0] = s0[0] + 0.02
+    policy = CONTROLLERS[name](**kwargs)
+    errors, actions, _ = rollout(policy, J, s0, s_d, steps=600, noise=NOISE_FLOOR / np.sqrt(10), seed=4)
+    return policy, errors, actions
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_stall_rule_holds_an_error_that_stopped_falling_inside_the_tolerance(name):
+    """``||e1||`` stuck at 0.02 (above the 0.018 band): the law keeps acting; with ``stall_hold`` it stops."""
+    _, errors, actions = _stalled_rollout(name)
+    assert np.all(errors[-200:] > 0.018) and np.all(errors[-200:] < TOL)
+    assert np.mean(np.all(actions[-200:] == 0.0, axis=1)) < 0.1  # never holds: the band is not reached
+    policy, errors, actions = _stalled_rollout(name, stall_hold=1.0)
+    assert policy.holding and policy.stall_band == pytest.approx(0.0225)
+    assert np.all(actions[-200:] == 0.0), f"{name}: still moving after the stall"
+    assert np.all(errors[-200:] < TOL)
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [
+        ({"stall_hold": -1.0}, "stall_hold"),
+        ({"stall_band": 0.03}, "stall_band"),
         ({"hold_band": -0.1}, "hold_band"),
         ({"hold_band": 0.02, "release_band": 0.01}, "release_band"),
         ({"slew_rate": -1.0}, "slew_rate"),
