@@ -47,6 +47,14 @@ def load_golden() -> dict[str, dict[str, str]]:
     return json.loads(GOLDEN_PATH.read_text())["machines"]
 
 
+def golden_verdict(env_id: str, digest: str, machines: dict[str, dict[str, str]], key: str) -> str:
+    """``"match"`` if ``digest`` is a recorded digest of ``env_id`` (on any machine), else ``"changed"`` if
+    machine ``key`` is recorded (its numerics moved), else ``"unrecorded"`` (a CPU whose numerics are unknown)."""
+    if any(recorded.get(env_id) == digest for recorded in machines.values()):
+        return "match"
+    return "changed" if key in machines else "unrecorded"
+
+
 def rollout_digest(env_id: str, seed: int = 123, steps: int = 100) -> str:
     """Hash of everything an episode produces, bit for bit."""
     h = hashlib.sha256()
