@@ -88,6 +88,8 @@ DEFAULT_SUCCESS_TOLERANCE = 0.03
 #: ``hold_band`` and ``release_band`` as fractions of the success tolerance (see ``from_env``).
 HOLD_FRACTION = 0.6
 RELEASE_FRACTION = 0.9
+#: The stall rule's progress: the low-passed ``||e1||`` below this fraction of its smallest value so far.
+STALL_PROGRESS = 0.98
 
 _TINY = 1e-12
 #: Default weight of the angular axes in the pseudo-inverse's metric (see :class:`ShapeServoController`).
@@ -237,9 +239,9 @@ class ShapeServoController:
         slew_rate: Largest change of each velocity component per second, in units of its limit (1/s, >= 0);
             default 0 (off).
         stall_hold: Seconds (>= 0) without progress after which the policy also holds inside ``stall_band``;
-            default 0 (off). Progress: the low-passed ``||e1||`` falling below 98 % of its smallest value since
-            the law started or last resumed. An error stalled inside the tolerance but above ``hold_band`` then
-            stops the law instead of leaving it to act on its estimate there.
+            default 0 (off). Progress: the low-passed ``||e1||`` falling below 98 % (``STALL_PROGRESS``) of its
+            smallest value since the law started or last resumed. An error stalled inside the tolerance but above
+            ``hold_band`` then stops the law instead of leaving it to act on its estimate there.
         stall_band: The stall rule's band (>= 0, at most ``release_band``); default None: the midpoint of
             ``hold_band`` and ``release_band`` (0.0225 by default), so a stalled hold keeps a hysteresis margin.
 
@@ -565,7 +567,7 @@ class ShapeServoController:
             if not self.holding:  # the law resumes: the stall rule measures progress from here
                 self._best_err, self._best_step = err, self.step_count
         else:
-            if err < 0.98 * self._best_err:
+            if err < STALL_PROGRESS * self._best_err:
                 self._best_err, self._best_step = err, self.step_count
             stalled = (
                 self._stall_steps > 0
