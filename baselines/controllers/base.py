@@ -56,9 +56,11 @@ while still moving creeps on, and the law resumes once it leaves the release ban
 decision reads the low-passed error because single frames spike: near a mirror-symmetric shape
 phi_7 -> 0 and the log-Hu s7 jumps from one frame to the next. The band acts in closed loop
 only: :meth:`observe` (an imposed motion) keeps estimating. Optional, off by default: a slew-rate
-limit ``|u_k - u_{k-1}| <= slew_rate * dt * limit`` per axis (``slew_rate`` in 1/s), and a stall rule that
-also holds once the low-passed error has made no progress for ``stall_hold`` seconds inside ``stall_band``.
-The measurements behind the band, the cutoff and the slew-rate default: ``docs/design_notes.md``.
+limit ``|u_k - u_{k-1}| <= slew_rate * dt * limit`` per axis (``slew_rate`` in 1/s). On by default: a stall rule
+that also holds once the low-passed error has made no progress for ``stall_hold`` seconds (default 1 s) inside
+``stall_band`` (default 0.0225, between the two bands), so that an error stalled inside the tolerance above
+``hold_band`` stops the law instead of leaving it to act on its estimate there; ``stall_hold=0`` turns it off.
+The measurements behind the band, the cutoff, the slew-rate and the stall-rule defaults: ``docs/design_notes.md``.
 """
 
 from __future__ import annotations
@@ -90,6 +92,8 @@ HOLD_FRACTION = 0.6
 RELEASE_FRACTION = 0.9
 #: The stall rule's progress: the low-passed ``||e1||`` below this fraction of its smallest value so far.
 STALL_PROGRESS = 0.98
+#: Default ``stall_hold`` (s): hold once the error inside ``stall_band`` has not progressed for this long.
+STALL_HOLD = 1.0
 
 _TINY = 1e-12
 #: Default weight of the angular axes in the pseudo-inverse's metric (see :class:`ShapeServoController`).
@@ -239,9 +243,10 @@ class ShapeServoController:
         slew_rate: Largest change of each velocity component per second, in units of its limit (1/s, >= 0);
             default 0 (off).
         stall_hold: Seconds (>= 0) without progress after which the policy also holds inside ``stall_band``;
-            default 0 (off). Progress: the low-passed ``||e1||`` falling below 98 % (``STALL_PROGRESS``) of its
-            smallest value since the law started or last resumed. An error stalled inside the tolerance but above
-            ``hold_band`` then stops the law instead of leaving it to act on its estimate there.
+            default 1 (``STALL_HOLD``; 0 turns the rule off). Progress: the low-passed ``||e1||`` falling below
+            98 % (``STALL_PROGRESS``) of its smallest value since the law started or last resumed. An error
+            stalled inside the tolerance but above ``hold_band`` then stops the law instead of leaving it to act
+            on its estimate there.
         stall_band: The stall rule's band (>= 0, at most ``release_band``); default None: the midpoint of
             ``hold_band`` and ``release_band`` (0.0225 by default), so a stalled hold keeps a hysteresis margin.
 
@@ -269,7 +274,7 @@ class ShapeServoController:
         hold_band: float = HOLD_FRACTION * DEFAULT_SUCCESS_TOLERANCE,
         release_band: float = RELEASE_FRACTION * DEFAULT_SUCCESS_TOLERANCE,
         slew_rate: float = 0.0,
-        stall_hold: float = 0.0,
+        stall_hold: float = STALL_HOLD,
         stall_band: float | None = None,
         rotation_weight: float = ROTATION_WEIGHT,
         exploration_fit: str = "global",

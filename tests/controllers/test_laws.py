@@ -569,12 +569,12 @@ def _stalled_rollout(name, **kwargs):
 
 @pytest.mark.parametrize("name", NAMES)
 def test_stall_rule_holds_an_error_that_stopped_falling_inside_the_tolerance(name):
-    """``||e1||`` stuck at 0.02 (above the 0.018 band): the law keeps acting; with ``stall_hold`` it stops."""
-    _, errors, actions = _stalled_rollout(name)
+    """``||e1||`` stuck at 0.02 (above the 0.018 band): without the rule the law acts on; with it (default) it stops."""
+    _, errors, actions = _stalled_rollout(name, stall_hold=0.0)
     assert np.all(errors[-200:] > 0.018) and np.all(errors[-200:] < TOL)
     assert np.mean(np.all(actions[-200:] == 0.0, axis=1)) < 0.1  # never holds: the band is not reached
-    policy, errors, actions = _stalled_rollout(name, stall_hold=1.0)
-    assert policy.holding and policy.stall_band == pytest.approx(0.0225)
+    policy, errors, actions = _stalled_rollout(name)
+    assert policy.stall_hold == 1.0 and policy.holding and policy.stall_band == pytest.approx(0.0225)
     assert np.all(actions[-200:] == 0.0), f"{name}: still moving after the stall"
     assert np.all(errors[-200:] < TOL)
 
