@@ -109,6 +109,9 @@ def check_choice(value: Any, name: str, choices: Iterable[str]) -> str:
     return value
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def real_array(
     value: Any, name: str, *, shape: tuple[int | None, ...] | None = None, finite: bool = True
 ) -> np.ndarray:
@@ -118,18 +121,23 @@ def real_array(
     values are rejected); ``ValueError`` if ``shape`` is given and does not match (``None`` in ``shape``
     matches any length on that axis) or, with ``finite``, if any value is NaN or infinite.
     """
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError) as exc:  # ragged nested sequences
-        raise TypeError(f"{name} must be an array of real numbers: {exc}") from None
-    if arr.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be real numbers (int or float), got dtype {arr.dtype}")
-    if shape is not None and (
+    if type(value) is np.ndarray:  # the common case, without asarray's call
+        arr = value
+    else:
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError) as exc:  # ragged nested sequences
+            raise TypeError(f"{name} must be an array of real numbers: {exc}") from None
+    dtype = arr.dtype
+    if dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be real numbers (int or float), got dtype {dtype}")
+    if shape is not None and arr.shape != shape and (
         arr.ndim != len(shape) or any(s is not None and a != s for a, s in zip(arr.shape, shape))
     ):
         want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
         raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
-    arr = arr.astype(np.float64, copy=False)
-    if finite and not np.all(np.isfinite(arr)):
+    if dtype != _FLOAT64:
+        arr = arr.astype(np.float64)
+    if finite and not np.isfinite(arr).all():
         raise ValueError(f"{name} must be finite, got non-finite values")
     return arr
