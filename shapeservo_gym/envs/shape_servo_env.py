@@ -21,6 +21,7 @@ from shapeservo_gym.actions import (
 from shapeservo_gym.config import CameraConfig, CameraNoiseConfig, GripperConfig, SceneConfig
 from shapeservo_gym.envs.observation import OBS_MODES, ContourObserver
 from shapeservo_gym.envs.task import ShapeServoTask
+from shapeservo_gym.envs.task_cache import DEFAULT_TASK_CACHE, TaskCache
 from shapeservo_gym.feature_sets import FeatureSet, MomentFeatures, make_feature_set
 from shapeservo_gym.metrics import contour_distance
 from shapeservo_gym.perturbations import PerturbationConfig, PerturbationState, perturbed_object
@@ -200,8 +201,12 @@ class ShapeServoEnv(gym.Env):
     the last two need ``obs_mode="features"``) and ``actuation`` (a command delay of control periods, gain error
     and velocity noise on the grippers); levels 1-3 by ``PerturbationConfig.level``. The reset ``info`` then has
     ``perturbation`` (the drawn values), each step's ``info`` ``perturbation`` with what changes
-    (``stiffness_scale``, ``occlusion_box``); details in :mod:`shapeservo_gym.perturbations`. Unknown keyword
-    arguments raise ``TypeError``.
+    (``stiffness_scale``, ``occlusion_box``); details in :mod:`shapeservo_gym.perturbations`. ``task_cache``
+    (int >= 0, default 64; 0: off): how many drawn tasks (start and goal) the env keeps, so that a ``reset``
+    that would draw one of them again (the same seed, options and configuration) restores it in a few
+    milliseconds instead of driving and settling copies of the scene; the episode is the same bit for bit
+    (:mod:`shapeservo_gym.envs.task_cache`; ``env.unwrapped.task_cache.hits`` counts the restores). Unknown
+    keyword arguments raise ``TypeError``.
 
     ## Version History
     * v1: starts and goals are recorded **at rest**: after each drive the scene is held still until every
@@ -223,6 +228,8 @@ class ShapeServoEnv(gym.Env):
       had observed (the start then read as the goal); the camera model now forgets it before the start.
       New option ``perturbations`` (:mod:`shapeservo_gym.perturbations`; off by default, the episodes
       unchanged bit for bit).
+      New option ``task_cache`` (on by default): a repeated reset of a task restores it (the episodes
+      unchanged bit for bit, only faster).
     * v0: initial release.
 
     Example:
@@ -268,6 +275,7 @@ class ShapeServoEnv(gym.Env):
         pixel_channels: int | None = None,
         pixel_antialias: bool | None = None,
         perturbations: PerturbationConfig | None = None,
+        task_cache: int = DEFAULT_TASK_CACHE,
     ) -> None:
         self.object_name = check_choice(object_name, "object_name", OBJECT_NAMES)
         if render_mode is not None:
@@ -288,6 +296,8 @@ class ShapeServoEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)
         self.observation_space = _observation_space(self.feature_set, self.obs_mode, self.pixel_renderer)
         self._object_overrides = dict(object_overrides or {})
+        #: the last ``task_cache`` drawn tasks, restored by a repeated reset (:mod:`~shapeservo_gym.envs.task_cache`)
+        self.task_cache = TaskCache(check_int(task_cache, "task_cache", low=0))
         self._set_up_episode_state()
 
     def _set_up_episode_state(self) -> None:
@@ -511,11 +521,9 @@ class ShapeServoEnv(gym.Env):
         self._velocity = np.zeros(ACTION_DIM)
         if self.perturbations is not None:
             self._draw_object(rng)  # before the start and the goal: both are sampled on the perturbed object
-        self.scene = scene = self._start_scene(rng, self._poses_option(options, "start_gripper_poses"))
-        observed = self.task.observe(scene)
-        if observed is None:
-            raise RuntimeError("the start configuration is not in view; reduce start_offset")
-        self.task.reset_goal(scene, rng, observed[1], self._poses_option(options, "goal_gripper_poses"))
+        self.scene = scene = self._draw_task(
+            rng, self._poses_option(options, "start_gripper_poses"), self._poses_option(options, "goal_gripper_poses")
+        )
         if self.perturbations is not None:
             self._draw_after_goal(rng, scene)
         self._goal_obs = self._clip_features(self.goal.features)
@@ -747,6 +755,28 @@ class ShapeServoEnv(gym.Env):
 
     def _check_poses(self, poses: Any, name: str) -> np.ndarray:
         return real_array(poses, name, shape=(2, 3))  # [x, y, theta] per gripper
+
+    def _draw_task(
+        self, rng: np.random.Generator, start_poses: np.ndarray | None, goal_poses: np.ndarray | None
+    ) -> Scene:
+        """The start scene and the goal (``self.task.goal``), drawn from ``rng`` or restored from the task cache."""
+        cache = self.task_cache
+        inputs = (
+            self._physics, self.camera_config, self.task.config,
+            self.start_offset, self.start_rotation, self.start_deformation,
+        )  # fmt: skip
+        key = cache.key(rng, inputs, (start_poses, goal_poses))
+        hit = cache.restore(key, rng, (*self._physics, self.camera_config))
+        if hit is not None:
+            scene, self.task.goal = hit
+            return scene
+        scene = self._start_scene(rng, start_poses)
+        observed = self.task.observe(scene)
+        if observed is None:
+            raise RuntimeError("the start configuration is not in view; reduce start_offset")
+        goal = self.task.reset_goal(scene, rng, observed[1], goal_poses)
+        cache.store(key, rng, scene, goal)
+        return scene
 
     def _start_scene(self, rng: np.random.Generator, start_poses: np.ndarray | None) -> Scene:
         """A fresh scene with the object near the view's centre, deformed by the task's start drive."""
