@@ -2,7 +2,9 @@
 
 Every figure is the median over ``repeats`` timed runs after a warm-up, with the spread given as the
 min-max range of the repeats. Actions come from a seeded generator; episodes that end are reset (the
-reset time is then excluded from the step rate).
+reset time is then excluded from the step rate). Our envs are made with :data:`FRESH_DRAWS` wherever a
+measurement resets to a seed it has used before: every reset there draws its task (no task cache), and
+:func:`restored_reset_time` measures the cached reset apart.
 """
 
 from __future__ import annotations
@@ -19,6 +21,9 @@ import numpy as np
 
 import shapeservo_gym
 from baselines.markdown import machine_description, md_table  # machine_description: also imported from here
+
+#: Env kwargs that turn the task cache off (:mod:`shapeservo_gym.envs.task_cache`): a reset then always draws.
+FRESH_DRAWS: dict[str, Any] = {"task_cache": 0}
 
 
 def _stats(values: list[float]) -> dict[str, Any]:
@@ -45,7 +50,7 @@ def step_rate(
     env_id: str, steps: int = 1000, repeats: int = 5, include_resets: bool = False, **env_kwargs: Any
 ) -> dict[str, float]:
     """Single-process env steps per second (resets excluded unless ``include_resets``)."""
-    env = gym.make(env_id, **env_kwargs)
+    env = gym.make(env_id, **{**FRESH_DRAWS, **env_kwargs})
     env.reset(seed=0)
     actions = benchmark_actions(steps)[:, 0]
     rates = []
@@ -70,8 +75,8 @@ def step_rate(
 
 
 def reset_time(env_id: str, resets: int = 10, repeats: int = 5) -> dict[str, float]:
-    """Mean time of ``reset(seed=...)`` (fresh scene + start + goal sampling), in ms."""
-    env = gym.make(env_id)
+    """Mean time of ``reset(seed=...)`` (fresh scene + start + goal sampling; no task cache), in ms."""
+    env = gym.make(env_id, **FRESH_DRAWS)
     env.reset(seed=0)
     times = []
     for rep in range(repeats):
@@ -79,6 +84,28 @@ def reset_time(env_id: str, resets: int = 10, repeats: int = 5) -> dict[str, flo
         for k in range(resets):
             env.reset(seed=1000 * rep + k)
         times.append((time.perf_counter() - t0) / resets * 1e3)
+    env.close()
+    return _stats(times)
+
+
+def restored_reset_time(env_id: str, resets: int = 10, repeats: int = 5) -> dict[str, float]:
+    """Mean time of a *repeated* ``reset(seed=...)``, restored by the env's task cache, in ms.
+
+    The seeds ``1000 .. 1000 + resets - 1`` are drawn once (untimed); each timed pass resets to them again, as
+    an evaluation of several policies on the same seeds does (the main job: one draw per task).
+    """
+    env = gym.make(env_id)
+    seeds = [1000 + k for k in range(resets)]
+    for seed in seeds:
+        env.reset(seed=seed)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for seed in seeds:
+            env.reset(seed=seed)
+        times.append((time.perf_counter() - t0) / resets * 1e3)
+    if env.unwrapped.task_cache.hits != repeats * resets:
+        raise RuntimeError("the task cache missed a repeated reset")
     env.close()
     return _stats(times)
 
@@ -99,7 +126,7 @@ def reset_anatomy(env_id: str, resets: int = 10) -> dict[str, float]:
     from shapeservo_gym.envs import task as task_module
     from shapeservo_gym.sim import scene as scene_module
 
-    env = gym.make(env_id)
+    env = gym.make(env_id, **FRESH_DRAWS)
     env.reset(seed=0)
     step, settle, drive, sample = (
         scene_module.Scene.step, tasks_module.settle, tasks_module.drive_to, task_module.sample_goal
@@ -573,6 +600,7 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False, peer: 
             "image_steps_per_s": _stats(pooled[env_id]["image"]),
             "geometric_steps_per_s": _stats(pooled[env_id]["geometric"]),
             "reset_ms": reset_time(env_id, resets=5 if quick else 10, repeats=repeats),
+            "restored_reset_ms": restored_reset_time(env_id, resets=5 if quick else 10, repeats=repeats),
         }
     out["rounds"] = rounds
     vec_id = env_ids[0]
@@ -951,11 +979,24 @@ def markdown(results: dict[str, Any]) -> str:
             "end; a value well below 2 means that other work on the host (other virtual machines) slowed the run.",
             "",
         ]
+    restored = all("restored_reset_ms" in r for r in results["envs"].values())
+    if restored:
+        lines += [
+            "*reset* draws a new task (seeded, no task cache); *repeated reset* resets to a seed drawn before, "
+            "which the env's task cache restores bit for bit (`restored_reset_time`; what each policy after the "
+            "first pays in the main job, which draws each task once). In steps: the reset over one step of the "
+            "*steps/s, image pipeline* column.",
+            "",
+        ]
     lines.append(md_table(
-        ["env id", "steps/s, image pipeline", "steps/s, geometric", "reset (ms)"],
+        ["env id", "steps/s, image pipeline", "steps/s, geometric", "reset (ms)"]
+        + (["repeated reset (ms)", "reset / repeated reset, in steps"] if restored else []),
         [
             [env_id, _spread(r["image_steps_per_s"], "{:.0f}"), _spread(r["geometric_steps_per_s"], "{:.0f}"),
              _spread(r["reset_ms"], "{:.1f}")]
+            + ([_spread(r["restored_reset_ms"], "{:.1f}"),
+                f"{r['reset_ms']['median'] * r['image_steps_per_s']['median'] / 1e3:.0f} / "
+                f"{r['restored_reset_ms']['median'] * r['image_steps_per_s']['median'] / 1e3:.1f}"] if restored else [])
             for env_id, r in results["envs"].items()
         ],
     ))  # fmt: skip

@@ -167,7 +167,7 @@ def peer_comparison(
     """
     rounds, steps = check_int(rounds, "rounds", low=1), check_int(steps, "steps", low=1)
     resets = check_int(resets, "resets", low=1)
-    envs = {env_id: gym.make(env_id) for env_id in env_ids}
+    envs = {env_id: gym.make(env_id, task_cache=0) for env_id in env_ids}  # every reset draws its task
     samples: dict[str, dict[str, list[tuple[float, float]]]] = {e: {"excl": [], "incl": [], "reset": []} for e in envs}
     with PeerProcess(peer, python=python) as proc:
         versions = proc.versions()

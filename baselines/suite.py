@@ -1,9 +1,10 @@
 """The project's main job: conditions x objects x policies x seeds, scored and written to a results folder.
 
-``run_evaluation`` runs every (condition, object, policy, seed) episode as one job of a process pool
-through :func:`baselines.evaluation.run_episode`, then writes ``metrics.csv`` (one row per episode, with
-its ``condition``, ``difficulty`` and ``features`` columns), one Markdown file of tables per object, the
-figures, ``run.json`` and optionally the ``results.md`` report (as ``docs/results.md``).
+``run_evaluation`` runs every (condition, object, seed) task as one job of a process pool: the task is drawn once
+and every policy's episode on it runs through :func:`baselines.evaluation.run_episode` on the same env, whose
+task cache restores the task for each (bit for bit the episode of a fresh env), then writes ``metrics.csv``
+(one row per episode, with its ``condition``, ``difficulty`` and ``features`` columns), one Markdown file of
+tables per object, the figures, ``run.json`` and optionally the ``results.md`` report (as ``docs/results.md``).
 
 The conditions (:data:`CONDITIONS`, selected on the command line by ``--difficulties`` and ``--features``):
 
@@ -34,7 +35,9 @@ Oracle-J 1.45 s with ``refresh=30`` (about 4 s with its default 10); Oracle-pose
 * the expensive jobs are queued first so that the pool's tail is short.
 
 That is about 1,080 CPU seconds, 9-9.5 minutes on the two cores with the figures; the host's speed varies by a
-factor of about 3 from hour to hour (README, Speed), so a busy host can exceed it.
+factor of about 3 from hour to hour (README, Speed), so a busy host can exceed it. Since the jobs became one
+per task, each task is drawn once instead of once per policy (a cable draw costs about 175 env steps, a
+restored one a few), which ``run.json`` records as ``tasks`` and ``task_draw_s``.
 """
 
 from __future__ import annotations
@@ -141,28 +144,41 @@ def make_policy(name: str, env: gym.Env) -> Any:
     return ORACLES[name].from_env(env, **ORACLE_KWARGS.get(name, {}))
 
 
-def _episode_job(job: tuple) -> dict[str, Any]:
-    cond, env_id, name, seed, oracle_every, keep_curves, max_steps = job
-    t0, c0 = time.perf_counter(), time.process_time()
+def _task_job(job: tuple) -> dict[str, Any]:
+    """One task (condition, object, seed): every policy's episode on one env, the task drawn once.
+
+    The first ``reset(seed=seed)`` draws the task; each policy's episode then resets to it again, which the
+    env's task cache restores bit for bit (:mod:`shapeservo_gym.envs.task_cache`), so every episode is the
+    one a fresh env would give. ``wall_s`` / ``cpu_s`` of a row are its episode's, the restored reset
+    included; the draw is the job's ``draw_s``.
+    """
+    cond, env_id, names, seed, oracle_every, keep_curves, max_steps = job
+    t0 = time.perf_counter()
     env = gym.make(env_id, **cond.env_kwargs())
+    out: dict[str, Any] = {"episodes": []}
     try:
-        policy = make_policy(name, env)
-        record = run_episode(env, policy, seed, policy_name=name, oracle_every=oracle_every, max_steps=max_steps)
+        env.reset(seed=seed)
+        out["draw_s"] = time.perf_counter() - t0
+        for name in names:
+            t0, c0 = time.perf_counter(), time.process_time()
+            policy = make_policy(name, env)
+            record = run_episode(env, policy, seed, policy_name=name, oracle_every=oracle_every, max_steps=max_steps)
+            row = record.summary()
+            row.update(
+                condition=cond.name,
+                difficulty=cond.difficulty,
+                features=cond.features,
+                object=object_name(env_id),
+                wall_s=time.perf_counter() - t0,
+                cpu_s=time.process_time() - c0,
+            )
+            out["episodes"].append({"row": row, "curves": record.curves() if keep_curves else None})
     finally:
         env.close()
-    row = record.summary()
-    row.update(
-        condition=cond.name,
-        difficulty=cond.difficulty,
-        features=cond.features,
-        object=object_name(env_id),
-        wall_s=time.perf_counter() - t0,
-        cpu_s=time.process_time() - c0,
-    )
-    return {"row": row, "curves": record.curves() if keep_curves else None}
+    return out
 
 
-#: Relative cost of a job per policy, to queue the expensive ones first (measured, see the module doc).
+#: Relative cost of an episode per policy, to queue the expensive tasks first (measured, see the module doc).
 _COST = {"Oracle-J": 4.0}
 
 
@@ -228,7 +244,7 @@ def run_evaluation(
     (smoke tests only: held, t_s and the IAE then mean little); ``oracle_seeds``: the oracles run on the
     first that many of the ``n_seeds`` reporting seeds. ``stats`` maps a condition name to :func:`reporting.aggregate`.
     ``workers``: processes (None or 0: one per core). ``backend``: ``"local"`` (a process pool) or ``"ray"`` (one
-    Ray task per episode; ``address``: a cluster, None: a local Ray with ``workers`` CPUs), same rows either way
+    Ray task per task; ``address``: a cluster, None: a local Ray with ``workers`` CPUs), same rows either way
     (:func:`baselines.jobs.map_jobs`).
 
     Raises:
@@ -263,7 +279,11 @@ def run_evaluation(
         (
             cond,
             env_id,
-            name,
+            tuple(
+                name
+                for name in controllers + (oracles if cond.oracles else [])
+                if name not in ORACLES or seed in oracle_seed_set
+            ),
             seed,
             oracle_every if cond.jacobian_error and seed in oracle_seed_set else 0,
             seed == seeds[0],
@@ -271,18 +291,17 @@ def run_evaluation(
         )
         for cond in conditions
         for env_id in objects
-        for name in controllers + (oracles if cond.oracles else [])
         for seed in seeds
-        if name not in ORACLES or seed in oracle_seed_set
     ]
-    jobs.sort(key=lambda j: -_COST.get(j[2], 1.0))  # stable: the expensive jobs first, then the given order
+    jobs.sort(key=lambda j: -sum(_COST.get(name, 1.0) for name in j[2]))  # stable: the expensive tasks first
     workers = workers or os.cpu_count() or 1
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    results = job_runner.map_jobs(
-        _episode_job, jobs, workers=workers, backend=backend, address=address, progress=progress, desc="episodes"
+    done = job_runner.map_jobs(
+        _task_job, jobs, workers=workers, backend=backend, address=address, progress=progress, desc="tasks"
     )
     wall = time.perf_counter() - t0
+    results = [episode for task in done for episode in task["episodes"]]
     rank = {x: i for i, x in enumerate([c.name for c in conditions] + objects + controllers + oracles)}
     results.sort(
         key=lambda r: (
@@ -301,6 +320,8 @@ def run_evaluation(
         "backend": backend,
         **run_stamp(n_seeds, seeds, TUNING_SEED_BASE),
         "episodes": len(rows),
+        "tasks": len(jobs),
+        "task_draw_s": float(sum(task["draw_s"] for task in done)),
         "conditions": [c.name for c in conditions],
         "oracle_every": oracle_every,
         "oracle_seeds": sorted(oracle_seed_set),

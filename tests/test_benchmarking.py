@@ -224,3 +224,26 @@ def test_the_ppo_anatomy_sentence_follows_the_measurement():
     assert "faster beside" in _ppo_anatomy_text({"env0_in_ppo_us": 300.0, "env0_in_loop_us": 400.0,
                                                  "loop_us_per_env_step": 350.0})
     assert _ppo_anatomy_text(None) == ""
+
+
+def test_the_repeated_reset_column_follows_the_measurement():
+    results = fake_results()
+    results["envs"][ENV_ID]["restored_reset_ms"] = stat(2.0)
+    text = markdown(results)
+    # reset / repeated reset in steps at 2000 steps/s: 30 ms -> 60 steps, 2 ms -> 4.0 steps
+    assert f"| {ENV_ID} | 2000 (1800-2200) | 2500 (2250-2750) | 30.0 (27.0-33.0) | 2.0 (1.8-2.2) | 60 / 4.0 |" in text
+    assert "repeated reset" not in markdown(fake_results())  # the column only with the measurement
+
+
+def test_restored_reset_time_resets_through_the_cache_and_fresh_draws_do_not():
+    import gymnasium as gym
+
+    from baselines.benchmarking import FRESH_DRAWS, restored_reset_time
+
+    stats = restored_reset_time("ShapeServo/RigidBox-v1", resets=2, repeats=1)
+    assert stats["n"] == 1 and stats["median"] > 0.0
+    env = gym.make("ShapeServo/RigidBox-v1", **FRESH_DRAWS)
+    env.reset(seed=1)
+    env.reset(seed=1)
+    assert env.unwrapped.task_cache.hits == 0
+    env.close()

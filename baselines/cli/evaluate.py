@@ -4,7 +4,7 @@
     shapeservo evaluate --objects ElasticCable RigidBox --controllers FTSMC --oracles --seeds 3
     shapeservo evaluate --difficulties default --features moments   # the default condition only
     shapeservo evaluate --out docs/results --report docs/results.md   # regenerates docs/results.md
-    shapeservo evaluate --backend ray --workers 8              # one Ray task per episode (the `ray` extra)
+    shapeservo evaluate --backend ray --workers 8              # one Ray task per task (the `ray` extra)
 
 (``python scripts/evaluate.py`` takes the same options.) Conditions (baselines.suite.CONDITIONS): default goals
 with the paper's features (controllers and oracles), hard goals with the paper's features (controllers and
@@ -65,7 +65,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     options.add_out(parser, "results", "folder of metrics.csv, the tables and the figures")
     options.add_report(parser, None, "also write a Markdown report here")
     options.add_no_progress(parser)
-    options.add_backend(parser, "episodes", ray_unit="one Ray task per episode")
+    options.add_backend(parser, "tasks", ray_unit="one Ray task per task (condition, object, seed)")
 
 
 def run(args: argparse.Namespace, invocation: options.Invocation, parser: argparse.ArgumentParser) -> None:
