@@ -6,7 +6,8 @@ For every object, reporting seed (:func:`baselines.evaluation.task_seeds`, 1000 
 family of :mod:`shapeservo_gym.perturbations` (``PerturbationConfig.level(family, level)``): ``unknown_object``,
 ``time_varying``, ``camera``, ``actuation``. The nominal episode is shared by the families (it is level 0 of each).
 Every episode runs the full horizon (:data:`baselines.evaluation.EVAL_ENV_KWARGS`, ``terminate_on_success=False``)
-through :func:`baselines.evaluation.run_episode`, one job of a process pool, and is summarised by
+through :func:`baselines.evaluation.run_episode` (one job of a process pool per task and level: every controller on
+one env, whose task cache restores the task for each after the first, bit for bit), and is summarised by
 :meth:`~baselines.evaluation.EpisodeRecord.summary`; the values each family drew at reset
 (``info["perturbation"]``) are kept in the row as ``p_<family>_<name>`` (an array as its largest absolute entry).
 
@@ -175,32 +176,39 @@ def _centroid(contour: np.ndarray) -> tuple[float, float]:
     return float(c[0]), float(c[1])
 
 
-def _episode_job(job: tuple) -> dict[str, Any]:
-    env_id, controller, family, level, seed, max_steps = job
-    t0, c0 = time.perf_counter(), time.process_time()
+def _task_job(job: tuple) -> list[dict[str, Any]]:
+    """One task (object, family, level, seed): every controller's episode on one env, the task drawn once.
+
+    The env's task cache restores the task (and the perturbation draws, which come from the same generator)
+    for each controller after the first, bit for bit; ``wall_s`` / ``cpu_s`` are each episode's.
+    """
+    env_id, controllers, family, level, seed, max_steps = job
     env = _ResetInfo(gym.make(env_id, **EVAL_ENV_KWARGS, perturbations=perturbation_config(family, level)))
+    rows = []
     try:
-        policy = CONTROLLERS[controller].from_env(env)
-        record = run_episode(env, policy, seed, policy_name=controller, max_steps=max_steps)
-        drawn = _drawn(env.reset_info)
+        for controller in controllers:
+            t0, c0 = time.perf_counter(), time.process_time()
+            policy = CONTROLLERS[controller].from_env(env)
+            record = run_episode(env, policy, seed, policy_name=controller, max_steps=max_steps)
+            row = record.summary()
+            su, sv = _centroid(record.contours[0])
+            gu, gv = _centroid(record.goal_contour)
+            row.update(
+                object=object_name(env_id),
+                controller=controller,
+                family=family,
+                level=level,
+                condition=f"{family}@{level}",
+                failed=bool(record.failure),
+                start_u=su, start_v=sv, goal_u=gu, goal_v=gv,
+                **_drawn(env.reset_info),
+                wall_s=time.perf_counter() - t0,
+                cpu_s=time.process_time() - c0,
+            )  # fmt: skip
+            rows.append(row)
     finally:
         env.close()
-    row = record.summary()
-    su, sv = _centroid(record.contours[0])
-    gu, gv = _centroid(record.goal_contour)
-    row.update(
-        object=object_name(env_id),
-        controller=controller,
-        family=family,
-        level=level,
-        condition=f"{family}@{level}",
-        failed=bool(record.failure),
-        start_u=su, start_v=sv, goal_u=gu, goal_v=gv,
-        **drawn,
-        wall_s=time.perf_counter() - t0,
-        cpu_s=time.process_time() - c0,
-    )  # fmt: skip
-    return row
+    return rows
 
 
 def _check_names(names: Sequence[str] | None, default: Sequence[str], what: str, known: Iterable[str]) -> list[str]:
@@ -246,10 +254,10 @@ def _check_args(objects, controllers, families, levels, n_seeds, workers, max_st
 
 def _map(jobs: list, workers: int, progress: bool) -> list[dict[str, Any]]:
     if workers == 1:
-        return [_episode_job(j) for j in tqdm(jobs, desc="episodes", disable=not progress)]
+        return [row for j in tqdm(jobs, desc="tasks", disable=not progress) for row in _task_job(j)]
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        it = pool.map(_episode_job, jobs, chunksize=1)
-        return list(tqdm(it, total=len(jobs), desc="episodes", disable=not progress))
+        it = pool.map(_task_job, jobs, chunksize=1)
+        return [row for rows in tqdm(it, total=len(jobs), desc="tasks", disable=not progress) for row in rows]
 
 
 def run_study(
@@ -294,8 +302,8 @@ def run_study(
     out.mkdir(parents=True, exist_ok=True)
     conds = conditions(families, levels)
     jobs = [
-        (env_id, ctrl, fam, lev, seed, max_steps)
-        for env_id in objects for (fam, lev) in conds for ctrl in controllers for seed in seeds
+        (env_id, tuple(controllers), fam, lev, seed, max_steps)
+        for env_id in objects for (fam, lev) in conds for seed in seeds
     ]  # fmt: skip
     t0 = time.perf_counter()
     rows = _map(jobs, workers, progress)
@@ -888,7 +896,9 @@ def write_report(path: Path, out: Path, rows, cells, verdicts: list[Verdict], me
         "",
         "## Time",
         "",
-        f"{run_line(meta)}. Per episode (one worker; reset, episode and metrics), the condition being family@level:",
+        f"{run_line(meta)}. Each task (object, family@level, seed) was drawn once and every controller's reset "
+        "restored it from the env's task cache (bit for bit). Per episode (one worker; the reset, the episode and its "
+        "metrics), the condition being family@level:",
         "",
         suite.timing_table(meta),
         "",

@@ -829,7 +829,15 @@ def write_report(path: Path, out: Path, objects, controllers, oracles, condition
     parts += [
         "## Time",
         "",
-        f"{run_line(meta)}. Per episode (one worker; reset, episode and metrics):",
+        f"{run_line(meta)}. "
+        + (
+            f"Each of the {meta['tasks']} tasks (condition, object, seed) was drawn once, "
+            f"{meta['task_draw_s']:.0f} s of the workers' time in all; every policy's reset then restored it from "
+            "the env's task cache (`shapeservo_gym.envs.task_cache`, bit for bit the drawn task). "
+            if "tasks" in meta
+            else ""
+        )
+        + "Per episode (one worker; the reset, the episode and its metrics):",
         "",
         timing_table(meta),
         "",

@@ -10,7 +10,10 @@ The measurements quoted in the controllers' docstrings (hold band, FTSMC's phi1)
 
 (``python scripts/tune_controllers.py`` takes the same options.) Per object and controller: reached and held
 rates, the median share of saturated steps after the first reach, the median and 90th percentile of the final
-contour distance (px), and the seeds not held; prints a Markdown table.
+contour distance (px), and the seeds not held; prints a Markdown table. ``--csv FILE`` also writes every
+episode's metrics, so that two settings compare task by task: ``python -m baselines.held_changes A.csv B.csv``.
+One job per tuning task (object, seed): the task is drawn once and every policy runs on it (the env's task
+cache restores it for each, bit for bit).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -30,6 +34,7 @@ from baselines.controllers.oracles import ORACLES
 from baselines.evaluation import EVAL_ENV_KWARGS, run_episode, tuning_seeds
 from baselines.jobs import map_jobs
 from baselines.markdown import md_table
+from baselines.reporting import write_csv
 
 POLICIES = {**CONTROLLERS, **ORACLES}
 
@@ -50,20 +55,24 @@ def on_oracle_jacobian(policy: Any, env: gym.Env, refresh: int) -> Any:
     return policy
 
 
-def _job(job: tuple[str, str, int, dict, dict, bool, int]) -> tuple:
-    env_id, name, seed, kwargs, env_kwargs, oracle_j0, oracle_refresh = job
+def _job(job: tuple[str, tuple[str, ...], int, dict, dict, bool, int]) -> list[dict[str, Any]]:
+    """One tuning task: every policy's episode on one env (the task drawn once, then restored by its cache)."""
+    env_id, names, seed, kwargs, env_kwargs, oracle_j0, oracle_refresh = job
     env = gym.make(env_id, **EVAL_ENV_KWARGS, **env_kwargs)
-    if oracle_j0 or oracle_refresh:  # a diagnosis, not a controller: J(0) from the simulator, no exploration
-        env.reset(seed=seed)
-        kwargs = {**kwargs, "initial_jacobian": env.unwrapped.deformation_jacobian(method="quasi_static")}
-    policy = POLICIES[name].from_env(env, **kwargs)
-    if oracle_refresh:
-        policy = on_oracle_jacobian(policy, env, oracle_refresh)
-    record = run_episode(env, policy, seed, policy_name=name)
-    env.close()
-    row = record.summary()
-    share = row.get("saturation_share")
-    return env_id, name, seed, row["reached"], row["held"], share, row["final_contour_distance"]
+    rows = []
+    try:
+        for name in names:
+            options_ = kwargs
+            if oracle_j0 or oracle_refresh:  # a diagnosis, not a controller: J(0) from the simulator, no exploration
+                env.reset(seed=seed)
+                options_ = {**kwargs, "initial_jacobian": env.unwrapped.deformation_jacobian(method="quasi_static")}
+            policy = POLICIES[name].from_env(env, **options_)
+            if oracle_refresh:
+                policy = on_oracle_jacobian(policy, env, oracle_refresh)
+            rows.append(run_episode(env, policy, seed, policy_name=name).summary())
+    finally:
+        env.close()
+    return rows
 
 
 def _json_object(text: str) -> dict:
@@ -94,6 +103,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--oracle-refresh", type=options.non_negative_int, default=0, metavar="N",
                         help="diagnosis: run each controller's law on the quasi-static oracle Jacobian, refreshed "
                         "every N steps, instead of its estimate (0: off; default 0)")
+    parser.add_argument("--csv", type=Path, default=None, metavar="FILE",
+                        help="also write every episode's metrics (one row per object, policy and seed, with "
+                        "condition, difficulty and features columns), which `python -m baselines.held_changes "
+                        "BEFORE.csv AFTER.csv` compares task by task")
 
 
 def run(args: argparse.Namespace, invocation: options.Invocation, parser: argparse.ArgumentParser) -> None:
@@ -102,25 +115,34 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
         parser.error("--oracle-j0 and --oracle-refresh change the controllers' Jacobian; the oracles "
                      f"{sorted(set(args.controllers) & set(ORACLES))} have none: leave them out")
     env_kwargs = {"goal_difficulty": args.difficulty, "features": args.features}
+    names = tuple(args.controllers)
     jobs = [
-        (shapeservo_gym.resolve_env_id(obj), name, seed, args.kwargs, env_kwargs, args.oracle_j0, args.oracle_refresh)
+        (shapeservo_gym.resolve_env_id(obj), names, seed, args.kwargs, env_kwargs, args.oracle_j0, args.oracle_refresh)
         for obj in args.objects
-        for name in args.controllers
         for seed in tuning_seeds(args.seeds)
     ]
     t0 = time.perf_counter()
-    results = map_jobs(_job, jobs, workers=args.workers, progress=False)
-    print(f"{len(jobs)} episodes, options {args.kwargs}, {env_kwargs}, {time.perf_counter() - t0:.0f} s")
+    results = [row for rows in map_jobs(_job, jobs, workers=args.workers, progress=False) for row in rows]
+    print(f"{len(results)} episodes, options {args.kwargs}, {env_kwargs}, {time.perf_counter() - t0:.0f} s")
+    if args.csv is not None:
+        condition = f"{args.difficulty}/{args.features}"
+        for row in results:
+            row.update(condition=condition, difficulty=args.difficulty, features=args.features,
+                       object=shapeservo_gym.object_name(row["env_id"]))  # fmt: skip
+        write_csv(results, args.csv)
+        print(f"wrote {args.csv}")
     table = []
     for obj in args.objects:
         for name in args.controllers:
-            rows = [r for r in results if r[0] == shapeservo_gym.resolve_env_id(obj) and r[1] == name]
-            shares = [r[5] for r in rows if r[5] is not None]
-            cd = np.array([r[6] for r in rows])
+            env_id = shapeservo_gym.resolve_env_id(obj)
+            rows = [r for r in results if r["env_id"] == env_id and r["policy"] == name]
+            shares = [r["saturation_share"] for r in rows if r.get("saturation_share") is not None]
+            cd = np.array([r["final_contour_distance"] for r in rows])
             table.append([
-                obj, name, f"{np.mean([r[3] for r in rows]):.0%}", f"{np.mean([r[4] for r in rows]):.0%}",
+                obj, name, f"{np.mean([r['reached'] for r in rows]):.0%}",
+                f"{np.mean([r['held'] for r in rows]):.0%}",
                 f"{np.median(shares) if shares else float('nan'):.0%}",
-                f"{np.median(cd):.1f}, {np.percentile(cd, 90):.1f}", f"{[r[2] for r in rows if not r[4]]}",
+                f"{np.median(cd):.1f}, {np.percentile(cd, 90):.1f}", f"{[r['seed'] for r in rows if not r['held']]}",
             ])  # fmt: skip
     header = ["object", "policy", "reached", "held", "saturated after reach (median)", "contour px (median, p90)",
               "not held"]  # fmt: skip

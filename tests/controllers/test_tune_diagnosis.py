@@ -26,10 +26,34 @@ def test_on_oracle_jacobian_runs_the_law_on_the_simulators_jacobian(name):
 
 
 def test_tune_job_with_oracle_refresh_is_a_full_episode():
-    row = _job(("ShapeServo/RigidBox-v1", "LSMC", 2000, {}, {"goal_difficulty": "default"}, False, 150))
-    env_id, name, seed, reached, held, share, distance = row
-    assert (env_id, name, seed) == ("ShapeServo/RigidBox-v1", "LSMC", 2000)
-    assert isinstance(held, bool) and np.isfinite(distance)
+    (row,) = _job(("ShapeServo/RigidBox-v1", ("LSMC",), 2000, {}, {"goal_difficulty": "default"}, False, 150))
+    assert (row["env_id"], row["policy"], row["seed"]) == ("ShapeServo/RigidBox-v1", "LSMC", 2000)
+    assert row["steps"] == 450 and isinstance(row["held"], bool) and np.isfinite(row["final_contour_distance"])
+
+
+def test_a_tune_task_runs_each_policy_as_on_its_own_env():
+    """One job per task: the second policy's episode is the one it gets alone (the task restored by the cache)."""
+    job = ("ShapeServo/RigidBox-v1", ("RLS", "FTSMC"), 2001, {}, {"goal_difficulty": "default"}, True, 0)
+    rows = _job(job)
+    (alone,) = _job((job[0], ("FTSMC",), *job[2:]))
+    assert [r["policy"] for r in rows] == ["RLS", "FTSMC"]
+    assert rows[1].keys() == alone.keys()
+    for key, value in rows[1].items():
+        assert value == alone[key] or (value != value and alone[key] != alone[key]), key  # NaN: both
+
+
+def test_tune_writes_the_episodes_as_a_csv_that_held_changes_reads(tmp_path, capsys):
+    from baselines.held_changes import _read, held_changes
+
+    path = tmp_path / "tune.csv"
+    main(["tune", "--controllers", "RLS", "--objects", "RigidBox", "--seeds", "2", "--workers", "1",
+          "--csv", str(path)])  # fmt: skip
+    assert f"wrote {path}" in capsys.readouterr().out
+    rows = _read(path)
+    assert [(r["policy"], r["seed"], r["condition"]) for r in rows] == [("RLS", "2000", "default/moments"),
+                                                                        ("RLS", "2001", "default/moments")]
+    (same,) = held_changes(rows, rows)
+    assert (same["n"], same["fixed"], same["broken"]) == (2, 0, 0)
 
 
 def test_tune_rejects_the_oracle_diagnoses_for_oracles(capsys):
