@@ -3,6 +3,8 @@
 import gymnasium as gym
 import numpy as np
 
+from tests.envs.checkers import assert_same
+
 
 def _rollout(env_id, seed, steps=200):
     env = gym.make(env_id)
@@ -28,21 +30,6 @@ def _assert_info_equal(a, b):
             assert a[key] == b[key], key
 
 
-def _assert_state_equal(a, b):
-    if isinstance(a, dict):
-        assert a.keys() == b.keys()
-        for key in a:
-            _assert_state_equal(a[key], b[key])
-    elif isinstance(a, (tuple, list)):
-        assert len(a) == len(b)
-        for x, y in zip(a, b):
-            _assert_state_equal(x, y)
-    elif isinstance(a, np.ndarray):
-        np.testing.assert_array_equal(a, b)
-    else:
-        assert a == b
-
-
 def test_same_seed_bitwise_equal(env_id):
     run_a, state_a = _rollout(env_id, seed=7)
     run_b, state_b = _rollout(env_id, seed=7)
@@ -52,7 +39,7 @@ def test_same_seed_bitwise_equal(env_id):
             np.testing.assert_array_equal(oa[key], ob[key])
         assert ra == rb
         _assert_info_equal(ia, ib)
-    _assert_state_equal(state_a, state_b)
+    assert_same(state_a, state_b)
 
 
 def test_different_seeds_differ(env_id):

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from shapeservo_gym.perturbations import PerturbationConfig
+from tests.envs.checkers import assert_same
 
 
 def _episode(env, seed, steps=40, options=None):
@@ -21,22 +22,6 @@ def _episode(env, seed, steps=40, options=None):
     return out
 
 
-def _assert_same(a, b):
-    if isinstance(a, dict):
-        assert a.keys() == b.keys()
-        for key in a:
-            _assert_same(a[key], b[key])
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b)
-        for x, y in zip(a, b):
-            _assert_same(x, y)
-    elif isinstance(a, np.ndarray):
-        assert a.dtype == b.dtype
-        np.testing.assert_array_equal(a, b)
-    else:
-        assert a == b or (a != a and b != b)  # NaN == NaN here
-
-
 @pytest.mark.parametrize("env_id", ["ShapeServo/ElasticCable-v1", "ShapeServo/ArticulatedWallet-v1"])
 def test_a_restored_task_replays_the_drawn_one_bit_for_bit(env_id):
     env = gym.make(env_id)
@@ -48,7 +33,7 @@ def test_a_restored_task_replays_the_drawn_one_bit_for_bit(env_id):
         hits = cache.hits
         restored = _episode(env, 7)
         assert cache.hits == hits + 2  # the seeded reset and the unseeded one after it
-        _assert_same(restored, _episode(reference, 7))
+        assert_same(restored, _episode(reference, 7))
         assert reference.unwrapped.task_cache.hits == 0
     finally:
         env.close()
@@ -66,7 +51,7 @@ def test_reset_options_and_configuration_are_part_of_the_key():
         # the same seed with a goal option is another task: a miss, and the same as without the cache
         a = _episode(env, 3, steps=5, options={"goal_gripper_poses": poses})
         assert cache.hits == hits
-        _assert_same(a, _episode(reference, 3, steps=5, options={"goal_gripper_poses": poses}))
+        assert_same(a, _episode(reference, 3, steps=5, options={"goal_gripper_poses": poses}))
         env.unwrapped.start_offset = 0.0  # a public attribute the draw reads
         env.reset(seed=3)
         assert cache.hits == hits
@@ -84,7 +69,7 @@ def test_unknown_object_perturbation_is_restored_exactly():
         hits = env.unwrapped.task_cache.hits
         restored = _episode(env, 11)
         assert env.unwrapped.task_cache.hits > hits
-        _assert_same(restored, _episode(reference, 11))
+        assert_same(restored, _episode(reference, 11))
     finally:
         env.close()
         reference.close()
