@@ -24,6 +24,7 @@ from typing import Any
 import gymnasium as gym
 
 import shapeservo_gym  # noqa: F401  (registers the ids)
+from baselines.benchmarking import FRESH_DRAWS
 from baselines.markdown import md_table
 from baselines.peer_worker import measure_rate, measure_reset
 from shapeservo_gym.validation import check_bool, check_choice, check_int
@@ -167,7 +168,7 @@ def peer_comparison(
     """
     rounds, steps = check_int(rounds, "rounds", low=1), check_int(steps, "steps", low=1)
     resets = check_int(resets, "resets", low=1)
-    envs = {env_id: gym.make(env_id, task_cache=0) for env_id in env_ids}  # every reset draws its task
+    envs = {env_id: gym.make(env_id, **FRESH_DRAWS) for env_id in env_ids}  # every reset draws its task
     samples: dict[str, dict[str, list[tuple[float, float]]]] = {e: {"excl": [], "incl": [], "reset": []} for e in envs}
     with PeerProcess(peer, python=python) as proc:
         versions = proc.versions()

@@ -62,11 +62,12 @@ def _job(job: tuple[str, tuple[str, ...], int, dict, dict, bool, int]) -> list[d
     rows = []
     try:
         for name in names:
-            options_ = kwargs
+            policy_kwargs = kwargs
             if oracle_j0 or oracle_refresh:  # a diagnosis, not a controller: J(0) from the simulator, no exploration
                 env.reset(seed=seed)
-                options_ = {**kwargs, "initial_jacobian": env.unwrapped.deformation_jacobian(method="quasi_static")}
-            policy = POLICIES[name].from_env(env, **options_)
+                j0 = env.unwrapped.deformation_jacobian(method="quasi_static")
+                policy_kwargs = {**kwargs, "initial_jacobian": j0}
+            policy = POLICIES[name].from_env(env, **policy_kwargs)
             if oracle_refresh:
                 policy = on_oracle_jacobian(policy, env, oracle_refresh)
             rows.append(run_episode(env, policy, seed, policy_name=name).summary())

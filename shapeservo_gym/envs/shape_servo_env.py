@@ -766,7 +766,7 @@ class ShapeServoEnv(gym.Env):
             self.start_offset, self.start_rotation, self.start_deformation,
         )  # fmt: skip
         key = cache.key(rng, inputs, (start_poses, goal_poses))
-        hit = cache.restore(key, rng, (*self._physics, self.camera_config))
+        hit = cache.restore(key, rng)
         if hit is not None:
             scene, self.task.goal = hit
             return scene

@@ -13,12 +13,12 @@ several policies on the same seeds draws the same task again and again. :class:`
   ``start_offset``, ``start_rotation``, ``start_deformation``;
 - the ``start_gripper_poses`` / ``goal_gripper_poses`` reset options.
 
-An entry holds the start scene's snapshot (:meth:`~shapeservo_gym.sim.Scene.get_state`, which replays bit
-for bit), its construction pose, the goal, and the generator's state after the draw. A hit rebuilds the scene
-from the same preset, restores the snapshot and the generator, so the episode that follows, and every later
-draw from the generator, are the same bit for bit as without the cache (tested against an env with
-``task_cache=0``). The feature set and contour source are fixed per env and so are not part of the key; the
-draw observes noise-free (no camera noise, calibration or occlusion is applied during a draw).
+An entry holds the start scene as it pickles (:meth:`~shapeservo_gym.sim.Scene.__reduce__`: its constructor's
+arguments and :meth:`~shapeservo_gym.sim.Scene.get_state`, which replays bit for bit), the goal, and the
+generator's state after the draw. A hit rebuilds the scene from that and restores the generator, so the episode
+that follows, and every later draw from the generator, are the same bit for bit as without the cache (tested
+against an env with ``task_cache=0``). The feature set and contour source are fixed per env and so are not part
+of the key; the draw observes noise-free (no camera noise, calibration or occlusion is applied during a draw).
 """
 
 from __future__ import annotations
@@ -37,9 +37,10 @@ __all__ = ["DEFAULT_TASK_CACHE", "TaskCache"]
 DEFAULT_TASK_CACHE = 64
 
 
-def _goal_arrays(goal: Goal) -> tuple[np.ndarray, ...]:
-    parts = (goal.gripper_poses, goal.contour, goal.features)
-    return tuple(np.array(x, copy=True) for x in (*parts, *(() if goal.outline is None else (goal.outline,))))
+def _copy_goal(goal: Goal) -> Goal:
+    """A goal whose arrays are copies (the cache's entries never alias an episode's)."""
+    parts = (goal.gripper_poses, goal.contour, goal.features, goal.outline)
+    return Goal(*(None if x is None else np.array(x, copy=True) for x in parts))
 
 
 class TaskCache:
@@ -57,10 +58,6 @@ class TaskCache:
     def __len__(self) -> int:
         return len(self._entries)
 
-    def clear(self) -> None:
-        """Forget every task (the counters are kept)."""
-        self._entries.clear()
-
     def key(self, rng: np.random.Generator, inputs: tuple[Any, ...], options: tuple[Any, ...]) -> tuple | None:
         """The key of a draw from ``rng`` now: its state, ``repr(inputs)`` (configs) and the pose options."""
         if self.size <= 0:
@@ -68,14 +65,8 @@ class TaskCache:
         poses = tuple(None if p is None else np.asarray(p, dtype=np.float64).tobytes() for p in options)
         return (repr(rng.bit_generator.state), repr(inputs), poses)
 
-    def restore(
-        self, key: tuple | None, rng: np.random.Generator, scene_args: tuple[Any, ...]
-    ) -> tuple[Scene, Goal] | None:
-        """The cached ``(start scene, goal)`` of ``key`` with ``rng`` moved past the draw, or None (a miss).
-
-        ``scene_args`` are :class:`~shapeservo_gym.sim.Scene`'s ``(preset, scene_config, gripper_config,
-        camera_config)``; the scene is rebuilt from them at the cached pose and its snapshot restored.
-        """
+    def restore(self, key: tuple | None, rng: np.random.Generator) -> tuple[Scene, Goal] | None:
+        """The cached ``(start scene, goal)`` of ``key`` with ``rng`` moved past the draw, or None (a miss)."""
         if key is None:
             return None
         entry = self._entries.get(key)
@@ -84,17 +75,15 @@ class TaskCache:
             return None
         self._entries.move_to_end(key)
         self.hits += 1
-        pose, state, goal, rng_state = entry
-        scene = Scene(*scene_args, pose=pose)
-        scene.set_state(state)
+        (rebuild, args), goal, rng_state = entry
         rng.bit_generator.state = rng_state
-        return scene, Goal(*(np.array(x, copy=True) for x in goal))
+        return rebuild(*args), _copy_goal(goal)
 
     def store(self, key: tuple | None, rng: np.random.Generator, scene: Scene, goal: Goal) -> None:
         """Keep the draw of ``key``: the start ``scene`` (snapshot), ``goal`` and ``rng``'s state after it."""
         if key is None:
             return
-        self._entries[key] = (scene.pose, scene.get_state(), _goal_arrays(goal), rng.bit_generator.state)
+        self._entries[key] = (scene.__reduce__(), _copy_goal(goal), rng.bit_generator.state)
         self._entries.move_to_end(key)
         while len(self._entries) > self.size:
             self._entries.popitem(last=False)
