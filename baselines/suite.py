@@ -14,30 +14,32 @@ condition       goal difficulty  features                  policies
 ``default``     ``"default"``    ``"moments"`` (paper)     the four controllers, the two oracles;
                                                            the controllers' Jacobian error
 ``hard``        ``"hard"``       ``"moments"``             the four controllers, the two oracles
-``reflection``  ``"default"``    ``"moments_reflection"``  the four controllers (the mirror-end comparison)
+``reflection``  ``"default"``    ``"moments_reflection"``  the four controllers, the two oracles (mirror ends)
 ==============  ===============  ========================  ===============================================
 
 Seeds: the reporting seeds ``1000 ..`` (:func:`baselines.evaluation.task_seeds`), 30 per object by default;
 every default was chosen on the tuning seeds ``2000 ..`` only. All policies of a condition run on the same
 tasks, so the report compares them paired (:mod:`baselines.statistics`).
 
-Time budget: the default main job must stay under 10 minutes on the project's 2-core VM. Measured there on
-a quiet host (CPU seconds per episode, medians of a ``--seeds 2`` run, reset and metrics included): a
-controller 0.36-0.38 s; a controller whose Jacobian estimate is compared with the quasi-static oracle every
-90 steps 0.76-0.85 s (one oracle call, 12 scene copies settled 18 control steps each, about 85 ms);
-Oracle-J 1.45 s with ``refresh=30`` (about 4 s with its default 10); Oracle-pose 0.30-0.35 s. All of it on
-30 seeds would take about 11 minutes before the Jacobian error is even counted, so by default:
+Time budget: the default main job must stay under 10 minutes on the project's 2-core VM. Measured on the
+AVX-512 AMD EPYC VM (2026-12-24, CPU seconds per episode, medians, reset and metrics included): a controller
+0.12 s; a controller whose Jacobian estimate is compared with the quasi-static oracle every 150 steps 0.30 s
+(three oracle calls, each 12 scene copies settled 90 steps, about 60 ms); Oracle-J 1.04 s with ``refresh=30``
+(about 3x that with its default 10); Oracle-pose 0.11 s. By default:
 
-* the oracles run on the first :data:`DEFAULT_ORACLE_SEEDS` = 10 reporting seeds of each object (the
-  controllers' tasks: the comparisons stay paired), Oracle-J with ``refresh=30`` (:data:`ORACLE_KWARGS`);
-* the controllers' Jacobian error is measured on the ``default`` condition only, on those 10 seeds, every
+* the oracles run on all :data:`DEFAULT_ORACLE_SEEDS` = 30 reporting seeds of each object in every condition
+  (the controllers' tasks: the comparisons stay paired, and each target of issue #11 is set beside the same
+  criterion for Oracle-J on the same tasks), Oracle-J with ``refresh=30`` (:data:`ORACLE_KWARGS`);
+* the controllers' Jacobian error is measured on the ``default`` condition only, on those seeds, every
   :data:`DEFAULT_ORACLE_EVERY` = 150 steps (at 5, 10 and 15 s);
 * the expensive jobs are queued first so that the pool's tail is short.
 
-That is about 1,080 CPU seconds, 9-9.5 minutes on the two cores with the figures; the host's speed varies by a
-factor of about 3 from hour to hour (README, Speed), so a busy host can exceed it. Since the jobs became one
-per task, each task is drawn once instead of once per policy (a cable draw costs about 175 env steps, a
-restored one a few), which ``run.json`` records as ``tasks`` and ``task_draw_s``.
+That is about 1,030 CPU seconds (Oracle-J 55 % of it), 519 s of wall time on the two cores in that run, 529 s
+with the figures; the host's speed varies by a factor of about 3 from hour to hour (README, Speed), so a busy host
+can exceed 10 minutes (``--oracle-seeds 10``: about half the CPU time, by the figures above). Before 2026-12-24 the
+oracles ran on the first 10 seeds and the reflection-aware condition had none (228 s on the same VM). Since the
+jobs became one per task, each task is drawn once instead of once per policy (a cable draw costs about 175 env
+steps, a restored one a few), which ``run.json`` records as ``tasks`` and ``task_draw_s``.
 """
 
 from __future__ import annotations
@@ -69,8 +71,8 @@ DEFAULT_N_SEEDS = 30
 #: Steps between two comparisons of a controller's Jacobian estimate with the quasi-static oracle.
 DEFAULT_ORACLE_EVERY = 150
 #: The oracles run on the first this many reporting seeds of each object (the controllers' tasks, so
-#: they stay paired): the time budget (see the module doc).
-DEFAULT_ORACLE_SEEDS = 10
+#: they stay paired): all 30 by default, so that every target's limit is measured on its own tasks.
+DEFAULT_ORACLE_SEEDS = 30
 #: Options of the oracles in the suite. Oracle-J refreshes its quasi-static Jacobian every 30 steps
 #: (1 s) instead of its default 10: on the tuning seeds 2000-2002 of the six objects (default goals) both
 #: held 17 of 18 tasks with similar final contour distances, at 2.2-3.0x less CPU time.
@@ -101,7 +103,7 @@ CONDITIONS: tuple[Condition, ...] = (
         "reflection",
         "default",
         "moments_reflection",
-        False,
+        True,
         False,
         "default goals, reflection-aware features (signed phi_7)",
     ),
@@ -605,33 +607,76 @@ TARGETS = (
 )
 
 
-def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: list[str]) -> list[str]:
-    """Each target of :data:`TARGETS`: met or not, the worst (object, policy) cell and how many cells meet it."""
-    table = []
+def _target_cells(rows, names, cond, pols, col, stat) -> list[tuple[float, str, str]]:
+    """``(value, object, policy)`` of one target's statistic per (object, policy) with a finite value."""
+    cells = []
+    for name in names:
+        for p in pols:
+            g = [r[col] for r in rows if r["condition"] == cond and r["object"] == name and r["policy"] == p]
+            value = getattr(reporting.column_stats(g), stat)
+            if g and np.isfinite(value):
+                cells.append((value, name, p))
+    return cells
+
+
+def _target_verdict(cells: list[tuple[float, str, str]], bound: float, kind: str) -> tuple[list[bool], tuple]:
+    """Which cells meet ``value >= bound`` (``kind`` ">=") or ``value <= bound``, and the worst cell."""
+    ok = [(v >= bound) if kind == ">=" else (v <= bound) for v, _, _ in cells]
+    return ok, (min(cells) if kind == ">=" else max(cells))
+
+
+def targets_section(
+    rows: list[dict[str, Any]], names: list[str], controllers: list[str], oracle: str = "Oracle-J"
+) -> list[str]:
+    """Each target of :data:`TARGETS`: met or not, the worst (object, policy) cell and how many cells meet it.
+
+    Beside it, the same criterion for ``oracle`` on the same condition's tasks where it ran (per object): the
+    target's limit. Where the oracle also misses an object, the target lies beyond what a Jacobian servo with
+    these features reaches there; where it meets it and a controller does not, the gap is the controller's.
+    """
+    table, with_oracle = [], False
     for cond, pols, col, stat, bound, kind, text in TARGETS:
-        cells = []
-        for name in names:
-            for p in pols or controllers:
-                g = [r[col] for r in rows if r["condition"] == cond and r["object"] == name and r["policy"] == p]
-                value = getattr(reporting.column_stats(g), stat)
-                if g and np.isfinite(value):
-                    cells.append((value, name, p))
+        cells = _target_cells(rows, names, cond, pols or controllers, col, stat)
         if not cells:
             continue
-        ok = [(v >= bound) if kind == ">=" else (v <= bound) for v, _, _ in cells]
-        worst = min(cells) if kind == ">=" else max(cells)
         fmt = "{:.0%}" if col in ("held", "saturation_share") else "{:.1f} px"
-        table.append(
-            [text, "yes" if all(ok) else "**no**", f"{worst[2]} on {worst[1]}: {fmt.format(worst[0])}",
-             f"{sum(ok)} of {len(ok)}"]
-        )  # fmt: skip
+        ok, worst = _target_verdict(cells, bound, kind)
+        line = [text, "yes" if all(ok) else "**no**", f"{worst[2]} on {worst[1]}: {fmt.format(worst[0])}",
+                f"{sum(ok)} of {len(ok)}"]  # fmt: skip
+        ocells = _target_cells(rows, names, cond, (oracle,), col, stat)
+        if ocells:
+            with_oracle = True
+            ook, oworst = _target_verdict(ocells, bound, kind)
+            missed = [name for (_, name, _), good in zip(ocells, ook, strict=True) if not good]
+            line.append(
+                f"{sum(ook)} of {len(ook)} objects"
+                + (f"; misses {', '.join(missed)} (worst {fmt.format(oworst[0])})" if missed else "")
+            )
+        else:
+            line.append("—")
+        table.append(line)
+    head = ["target", "met", "worst cell", "cells meeting it"]
+    note = []
+    if with_oracle:
+        head.append(f"{oracle}{reporting.ORACLE_MARK} on the same tasks")
+        note = [
+            f"The last column applies the same criterion to {oracle}{reporting.ORACLE_MARK} on the same tasks (the "
+            "law on the simulator's quasi-static Jacobian, one cell per object). Where it misses an object too, no "
+            "better Jacobian estimate closes the gap there: it is the limit of the law and the features on those "
+            "tasks (Oracle-pose, which drives to the goal's gripper poses, shows what the task itself allows). Where "
+            "it meets a target that a controller misses, the gap is the controller's estimate.",
+            "",
+        ]
+    else:
+        table = [line[:-1] for line in table]
     return [
         "## Targets (issue #11)",
         "",
         "Measured on the reporting tasks above; a cell is one (object, policy).",
         "",
-        md_table(["target", "met", "worst cell", "cells meeting it"], table),
+        md_table(head, table),
         "",
+        *note,
     ]
 
 

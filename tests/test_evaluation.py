@@ -311,3 +311,26 @@ def test_targets_section_reports_worst_cell_and_misses():
     sat = lines["<= 5% saturated steps after the first reach (median over episodes), every controller and object"]
     assert "**no**" in sat and "FTSMC on B: 20%" in sat
     assert not any(k.startswith("reflection") for k in lines)  # no rows of that condition: no line
+
+
+def test_targets_section_applies_each_target_to_the_oracle_on_the_same_tasks():
+    from baselines.suite import targets_section
+
+    def row(obj, pol, held, sat=0.0):
+        return {"condition": "default", "object": obj, "policy": pol, "held": held, "saturation_share": sat,
+                "final_contour_distance": 1.0}  # fmt: skip
+
+    rows = [row(o, "FTSMC", h) for o in ("A", "B") for h in (True, False)]
+    rows += [row("A", "Oracle-J", True) for _ in range(4)] + [row("B", "Oracle-J", h, sat=0.3) for h in (True, False)]
+    text = "\n".join(targets_section(rows, ["A", "B"], ["FTSMC"]))
+    assert "Oracle-J† on the same tasks" in text
+    lines = {line.split(" | ")[0].lstrip("| "): line for line in text.splitlines() if line.startswith("| ")}
+    assert lines["FTSMC holds >= 95% of the tasks of every object"].rstrip(" |").endswith(
+        "1 of 2 objects; misses B (worst 50%)"
+    )
+    sat = lines["<= 5% saturated steps after the first reach (median over episodes), every controller and object"]
+    assert sat.rstrip(" |").endswith("1 of 2 objects; misses B (worst 30%)")
+    # without oracle rows the table keeps its four columns
+    plain = "\n".join(targets_section([r for r in rows if r["policy"] == "FTSMC"], ["A", "B"], ["FTSMC"]))
+    assert "on the same tasks" not in plain
+    assert all(line.count(" | ") == 3 for line in plain.splitlines() if line.startswith("| "))
