@@ -69,7 +69,7 @@ POLICY_COLORS = {
     "RLS": "tab:blue", "LKF": "tab:orange", "LSMC": "tab:green", "FTSMC": "tab:red",
     "PPO": "tab:purple", "SAC": "tab:brown", "TD3": "tab:pink", "SAC+HER": "tab:olive",
     "TQC+HER": "tab:cyan",
-    "Oracle-J": "0.25", "Oracle-pose": "0.6",
+    "Oracle-J": "0.25", "Oracle-pose": "0.6", "Oracle-FTSMC": "#8b1a1a",
 }
 
 

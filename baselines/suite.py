@@ -11,10 +11,10 @@ The conditions (:data:`CONDITIONS`, selected on the command line by ``--difficul
 ==============  ===============  ========================  ===============================================
 condition       goal difficulty  features                  policies
 ==============  ===============  ========================  ===============================================
-``default``     ``"default"``    ``"moments"`` (paper)     the four controllers, the two oracles;
-                                                           the controllers' Jacobian error
-``hard``        ``"hard"``       ``"moments"``             the four controllers, the two oracles
-``reflection``  ``"default"``    ``"moments_reflection"``  the four controllers, the two oracles (mirror ends)
+``default``     ``"default"``    ``"moments"`` (paper)     the four controllers, Oracle-J, Oracle-pose,
+                                                           Oracle-FTSMC; the controllers' Jacobian error
+``hard``        ``"hard"``       ``"moments"``             the four controllers, Oracle-pose, Oracle-FTSMC
+``reflection``  ``"default"``    ``"moments_reflection"``  the four controllers, Oracle-J, Oracle-pose
 ==============  ===============  ========================  ===============================================
 
 Seeds: the reporting seeds ``1000 ..`` (:func:`baselines.evaluation.task_seeds`), 30 per object by default;
@@ -22,24 +22,28 @@ every default was chosen on the tuning seeds ``2000 ..`` only. All policies of a
 tasks, so the report compares them paired (:mod:`baselines.statistics`).
 
 Time budget: the default main job must stay under 10 minutes on the project's 2-core VM. Measured on the
-AVX-512 AMD EPYC VM (2026-12-24, CPU seconds per episode, medians, reset and metrics included): a controller
-0.12 s; a controller whose Jacobian estimate is compared with the quasi-static oracle every 150 steps 0.30 s
-(three oracle calls, each 12 scene copies settled 90 steps, about 60 ms); Oracle-J 1.04 s with ``refresh=30``
-(about 3x that with its default 10); Oracle-pose 0.11 s. By default:
+AVX-512 AMD EPYC VM (2026-12-24, CPU seconds per episode, reset and metrics included): a controller 0.12 s; a
+controller whose Jacobian estimate is compared with the quasi-static oracle every 150 steps 0.30 s (three oracle
+calls, each 12 scene copies settled 90 steps, about 60 ms); Oracle-J 1.03 s with ``refresh=30`` (about 3x that
+with its default 10; it never holds, so it calls the oracle all episode); Oracle-FTSMC 0.40 s (it calls the oracle
+only while its law acts); Oracle-pose 0.11 s. By default:
 
-* the oracles run on all :data:`DEFAULT_ORACLE_SEEDS` = 30 reporting seeds of each object in every condition
-  (the controllers' tasks: the comparisons stay paired, and each target of issue #11 is set beside the same
-  criterion for Oracle-J on the same tasks), Oracle-J with ``refresh=30`` (:data:`ORACLE_KWARGS`);
-* the controllers' Jacobian error is measured on the ``default`` condition only, on those seeds, every
-  :data:`DEFAULT_ORACLE_EVERY` = 150 steps (at 5, 10 and 15 s);
+* the oracles run on all :data:`DEFAULT_ORACLE_SEEDS` = 30 reporting seeds of each object (the controllers'
+  tasks: the comparisons stay paired, and each target of issue #11 is set beside the same criterion for the
+  oracle that bounds it on the same tasks), each on the conditions of :data:`CONDITIONS` whose targets it
+  bounds: Oracle-J (``refresh=30``, :data:`ORACLE_KWARGS`) on the default goals and the reflection-aware
+  features, Oracle-FTSMC on the default and the hard goals, Oracle-pose on all three;
+* the controllers' Jacobian error is measured on the ``default`` condition only, on the first
+  :data:`DEFAULT_JACOBIAN_SEEDS` = 10 seeds, every :data:`DEFAULT_ORACLE_EVERY` = 150 steps (at 5, 10 and 15 s);
 * the expensive jobs are queued first so that the pool's tail is short.
 
-That is about 1,030 CPU seconds (Oracle-J 55 % of it), 519 s of wall time on the two cores in that run, 529 s
-with the figures; the host's speed varies by a factor of about 3 from hour to hour (README, Speed), so a busy host
-can exceed 10 minutes (``--oracle-seeds 10``: about half the CPU time, by the figures above). Before 2026-12-24 the
-oracles ran on the first 10 seeds and the reflection-aware condition had none (228 s on the same VM). Since the
-jobs became one per task, each task is drawn once instead of once per policy (a cable draw costs about 175 env
-steps, a restored one a few), which ``run.json`` records as ``tasks`` and ``task_draw_s``.
+That is about 880 CPU seconds (Oracle-J 43 % of it); the wall time of the committed run is in ``docs/results.md``
+(section Time). With Oracle-J on the hard goals as well it took 546 s of wall time on the two cores, 557 s with the
+figures, too near the budget; the host's speed varies by a factor of about 3 from hour to hour (README, Speed), so a
+busy host can exceed 10 minutes (``--oracle-seeds 10``: about half the CPU time). Before 2026-12-24 the oracles ran
+on the first 10 seeds, the reflection-aware condition had none and there was no Oracle-FTSMC (228 s on the same
+VM). Since the jobs became one per task, each task is drawn once instead of once per policy (a cable draw costs
+about 175 env steps, a restored one a few), which ``run.json`` records as ``tasks`` and ``task_draw_s``.
 """
 
 from __future__ import annotations
@@ -73,6 +77,8 @@ DEFAULT_ORACLE_EVERY = 150
 #: The oracles run on the first this many reporting seeds of each object (the controllers' tasks, so
 #: they stay paired): all 30 by default, so that every target's limit is measured on its own tasks.
 DEFAULT_ORACLE_SEEDS = 30
+#: The controllers' Jacobian error is measured on the first this many reporting seeds (the time budget).
+DEFAULT_JACOBIAN_SEEDS = 10
 #: Options of the oracles in the suite. Oracle-J refreshes its quasi-static Jacobian every 30 steps
 #: (1 s) instead of its default 10: on the tuning seeds 2000-2002 of the six objects (default goals) both
 #: held 17 of 18 tasks with similar final contour distances, at 2.2-3.0x less CPU time.
@@ -86,24 +92,44 @@ class Condition:
     name: str
     difficulty: str  #: the env's ``goal_difficulty``
     features: str  #: the env's ``features``
-    oracles: bool  #: the oracles run on it too
+    oracles: tuple[str, ...]  #: the oracles that run on it too (of those a run asks for)
     jacobian_error: bool  #: the controllers' Jacobian error is measured on it (costly: oracle calls)
     description: str
+
+    def oracle_list(self, oracles: list[str]) -> list[str]:
+        """Those of ``oracles`` that run on this condition, in ``oracles``' order."""
+        return [o for o in oracles if o in self.oracles]
 
     def env_kwargs(self) -> dict[str, Any]:
         """The env's keyword arguments: :data:`EVAL_ENV_KWARGS` plus difficulty and features."""
         return {**EVAL_ENV_KWARGS, "goal_difficulty": self.difficulty, "features": self.features}
 
 
-#: The main job's conditions, in report order.
+#: The main job's conditions, in report order. Oracle-J bounds the default goals' targets of every controller
+#: and the reflection-aware ones; Oracle-FTSMC (FTSMC's law on the true Jacobian) bounds FTSMC's held targets, on
+#: the default and the hard goals; Oracle-pose runs everywhere (the module doc has the time budget).
 CONDITIONS: tuple[Condition, ...] = (
-    Condition("default", "default", "moments", True, True, "default goals, the paper's features"),
-    Condition("hard", "hard", "moments", True, False, "hard goals (larger displacements), the paper's features"),
+    Condition(
+        "default",
+        "default",
+        "moments",
+        ("Oracle-J", "Oracle-pose", "Oracle-FTSMC"),
+        True,
+        "default goals, the paper's features",
+    ),
+    Condition(
+        "hard",
+        "hard",
+        "moments",
+        ("Oracle-pose", "Oracle-FTSMC"),
+        False,
+        "hard goals (larger displacements), the paper's features",
+    ),
     Condition(
         "reflection",
         "default",
         "moments_reflection",
-        True,
+        ("Oracle-J", "Oracle-pose"),
         False,
         "default goals, reflection-aware features (signed phi_7)",
     ),
@@ -181,7 +207,7 @@ def _task_job(job: tuple) -> dict[str, Any]:
 
 
 #: Relative cost of an episode per policy, to queue the expensive tasks first (measured, see the module doc).
-_COST = {"Oracle-J": 4.0}
+_COST = {"Oracle-J": 4.0, "Oracle-FTSMC": 3.0}
 
 
 def feature_motion(env_id: str = "ElasticCable", n_shapes: int = 100, seed: int = 0) -> np.ndarray:
@@ -234,6 +260,7 @@ def run_evaluation(
     features: list[str] | None = None,
     max_steps: int | None = None,
     oracle_seeds: int = DEFAULT_ORACLE_SEEDS,
+    jacobian_seeds: int = DEFAULT_JACOBIAN_SEEDS,
     command: str | None = None,
     backend: str = "local",
     address: str | None = None,
@@ -244,7 +271,8 @@ def run_evaluation(
     ``difficulties``, ``features``: select :data:`CONDITIONS`; ``oracle_every``: Jacobian-error cadence on
     the conditions that measure it, on the oracles' seeds (0: never); ``max_steps``: cut episodes short
     (smoke tests only: held, t_s and the IAE then mean little); ``oracle_seeds``: the oracles run on the
-    first that many of the ``n_seeds`` reporting seeds. ``stats`` maps a condition name to :func:`reporting.aggregate`.
+    first that many of the ``n_seeds`` reporting seeds; ``jacobian_seeds``: the Jacobian error is measured on the first
+    that many. ``stats`` maps a condition name to :func:`reporting.aggregate`.
     ``workers``: processes (None or 0: one per core). ``backend``: ``"local"`` (a process pool) or ``"ray"`` (one
     Ray task per task; ``address``: a cluster, None: a local Ray with ``workers`` CPUs), same rows either way
     (:func:`baselines.jobs.map_jobs`).
@@ -264,6 +292,7 @@ def run_evaluation(
     n_seeds = check_int(n_seeds, "n_seeds", low=1, high=TUNING_SEED_BASE - REPORTING_SEED_BASE)
     oracle_every = check_int(oracle_every, "oracle_every", low=0)
     oracle_seeds = check_int(oracle_seeds, "oracle_seeds", low=1)
+    jacobian_seeds = check_int(jacobian_seeds, "jacobian_seeds", low=1)
     if workers is not None:
         workers = check_int(workers, "workers", low=0)
     if max_steps is not None:
@@ -277,17 +306,18 @@ def run_evaluation(
     conditions = select_conditions(difficulties, features)
     seeds = task_seeds(n_seeds)
     oracle_seed_set = set(seeds[:oracle_seeds])
+    jacobian_seed_set = set(seeds[:jacobian_seeds])
     jobs = [
         (
             cond,
             env_id,
             tuple(
                 name
-                for name in controllers + (oracles if cond.oracles else [])
+                for name in controllers + cond.oracle_list(oracles)
                 if name not in ORACLES or seed in oracle_seed_set
             ),
             seed,
-            oracle_every if cond.jacobian_error and seed in oracle_seed_set else 0,
+            oracle_every if cond.jacobian_error and seed in jacobian_seed_set else 0,
             seed == seeds[0],
             max_steps,
         )
@@ -327,6 +357,7 @@ def run_evaluation(
         "conditions": [c.name for c in conditions],
         "oracle_every": oracle_every,
         "oracle_seeds": sorted(oracle_seed_set),
+        "jacobian_seeds": sorted(jacobian_seed_set),
         "oracle_kwargs": {o: ORACLE_KWARGS.get(o, {}) for o in oracles},
         "max_steps": max_steps,
         "command": command,
@@ -352,7 +383,7 @@ def _write_figures_and_tables(out, results, objects, controllers, oracles, condi
     for env_id, name in zip(objects, names):
         parts = []
         for cond in conditions:
-            policies = controllers + (oracles if cond.oracles else [])
+            policies = controllers + cond.oracle_list(oracles)
             tables[cond.name][env_id] = reporting.markdown_table(env_id, stats[cond.name], policies)
             parts += [f"### {env_id}: {cond.name} ({cond.description})", "", tables[cond.name][env_id], ""]
         (out / f"table_{name}.md").write_text("\n".join(parts))
@@ -360,7 +391,7 @@ def _write_figures_and_tables(out, results, objects, controllers, oracles, condi
         reporting.plot_error_curves(env_id, curves[first][name], out / f"errors_{name}.png")
         reporting.plot_contour_trajectories(env_id, curves[first][name], out / f"contours_{name}.png")
     for cond in conditions:
-        policies = controllers + (oracles if cond.oracles else [])
+        policies = controllers + cond.oracle_list(oracles)
         label = f"{cond.name}: {cond.description}"
         reporting.plot_held_and_distance(by_cond[cond.name], names, policies, out / f"held_{cond.name}.png", label)
         reporting.plot_final_contours(curves[cond.name], out / f"final_contours_{cond.name}.png", label, mirror=True)
@@ -572,10 +603,15 @@ def hold_band_sentence(rows: list[dict[str, Any]], controllers: list[str], oracl
     )
 
 
-#: Issue #11's targets on the reporting tasks: (condition, policies, column, statistic, bound, kind, text).
+#: Issue #11's targets on the reporting tasks: (condition, policies, column, statistic, bound, kind, text, limit).
+#: ``limit``: the oracles that bound the target, the first one that ran on the condition is reported beside it
+#: (FTSMC's targets: its own law on the true Jacobian; the others: Oracle-J).
+_FTSMC_LIMIT = ("Oracle-FTSMC", "Oracle-J")
 TARGETS = (
-    ("default", ("FTSMC",), "held", "mean", 0.95, ">=", "FTSMC holds >= 95% of the tasks of every object"),
-    ("default", None, "held", "mean", 0.85, ">=", "every controller holds >= 85% of the tasks of every object"),
+    ("default", ("FTSMC",), "held", "mean", 0.95, ">=", "FTSMC holds >= 95% of the tasks of every object",
+     _FTSMC_LIMIT),
+    ("default", None, "held", "mean", 0.85, ">=", "every controller holds >= 85% of the tasks of every object",
+     ("Oracle-J",)),
     (
         "default",
         None,
@@ -584,6 +620,7 @@ TARGETS = (
         0.05,
         "<=",
         "<= 5% saturated steps after the first reach (median over episodes), every controller and object",
+        ("Oracle-J",),
     ),
     (
         "reflection",
@@ -593,6 +630,7 @@ TARGETS = (
         3.0,
         "<=",
         "reflection-aware features: final contour distance median <= 3 px, every controller and object",
+        ("Oracle-J",),
     ),
     (
         "reflection",
@@ -602,9 +640,11 @@ TARGETS = (
         6.0,
         "<=",
         "reflection-aware features: final contour distance p90 <= 6 px, every controller and object",
+        ("Oracle-J",),
     ),
-    ("hard", ("FTSMC",), "held", "mean", 0.85, ">=", "hard goals: FTSMC holds >= 85% of the tasks of every object"),
-)
+    ("hard", ("FTSMC",), "held", "mean", 0.85, ">=", "hard goals: FTSMC holds >= 85% of the tasks of every object",
+     _FTSMC_LIMIT),
+)  # fmt: skip
 
 
 def _target_cells(rows, names, cond, pols, col, stat) -> list[tuple[float, str, str]]:
@@ -625,17 +665,15 @@ def _target_verdict(cells: list[tuple[float, str, str]], bound: float, kind: str
     return ok, (min(cells) if kind == ">=" else max(cells))
 
 
-def targets_section(
-    rows: list[dict[str, Any]], names: list[str], controllers: list[str], oracle: str = "Oracle-J"
-) -> list[str]:
+def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: list[str]) -> list[str]:
     """Each target of :data:`TARGETS`: met or not, the worst (object, policy) cell and how many cells meet it.
 
-    Beside it, the same criterion for ``oracle`` on the same condition's tasks where it ran (per object): the
-    target's limit. Where the oracle also misses an object, the target lies beyond what a Jacobian servo with
-    these features reaches there; where it meets it and a controller does not, the gap is the controller's.
+    Beside it, the same criterion for the target's limit oracle on the same condition's tasks where it ran (one
+    cell per object): where the oracle also misses an object, the target lies beyond what the law reaches there
+    on the true Jacobian; where it meets it and a controller does not, the gap is the controller's estimate.
     """
-    table, with_oracle = [], False
-    for cond, pols, col, stat, bound, kind, text in TARGETS:
+    table, used = [], []
+    for cond, pols, col, stat, bound, kind, text, limit in TARGETS:
         cells = _target_cells(rows, names, cond, pols or controllers, col, stat)
         if not cells:
             continue
@@ -643,28 +681,33 @@ def targets_section(
         ok, worst = _target_verdict(cells, bound, kind)
         line = [text, "yes" if all(ok) else "**no**", f"{worst[2]} on {worst[1]}: {fmt.format(worst[0])}",
                 f"{sum(ok)} of {len(ok)}"]  # fmt: skip
-        ocells = _target_cells(rows, names, cond, (oracle,), col, stat)
-        if ocells:
-            with_oracle = True
-            ook, oworst = _target_verdict(ocells, bound, kind)
-            missed = [name for (_, name, _), good in zip(ocells, ook, strict=True) if not good]
-            line.append(
-                f"{sum(ook)} of {len(ook)} objects"
-                + (f"; misses {', '.join(missed)} (worst {fmt.format(oworst[0])})" if missed else "")
-            )
+        for oracle in limit:
+            ocells = _target_cells(rows, names, cond, (oracle,), col, stat)
+            if ocells:
+                used.append(oracle)
+                ook, oworst = _target_verdict(ocells, bound, kind)
+                missed = [name for (_, name, _), good in zip(ocells, ook, strict=True) if not good]
+                line.append(
+                    f"{oracle}{reporting.ORACLE_MARK}: {sum(ook)} of {len(ook)} objects"
+                    + (f"; misses {', '.join(missed)} (worst {fmt.format(oworst[0])})" if missed else "")
+                )
+                break
         else:
             line.append("—")
         table.append(line)
     head = ["target", "met", "worst cell", "cells meeting it"]
     note = []
-    if with_oracle:
-        head.append(f"{oracle}{reporting.ORACLE_MARK} on the same tasks")
+    if used:
+        head.append("limit: an oracle on the same tasks")
+        mark = reporting.ORACLE_MARK
         note = [
-            f"The last column applies the same criterion to {oracle}{reporting.ORACLE_MARK} on the same tasks (the "
-            "law on the simulator's quasi-static Jacobian, one cell per object). Where it misses an object too, no "
-            "better Jacobian estimate closes the gap there: it is the limit of the law and the features on those "
-            "tasks (Oracle-pose, which drives to the goal's gripper poses, shows what the task itself allows). Where "
-            "it meets a target that a controller misses, the gap is the controller's estimate.",
+            "The last column applies the same criterion to an oracle on the same tasks, one cell per object: for "
+            f"FTSMC's targets Oracle-FTSMC{mark} (FTSMC's own law, hold band and output stage on the simulator's "
+            f"quasi-static Jacobian, refreshed every 30 steps of the law), for the others Oracle-J{mark} (the "
+            "visual-servoing law on it). Where the oracle misses an object too, a perfect Jacobian estimate would "
+            "not meet the target there with that law and these features: a limit, not a gap. Where it meets it and "
+            f"a controller does not, the gap is the controller's estimate. Oracle-pose{mark} (the goal's gripper "
+            "poses) shows what the task itself allows.",
             "",
         ]
     else:
@@ -765,9 +808,9 @@ def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta
     ]
     table = []
     for c in conditions:
-        pols = ", ".join(controllers + ([f"{o}{reporting.ORACLE_MARK}" for o in oracles] if c.oracles else []))
+        pols = ", ".join(controllers + [f"{o}{reporting.ORACLE_MARK}" for o in c.oracle_list(oracles)])
         jac = (
-            f"every {meta['oracle_every']} steps, seeds {seed_range(meta['oracle_seeds'])}"
+            f"every {meta['oracle_every']} steps, seeds {seed_range(meta.get('jacobian_seeds', meta['oracle_seeds']))}"
             if c.jacobian_error and meta["oracle_every"]
             else "—"
         )
@@ -815,7 +858,7 @@ def write_report(path: Path, out: Path, objects, controllers, oracles, condition
     parts += ["## Held rate", ""]
     for c in conditions:
         sel = [r for r in rows if r["condition"] == c.name]
-        pols = controllers + (oracles if c.oracles else [])
+        pols = controllers + c.oracle_list(oracles)
         parts += [
             f"### {c.name} ({c.description})",
             "",
@@ -841,10 +884,11 @@ def write_report(path: Path, out: Path, objects, controllers, oracles, condition
             "## Oracles",
             "",
             "Privileged upper bounds, not controllers (`baselines.controllers.oracles`): *Oracle-J* servos on the "
-            "simulator's true quasi-static Jacobian, *Oracle-pose* drives the grippers straight to the goal's "
-            "gripper poses. The gap of a controller to Oracle-J is what its estimator and law lose; the gap "
-            "of Oracle-J to Oracle-pose is the limit of the features (shapes they cannot tell apart, local minima of "
-            "||e1||). Best controller: highest held rate, ties by the lower median final contour distance. "
+            "simulator's true quasi-static Jacobian, *Oracle-FTSMC* runs FTSMC's own law, hold band and output "
+            "stage on it (no estimator), *Oracle-pose* drives the grippers straight to the goal's gripper poses. "
+            "The gap of a controller to Oracle-J (of FTSMC to Oracle-FTSMC) is what its estimator loses; the gap "
+            "of those to Oracle-pose is the limit of the law and the features (shapes they cannot tell apart, local "
+            "minima of ||e1||). Best controller: highest held rate, ties by the lower median final contour distance. "
             f"On the oracles' tasks only (seeds {seed_range(meta['oracle_seeds'])}).",
             "",
         ]

@@ -241,6 +241,34 @@ def test_run_evaluation_writes_the_folder(tmp_path):
         run_evaluation(out, oracles=["Oracle-X"], progress=False)
 
 
+def test_each_condition_runs_its_own_oracles_and_the_jacobian_error_on_its_seeds(tmp_path):
+    """Each oracle runs where it bounds a target: Oracle-FTSMC on the default and hard goals, not the reflection's."""
+    from baselines.suite import CONDITIONS
+
+    assert {c.name: set(c.oracles) for c in CONDITIONS} == {
+        "default": {"Oracle-J", "Oracle-pose", "Oracle-FTSMC"},  # every target of the default goals
+        "hard": {"Oracle-pose", "Oracle-FTSMC"},  # FTSMC's hard-goal target
+        "reflection": {"Oracle-J", "Oracle-pose"},  # every controller's contour-distance targets
+    }
+    assert CONDITIONS[0].oracle_list(["Oracle-FTSMC", "Oracle-J"]) == ["Oracle-FTSMC", "Oracle-J"]
+    result = run_evaluation(
+        tmp_path / "results", objects=["ShapeServo/RigidBox-v1"], controllers=["FTSMC"], n_seeds=2, workers=1,
+        oracle_every=5, progress=False, oracles=["Oracle-FTSMC"], features=["moments_reflection"], max_steps=12,
+        jacobian_seeds=1,
+    )  # fmt: skip
+    assert {r["policy"] for r in result["rows"]} == {"FTSMC"}  # no Oracle-FTSMC on the reflection condition
+    result = run_evaluation(
+        tmp_path / "results", objects=["ShapeServo/RigidBox-v1"], controllers=["FTSMC"], n_seeds=2, workers=1,
+        oracle_every=5, progress=False, oracles=["Oracle-FTSMC"], difficulties=["default"], features=["moments"],
+        max_steps=12, jacobian_seeds=1,
+    )  # fmt: skip
+    rows = {(r["policy"], r["seed"]): r for r in result["rows"]}
+    assert set(rows) == {("FTSMC", 1000), ("FTSMC", 1001), ("Oracle-FTSMC", 1000), ("Oracle-FTSMC", 1001)}
+    assert rows["Oracle-FTSMC", 1000]["oracle"] is True
+    measured = {seed: np.isfinite(rows["FTSMC", seed]["jacobian_error"]) for seed in (1000, 1001)}
+    assert measured == {1000: True, 1001: False}  # the Jacobian error on the first jacobian_seeds seeds only
+
+
 @pytest.mark.parametrize(
     ("kwargs", "error", "name"),
     [
@@ -250,6 +278,8 @@ def test_run_evaluation_writes_the_folder(tmp_path):
         ({"n_seeds": 1001}, ValueError, "n_seeds"),
         ({"oracle_seeds": True}, TypeError, "oracle_seeds"),
         ({"oracle_seeds": 0}, ValueError, "oracle_seeds"),
+        ({"jacobian_seeds": 0}, ValueError, "jacobian_seeds"),
+        ({"jacobian_seeds": 1.0}, TypeError, "jacobian_seeds"),
         ({"oracle_every": -1}, ValueError, "oracle_every"),
         ({"oracle_every": 1.5}, TypeError, "oracle_every"),
         ({"workers": -1}, ValueError, "workers"),
@@ -322,15 +352,34 @@ def test_targets_section_applies_each_target_to_the_oracle_on_the_same_tasks():
 
     rows = [row(o, "FTSMC", h) for o in ("A", "B") for h in (True, False)]
     rows += [row("A", "Oracle-J", True) for _ in range(4)] + [row("B", "Oracle-J", h, sat=0.3) for h in (True, False)]
-    text = "\n".join(targets_section(rows, ["A", "B"], ["FTSMC"]))
-    assert "Oracle-J† on the same tasks" in text
-    lines = {line.split(" | ")[0].lstrip("| "): line for line in text.splitlines() if line.startswith("| ")}
-    assert lines["FTSMC holds >= 95% of the tasks of every object"].rstrip(" |").endswith(
-        "1 of 2 objects; misses B (worst 50%)"
+
+    def lines_of(rows):
+        text = "\n".join(targets_section(rows, ["A", "B"], ["FTSMC"]))
+        return text, {line.split(" | ")[0].lstrip("| "): line.rstrip(" |") for line in text.splitlines()
+                      if line.startswith("| ")}  # fmt: skip
+
+    text, lines = lines_of(rows)
+    assert "limit: an oracle on the same tasks" in text
+    ftsmc = "FTSMC holds >= 95% of the tasks of every object"
+    assert lines[ftsmc].endswith("Oracle-J†: 1 of 2 objects; misses B (worst 50%)")  # no Oracle-FTSMC: Oracle-J
+    sat = "<= 5% saturated steps after the first reach (median over episodes), every controller and object"
+    assert lines[sat].endswith("Oracle-J†: 1 of 2 objects; misses B (worst 30%)")
+    # FTSMC's own law on the true Jacobian bounds FTSMC's targets when it ran; the others stay with Oracle-J
+    _, lines = lines_of(rows + [row(o, "Oracle-FTSMC", True) for o in ("A", "B")])
+    assert lines[ftsmc].endswith("Oracle-FTSMC†: 2 of 2 objects")
+    assert lines["every controller holds >= 85% of the tasks of every object"].endswith(
+        "Oracle-J†: 1 of 2 objects; misses B (worst 50%)"
     )
-    sat = lines["<= 5% saturated steps after the first reach (median over episodes), every controller and object"]
-    assert sat.rstrip(" |").endswith("1 of 2 objects; misses B (worst 30%)")
     # without oracle rows the table keeps its four columns
     plain = "\n".join(targets_section([r for r in rows if r["policy"] == "FTSMC"], ["A", "B"], ["FTSMC"]))
     assert "on the same tasks" not in plain
     assert all(line.count(" | ") == 3 for line in plain.splitlines() if line.startswith("| "))
+
+
+def test_every_controller_and_oracle_has_its_own_colour():
+    """A policy without an entry would take a different fallback colour in every group of a figure."""
+    from baselines import reporting
+
+    names = [*CONTROLLERS, *ORACLES]
+    assert all(n in reporting.POLICY_COLORS for n in names)
+    assert len({reporting.POLICY_COLORS[n] for n in names}) == len(names)

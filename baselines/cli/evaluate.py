@@ -22,6 +22,7 @@ from baselines.cli import options
 from baselines.controllers import CONTROLLERS
 from baselines.controllers.oracles import ORACLES
 from baselines.suite import (
+    DEFAULT_JACOBIAN_SEEDS,
     DEFAULT_N_SEEDS,
     DEFAULT_ORACLE_EVERY,
     DEFAULT_ORACLE_SEEDS,
@@ -51,6 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--oracle-seeds", type=options.positive_int, default=DEFAULT_ORACLE_SEEDS, metavar="N",
                         help="the oracles run on the first N of those seeds, the time budget "
                         f"(default {DEFAULT_ORACLE_SEEDS})")
+    parser.add_argument("--jacobian-seeds", type=options.positive_int, default=DEFAULT_JACOBIAN_SEEDS, metavar="N",
+                        help="the controllers' Jacobian error is measured on the first N of those seeds "
+                        f"(default {DEFAULT_JACOBIAN_SEEDS})")
     options.add_workers(parser, None)
     parser.add_argument(
         "--oracle-every",
@@ -87,6 +91,7 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
         features=args.features,
         max_steps=args.max_steps,
         oracle_seeds=args.oracle_seeds,
+        jacobian_seeds=args.jacobian_seeds,
         command=invocation.command(),
         backend=args.backend,
         address=args.address,

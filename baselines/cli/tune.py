@@ -30,29 +30,13 @@ import numpy as np
 import shapeservo_gym
 from baselines.cli import options
 from baselines.controllers import CONTROLLERS
-from baselines.controllers.oracles import ORACLES
+from baselines.controllers.oracles import ORACLES, law_on_oracle_jacobian
 from baselines.evaluation import EVAL_ENV_KWARGS, run_episode, tuning_seeds
 from baselines.jobs import map_jobs
 from baselines.markdown import md_table
 from baselines.reporting import write_csv
 
 POLICIES = {**CONTROLLERS, **ORACLES}
-
-
-def on_oracle_jacobian(policy: Any, env: gym.Env, refresh: int) -> Any:
-    """Diagnosis: ``policy``'s own law on the env's quasi-static Jacobian instead of its estimate.
-
-    Every ``refresh`` control steps ``J`` is set to ``env.unwrapped.deformation_jacobian(method="quasi_static")``
-    and the policy's estimator is not run; the law, hold band and output stage are the policy's. The gap between
-    this and the policy itself is what its estimator loses. Reads the simulator: an oracle, never a controller.
-    """
-
-    def update() -> None:
-        if policy.step_count % refresh == 0:
-            policy._set_jacobian(env.unwrapped.deformation_jacobian(method="quasi_static"))
-
-    policy._update_estimate = update
-    return policy
 
 
 def _job(job: tuple[str, tuple[str, ...], int, dict, dict, bool, int]) -> list[dict[str, Any]]:
@@ -62,14 +46,14 @@ def _job(job: tuple[str, tuple[str, ...], int, dict, dict, bool, int]) -> list[d
     rows = []
     try:
         for name in names:
-            policy_kwargs = kwargs
-            if oracle_j0 or oracle_refresh:  # a diagnosis, not a controller: J(0) from the simulator, no exploration
+            if oracle_refresh:  # a diagnosis, not a controller: the law on the simulator's J, no estimator
+                policy = law_on_oracle_jacobian(POLICIES[name]).from_env(env, refresh=oracle_refresh, **kwargs)
+            elif oracle_j0:  # a diagnosis: J(0) from the simulator, no exploration, then the estimator
                 env.reset(seed=seed)
                 j0 = env.unwrapped.deformation_jacobian(method="quasi_static")
-                policy_kwargs = {**kwargs, "initial_jacobian": j0}
-            policy = POLICIES[name].from_env(env, **policy_kwargs)
-            if oracle_refresh:
-                policy = on_oracle_jacobian(policy, env, oracle_refresh)
+                policy = POLICIES[name].from_env(env, **{**kwargs, "initial_jacobian": j0})
+            else:
+                policy = POLICIES[name].from_env(env, **kwargs)
             rows.append(run_episode(env, policy, seed, policy_name=name).summary())
     finally:
         env.close()

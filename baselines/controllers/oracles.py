@@ -8,6 +8,10 @@ in every table and excluded from rankings. They tell a controller's gap from the
   (:meth:`~shapeservo_gym.envs.ShapeServoEnv.deformation_jacobian`, quasi-static), refreshed every
   ``refresh`` steps. No exploration. The best a Jacobian-based law can do with these features: a gap
   between a controller and Oracle-J comes from its estimator or its law.
+- :class:`OracleFTSMC` (``"Oracle-FTSMC"``): FTSMC's own law, hold band and output stage on that true
+  Jacobian (:func:`law_on_oracle_jacobian`): ``J(0)`` from the oracle when the law starts (no exploration),
+  then set to it again every ``refresh`` steps of the law; no estimator. What FTSMC would do with a perfect
+  estimate: where it misses FTSMC's target, no estimator can meet it with FTSMC's law and these features.
 - :class:`PoseServo` (``"Oracle-pose"``): drives the grippers along a straight line in pose space to the
   goal's gripper poses (``env.unwrapped.goal.gripper_poses``), the path the goal sampler itself took
   (projected onto the loop-closure constraint of the box and the wallet, as there), then stops. What
@@ -24,12 +28,13 @@ from typing import Any
 
 import numpy as np
 
-from baselines.controllers.base import damped_pinv_solve, env_feature_dim
+from baselines.controllers.base import ShapeServoController, damped_pinv_solve, env_feature_dim
+from baselines.controllers.sliding_mode import FTSMC
 from shapeservo_gym.actions import velocity_to_action
 from shapeservo_gym.tasks import project_to_closure
 from shapeservo_gym.validation import check_int, check_real
 
-__all__ = ["ORACLES", "OracleJacobianServo", "PoseServo"]
+__all__ = ["ORACLES", "OracleFTSMC", "OracleJacobianServo", "PoseServo", "law_on_oracle_jacobian"]
 
 
 def _saturate(u: np.ndarray, limits: np.ndarray) -> np.ndarray:
@@ -163,5 +168,61 @@ class PoseServo(_Oracle):
         return (waypoint - poses).reshape(6) / self.control_dt
 
 
+def law_on_oracle_jacobian(controller: type[ShapeServoController]) -> type[ShapeServoController]:
+    """A privileged subclass of ``controller``: its law on the env's quasi-static Jacobian, no estimator.
+
+    The subclass is built with ``from_env(env, refresh=30, **controller_kwargs)`` (``refresh``: an int >= 1).
+    When its law starts (at the first step: there is no exploration) ``J(0)`` is
+    ``env.unwrapped.deformation_jacobian(method="quasi_static")``; then, at every step of the law that is not
+    held whose count is a multiple of ``refresh``, ``J`` is set to it again instead of the controller's
+    estimator update. The law, its hold band, stall rule and output stage are the controller's. A probe that
+    leaves the view keeps the last ``J``. The diagnosis ``shapeservo tune --oracle-refresh N`` runs the same
+    class for every controller; the main job runs :class:`OracleFTSMC`.
+    """
+
+    class LawOnOracleJacobian(controller):  # type: ignore[misc, valid-type]
+        oracle = True
+
+        def __init__(self, oracle_env: Any, *, refresh: int = 30, **kwargs: Any) -> None:
+            self.env = oracle_env
+            self.refresh = check_int(refresh, "refresh", low=1)
+            n = kwargs.get("n_features", env_feature_dim(oracle_env))
+            kwargs.pop("initial_jacobian", None)
+            super().__init__(initial_jacobian=np.zeros((n, 6)), **kwargs)
+
+        @classmethod
+        def from_env(cls, env: Any, **kwargs: Any) -> Any:
+            """Build on ``env`` (kept: the oracle reads its simulator), as the controller's ``from_env``."""
+            return super().from_env(env, oracle_env=env, **kwargs)
+
+        def _oracle_jacobian(self) -> np.ndarray | None:
+            try:
+                return self.env.unwrapped.deformation_jacobian(method="quasi_static")
+            except RuntimeError:  # a probe left the view
+                return None
+
+        def _start_control(self, s: np.ndarray, r: np.ndarray) -> None:
+            J0 = self._oracle_jacobian()
+            if J0 is not None:
+                self.initial_jacobian = J0
+            super()._start_control(s, r)
+
+        def _update_estimate(self) -> None:
+            if self.step_count % self.refresh == 0:
+                J = self._oracle_jacobian()
+                if J is not None:
+                    self._set_jacobian(J)
+
+    LawOnOracleJacobian.__name__ = LawOnOracleJacobian.__qualname__ = f"Oracle{controller.__name__}"
+    LawOnOracleJacobian.__doc__ = (
+        f"{controller.__name__}'s law on the env's true quasi-static Jacobian (privileged): see "
+        ":func:`law_on_oracle_jacobian`."
+    )
+    return LawOnOracleJacobian
+
+
+#: FTSMC's law on the true Jacobian (``"Oracle-FTSMC"``): the upper bound of FTSMC's targets.
+OracleFTSMC = law_on_oracle_jacobian(FTSMC)
+
 #: Oracle name -> class (privileged; marked as oracles wherever they appear).
-ORACLES: dict[str, type[_Oracle]] = {"Oracle-J": OracleJacobianServo, "Oracle-pose": PoseServo}
+ORACLES: dict[str, type] = {"Oracle-J": OracleJacobianServo, "Oracle-pose": PoseServo, "Oracle-FTSMC": OracleFTSMC}

@@ -709,6 +709,9 @@ def test_law_arguments_follow_the_rule(cls, kwargs, error, name):
         ("Oracle-J", {"hold_band": "0"}, TypeError, "hold_band"),
         ("Oracle-pose", {"gain": "3"}, TypeError, "gain"),
         ("Oracle-pose", {"gain": -1.0}, ValueError, "gain"),
+        ("Oracle-FTSMC", {"refresh": 10.0}, TypeError, "refresh"),
+        ("Oracle-FTSMC", {"refresh": 0}, ValueError, "refresh"),
+        ("Oracle-FTSMC", {"phi1": -1.0}, ValueError, "phi1"),
     ],
 )
 def test_oracle_arguments_follow_the_rule(oracle, kwargs, error, name):

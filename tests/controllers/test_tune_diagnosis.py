@@ -5,24 +5,41 @@ import numpy as np
 import pytest
 
 from baselines.cli import main
-from baselines.cli.tune import _job, on_oracle_jacobian
+from baselines.cli.tune import _job
 from baselines.controllers import CONTROLLERS
-from baselines.evaluation import EVAL_ENV_KWARGS
+from baselines.controllers.oracles import ORACLES, law_on_oracle_jacobian
+from baselines.evaluation import EVAL_ENV_KWARGS, run_episode
 
 
 @pytest.mark.parametrize("name", ["RLS", "FTSMC"])
-def test_on_oracle_jacobian_runs_the_law_on_the_simulators_jacobian(name):
+def test_law_on_oracle_jacobian_runs_the_law_on_the_simulators_jacobian(name):
     env = gym.make("ShapeServo/RigidBox-v1", **EVAL_ENV_KWARGS)
     obs, _ = env.reset(seed=2000)
     J0 = env.unwrapped.deformation_jacobian(method="quasi_static")
-    policy = on_oracle_jacobian(CONTROLLERS[name].from_env(env, initial_jacobian=J0), env, refresh=4)
+    cls = law_on_oracle_jacobian(CONTROLLERS[name])
+    assert cls.oracle and issubclass(cls, CONTROLLERS[name]) and cls.__name__ == f"Oracle{name}"
+    policy = cls.from_env(env, refresh=4)
+    assert policy.is_exploring  # until the first step: no exploration schedule, J(0) comes from the oracle
     for k in range(9):
         action, _ = policy.predict(obs)
+        if k == 0:
+            np.testing.assert_array_equal(policy.jacobian, J0)
         if k in (4, 8):  # just refreshed (the first control step loads J(0) and does not update)
             np.testing.assert_array_equal(policy.jacobian, env.unwrapped.deformation_jacobian(method="quasi_static"))
         obs, *_ = env.step(action)
     assert not np.array_equal(policy.jacobian, J0)  # the object moved: the refreshed J is another one
     env.close()
+
+
+def test_oracle_ftsmc_is_the_tune_diagnosis_of_ftsmc():
+    """Oracle-FTSMC is, episode for episode, ``shapeservo tune --controllers FTSMC --oracle-refresh 30``."""
+    (diagnosis,) = _job(("ShapeServo/NHBeam-v1", ("FTSMC",), 2003, {}, {"goal_difficulty": "default"}, False, 30))
+    env = gym.make("ShapeServo/NHBeam-v1", **EVAL_ENV_KWARGS, goal_difficulty="default")
+    oracle = run_episode(env, ORACLES["Oracle-FTSMC"].from_env(env), 2003, policy_name="FTSMC").summary()
+    env.close()
+    assert oracle["oracle"] and diagnosis["oracle"]
+    for key, value in diagnosis.items():
+        assert value == oracle[key] or (value != value and oracle[key] != oracle[key]), key  # NaN: both
 
 
 def test_tune_job_with_oracle_refresh_is_a_full_episode():
