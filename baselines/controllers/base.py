@@ -60,6 +60,13 @@ limit ``|u_k - u_{k-1}| <= slew_rate * dt * limit`` per axis (``slew_rate`` in 1
 that also holds once the low-passed error has made no progress for ``stall_hold`` seconds (default 1 s) inside
 ``stall_band`` (default 0.0225, between the two bands), so that an error stalled inside the tolerance above
 ``hold_band`` stops the law instead of leaving it to act on its estimate there; ``stall_hold=0`` turns it off.
+Optional (off in the base class, on by default in :class:`~baselines.controllers.RLS` and
+:class:`~baselines.controllers.LKF`): a **return rule**. The policy keeps, as *home*, the commanded displacement
+``r`` at which the low-passed error was smallest since the law started; once that error has grown past both
+``return_ratio`` times its smallest value and ``return_band``, the estimate has demonstrably led the law away, and
+the policy drives its grippers straight back to home (``u = (r_home - r) / dt``, saturated uniformly, so a straight
+line at the limit speed; the estimator learns from that motion too), at most ``return_limit`` times an episode,
+then holds there if home was inside ``release_band`` and otherwise lets the law resume on the corrected estimate.
 The measurements behind the band, the cutoff, the slew-rate and the stall-rule defaults: ``docs/design_notes.md``.
 """
 
@@ -94,6 +101,10 @@ RELEASE_FRACTION = 0.9
 STALL_PROGRESS = 0.98
 #: Default ``stall_hold`` (s): hold once the error inside ``stall_band`` has not progressed for this long.
 STALL_HOLD = 1.0
+#: ``return_band`` as a fraction of the success tolerance (see ``from_env``): the return rule's floor.
+RETURN_FRACTION = 1.5
+#: Default ``return_limit``: returns per episode.
+RETURN_LIMIT = 2
 
 _TINY = 1e-12
 #: Default weight of the angular axes in the pseudo-inverse's metric (see :class:`ShapeServoController`).
@@ -249,6 +260,12 @@ class ShapeServoController:
             on its estimate there.
         stall_band: The stall rule's band (>= 0, at most ``release_band``); default None: the midpoint of
             ``hold_band`` and ``release_band`` (0.0225 by default), so a stalled hold keeps a hysteresis margin.
+        return_ratio: The return rule (see the module docstring): return home once the low-passed ``||e1||``
+            exceeds ``return_ratio`` (>= 1) times its smallest value of the law and ``return_band``; default 0
+            (off; :class:`~baselines.controllers.RLS` and :class:`~baselines.controllers.LKF`: 2).
+        return_band: The return rule's floor on the low-passed ``||e1||`` (>= 0); default 0.045 (:meth:`from_env`:
+            1.5 times the env's ``success_tolerance``), so an error inside the tolerance never triggers it.
+        return_limit: Returns per episode, an int >= 0; default 2.
 
     Raises:
         TypeError: if an argument has the wrong type (a bool or a string for a number, a non-real array).
@@ -282,6 +299,9 @@ class ShapeServoController:
         exploration_retries: int = 0,
         exploration_return_tol: float = 0.02,
         median_window: int = 1,
+        return_ratio: float = 0.0,
+        return_band: float = RETURN_FRACTION * DEFAULT_SUCCESS_TOLERANCE,
+        return_limit: int = RETURN_LIMIT,
     ) -> None:
         self.n_features = check_int(n_features, "n_features", low=1)
         self.control_dt = check_real(control_dt, "control_dt", low=0.0, low_open=True)
@@ -328,6 +348,11 @@ class ShapeServoController:
             else check_real(stall_band, "stall_band", low=0.0)
         )
         self._stall_steps = int(round(self.stall_hold / self.control_dt))
+        self.return_ratio = check_real(return_ratio, "return_ratio", low=0.0)
+        if 0.0 < self.return_ratio < 1.0:
+            raise ValueError(f"return_ratio must be 0 (off) or >= 1, got {return_ratio!r}")
+        self.return_band = check_real(return_band, "return_band", low=0.0)
+        self.return_limit = check_int(return_limit, "return_limit", low=0)
         self.rotation_weight = check_real(rotation_weight, "rotation_weight", low=0.0, low_open=True)
         # the metric of the pseudo-inverse: L_w = diag(limits) with the angular axes times rotation_weight
         self._pinv_scale = limits * np.where(np.arange(N_INPUTS) % 3 == 2, self.rotation_weight, 1.0)
@@ -352,6 +377,7 @@ class ShapeServoController:
         tol = float(getattr(base, "success_tolerance", DEFAULT_SUCCESS_TOLERANCE))
         kwargs.setdefault("hold_band", HOLD_FRACTION * tol)
         kwargs.setdefault("release_band", RELEASE_FRACTION * tol)
+        kwargs.setdefault("return_band", RETURN_FRACTION * tol)
         return cls(
             n_features=env_feature_dim(env),
             control_dt=float(base.control_dt),
@@ -401,6 +427,11 @@ class ShapeServoController:
         self.holding = False
         self._best_err = np.inf  # the stall rule: the smallest low-passed ||e1|| since the law (re)started
         self._best_step = 0
+        # the return rule: home (the displacement at the smallest low-passed ||e1|| of the law), a return under way
+        self._home_err = np.inf
+        self._home_r = np.zeros(N_INPUTS)
+        self.returning = False
+        self.returns_left = self.return_limit
         # signals of the current step (see module docstring)
         self.e1 = np.zeros(p)
         self.ds = np.zeros(p)
@@ -512,10 +543,14 @@ class ShapeServoController:
                 self._start_control(s, r)
             elif not holding:
                 self._update_estimate()
-            if u_ext is not None:  # noqa: SIM108
+            if u_ext is not None:
                 u = u_ext
+            elif holding:
+                u = np.zeros(N_INPUTS)
             else:
-                u = np.zeros(N_INPUTS) if holding else self._control()
+                u = self._return_velocity(r)
+                if u is None:
+                    u = self._control()
         action = self._output(u)
         self.step_count += 1
         return action
@@ -581,6 +616,26 @@ class ShapeServoController:
             )
             self.holding = err <= self.hold_band or stalled
         return self.holding
+
+    def _return_velocity(self, r: np.ndarray) -> np.ndarray | None:
+        """The return rule (module docstring): the velocity back home, or None (the law acts)."""
+        if self.return_ratio <= 0.0 or self._e1_f is None:
+            return None
+        if self.returning:
+            gap = self._home_r - r
+            if float(np.max(np.abs(gap) / self.velocity_limits)) <= self.control_dt:  # home with this step
+                self.returning = False
+                self.holding = self._home_err <= self.release_band
+            return gap / self.control_dt
+        err = float(np.linalg.norm(self._e1_f))
+        if err < self._home_err:
+            self._home_err, self._home_r = err, r.copy()
+            return None
+        if self.returns_left > 0 and err > max(self.return_band, self.return_ratio * self._home_err):
+            self.returns_left -= 1
+            self.returning = True
+            return self._return_velocity(r)
+        return None
 
     def _start_control(self, s: np.ndarray, r: np.ndarray) -> None:
         if self.initial_jacobian is not None:

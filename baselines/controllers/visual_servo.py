@@ -13,13 +13,25 @@ from shapeservo_gym.validation import check_real
 __all__ = ["LKF", "RLS"]
 
 _INFO_FLOOR = 1e-12
+#: The visual-servoing laws' default ``return_ratio`` (the base class's return rule, off there): measured on the
+#: tuning seeds, ``docs/design_notes.md``, "A return home for the visual-servoing laws".
+RETURN_RATIO = 2.0
 
 
 class _VisualServo(ShapeServoController):
-    """``u_k = -k J_k^+ e1_k``, saturated; ``J_k`` from ``(ds, u_{k-1} dt)`` every step."""
+    """``u_k = -k J_k^+ e1_k``, saturated; ``J_k`` from ``(ds, u_{k-1} dt)`` every step.
+
+    The base class's return rule is on by default here (``return_ratio = 2``, :data:`RETURN_RATIO`): once the
+    low-passed ``||e1||`` has doubled from its smallest value of the law and exceeds ``return_band`` (1.5 times
+    the tolerance), the grippers go straight back to where it was smallest, at most twice an episode. A
+    proportional law on a wrong estimate otherwise keeps driving the error up: on the tuning seeds the rule fixed
+    87 tasks against 34 broken over RLS and LKF and the three conditions of the main job
+    (``docs/design_notes.md``); ``return_ratio=0`` turns it off.
+    """
 
     def __init__(self, *, gain: float = 2.0, **kwargs: Any) -> None:
         self.gain = check_real(gain, "gain", low=0.0, low_open=True)
+        kwargs.setdefault("return_ratio", RETURN_RATIO)
         super().__init__(**kwargs)
 
     def _make_estimator(self) -> RLSEstimator | KalmanEstimator:

@@ -22,6 +22,7 @@ def test_from_env_reads_the_feature_dimension(features, params, dim):
         policy = cls.from_env(env)
         assert policy.n_features == dim and policy.jacobian.shape == (dim, 6)
         assert (policy.hold_band, policy.release_band) == (0.6 * tol, 0.9 * tol)  # the set's tolerance
+        assert policy.return_band == 1.5 * tol
     for cls in ORACLES.values():
         assert cls.from_env(env).n_features == dim
     env.close()

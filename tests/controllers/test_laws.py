@@ -739,3 +739,64 @@ def test_numpy_scalars_are_accepted_as_their_python_kind():
     policy = FTSMC(exploration_steps=np.int64(2), control_dt=np.float32(0.05), p1=np.float64(1.4))
     assert type(policy.exploration_steps) is int and type(policy.control_dt) is float
     assert policy.exploration_steps == 2 and policy.p1 == 1.4
+
+
+# ---------------------------------------------------------------- the return rule (issue 11)
+def _diverging_rollout(**kwargs):
+    """An estimate of the wrong sign that barely learns (tiny p0): RLS's law drives the error up."""
+    J = well_conditioned_jacobian(0)
+    s0 = np.random.default_rng(1).uniform(-0.3, 0.3, 10)
+    s_d = s0 + J @ np.array([0.01, -0.01, 0.03, -0.01, 0.01, -0.03])
+    policy = RLS(initial_jacobian=-J, p0=1e-8, **kwargs)
+    errors, actions, _ = rollout(policy, J, s0, s_d, steps=120, noise=1e-4, seed=2)
+    return policy, errors, actions
+
+
+def test_without_the_return_rule_a_wrong_estimate_drives_the_error_up():
+    policy, errors, _ = _diverging_rollout(return_ratio=0.0)
+    assert np.all(np.diff(errors[5:]) > 0) and errors[-1] > 5 * errors[0]
+    assert policy.returns_left == 2 and not policy.returning
+
+
+def test_return_rule_drives_back_home_at_most_return_limit_times():
+    """On by default in RLS: past 2x its smallest low-passed error (and 0.045) it goes straight back, twice."""
+    policy, errors, actions = _diverging_rollout()
+    assert policy.return_ratio == 2.0 and policy.return_band == pytest.approx(0.045) and policy.returns_left == 0
+    # home is the start (the error only grew): twice the true error comes back to it after passing twice it
+    home = errors[0]
+    back = [k for k in range(1, len(errors)) if errors[k] <= 1.02 * home < errors[k - 1]]
+    assert len(back) == 2, f"returns at steps {back}"
+    assert errors[: back[0]].max() > 2 * home  # it left first, past the ratio
+    # a return is a straight line at the limit speed: the same saturated action, step after step
+    k = back[0]
+    run = actions[k - 3 : k]
+    assert np.abs(run).max() == pytest.approx(1.0)
+    np.testing.assert_allclose(run, np.broadcast_to(run[0], run.shape), atol=1e-6)
+    # then, the limit used, the law on the wrong estimate goes on driving the error up
+    assert errors[-1] > 5 * home
+
+
+def test_return_rule_limit_and_off_switch():
+    policy, errors, _ = _diverging_rollout(return_limit=1)
+    home = errors[0]
+    assert policy.returns_left == 0
+    assert len([k for k in range(1, len(errors)) if errors[k] <= 1.02 * home < errors[k - 1]]) == 1
+    assert FTSMC().return_ratio == LSMC().return_ratio == 0.0  # off by default in the sliding-mode laws
+    assert LKF().return_ratio == 2.0
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, name",
+    [
+        ({"return_ratio": 0.5}, ValueError, "return_ratio"),
+        ({"return_ratio": -1.0}, ValueError, "return_ratio"),
+        ({"return_ratio": "2"}, TypeError, "return_ratio"),
+        ({"return_band": -0.1}, ValueError, "return_band"),
+        ({"return_limit": 1.5}, TypeError, "return_limit"),
+        ({"return_limit": -1}, ValueError, "return_limit"),
+    ],
+)
+def test_return_rule_parameters_validated(kwargs, error, name):
+    for cls in (RLS, FTSMC):
+        with pytest.raises(error, match=name):
+            cls(**kwargs)
