@@ -621,21 +621,20 @@ class ShapeServoController:
         """The return rule (module docstring): the velocity back home, or None (the law acts)."""
         if self.return_ratio <= 0.0 or self._e1_f is None:
             return None
-        if self.returning:
-            gap = self._home_r - r
-            if float(np.max(np.abs(gap) / self.velocity_limits)) <= self.control_dt:  # home with this step
-                self.returning = False
-                self.holding = self._home_err <= self.release_band
-            return gap / self.control_dt
-        err = float(np.linalg.norm(self._e1_f))
-        if err < self._home_err:
-            self._home_err, self._home_r = err, r.copy()
-            return None
-        if self.returns_left > 0 and err > max(self.return_band, self.return_ratio * self._home_err):
+        if not self.returning:
+            err = float(np.linalg.norm(self._e1_f))
+            if err < self._home_err:
+                self._home_err, self._home_r = err, r.copy()
+                return None
+            if self.returns_left <= 0 or err <= max(self.return_band, self.return_ratio * self._home_err):
+                return None
             self.returns_left -= 1
             self.returning = True
-            return self._return_velocity(r)
-        return None
+        gap = self._home_r - r
+        if float(np.max(np.abs(gap) / self.velocity_limits)) <= self.control_dt:  # home with this step
+            self.returning = False
+            self.holding = self._home_err <= self.release_band
+        return gap / self.control_dt
 
     def _start_control(self, s: np.ndarray, r: np.ndarray) -> None:
         if self.initial_jacobian is not None:

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.controllers.base import ShapeServoController, damped_pinv_solve, env_feature_dim
+from baselines.controllers.base import N_INPUTS, ShapeServoController, damped_pinv_solve, env_feature_dim
 from baselines.controllers.sliding_mode import FTSMC
 from shapeservo_gym.actions import velocity_to_action
 from shapeservo_gym.tasks import project_to_closure
@@ -186,9 +186,10 @@ def law_on_oracle_jacobian(controller: type[ShapeServoController]) -> type[Shape
         def __init__(self, oracle_env: Any, *, refresh: int = 30, **kwargs: Any) -> None:
             self.env = oracle_env
             self.refresh = check_int(refresh, "refresh", low=1)
+            if "initial_jacobian" in kwargs:
+                raise TypeError("initial_jacobian is not an option here: J(0) comes from the oracle")
             n = kwargs.get("n_features", env_feature_dim(oracle_env))
-            kwargs.pop("initial_jacobian", None)
-            super().__init__(initial_jacobian=np.zeros((n, 6)), **kwargs)
+            super().__init__(initial_jacobian=np.zeros((n, N_INPUTS)), **kwargs)
 
         @classmethod
         def from_env(cls, env: Any, **kwargs: Any) -> Any:

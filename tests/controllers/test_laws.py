@@ -712,6 +712,7 @@ def test_law_arguments_follow_the_rule(cls, kwargs, error, name):
         ("Oracle-FTSMC", {"refresh": 10.0}, TypeError, "refresh"),
         ("Oracle-FTSMC", {"refresh": 0}, ValueError, "refresh"),
         ("Oracle-FTSMC", {"phi1": -1.0}, ValueError, "phi1"),
+        ("Oracle-FTSMC", {"initial_jacobian": np.zeros((10, 6))}, TypeError, "initial_jacobian"),
     ],
 )
 def test_oracle_arguments_follow_the_rule(oracle, kwargs, error, name):
