@@ -50,14 +50,20 @@ def _seeds(base: int, n: int) -> list[int]:
     return [base + i for i in range(check_int(n, "n", low=1, high=_MAX_SEEDS))]
 
 
-def task_seeds(n: int = DEFAULT_N_SEEDS) -> list[int]:
-    """The first ``n`` reporting seeds ``1000, 1001, ...``: the tasks every report is computed on.
+def task_seeds(n: int = DEFAULT_N_SEEDS, first: int = 0) -> list[int]:
+    """``n`` reporting seeds from ``1000 + first``: ``1000, 1001, ...`` (the tasks every report is computed on).
+
+    ``first > 0`` skips the first ``first`` reporting seeds: a replication of a report on reporting tasks it has
+    not used (``first=30`` after the main job's 30 seeds per object), never on tuning seeds.
 
     Raises:
-        TypeError: if ``n`` is not an int (a bool or a float included).
-        ValueError: unless ``1 <= n <= 1000`` (beyond, the seeds would run into the tuning seeds).
+        TypeError: if ``n`` or ``first`` is not an int (a bool or a float included).
+        ValueError: unless ``1 <= n`` and ``0 <= first`` with ``first + n <= 1000`` (beyond, the seeds would run
+            into the tuning seeds).
     """
-    return _seeds(REPORTING_SEED_BASE, n)
+    first = check_int(first, "first", low=0, high=_MAX_SEEDS - 1)
+    n = check_int(n, "n", low=1, high=_MAX_SEEDS - first)
+    return _seeds(REPORTING_SEED_BASE + first, n)
 
 
 #: The reporting seeds under the name that says what they are for.

@@ -264,6 +264,7 @@ def run_evaluation(
     command: str | None = None,
     backend: str = "local",
     address: str | None = None,
+    first_seed: int = 0,
 ) -> dict[str, Any]:
     """Run the suite and write ``out/``; return ``{"rows", "stats", "wall_s", "conditions"}``.
 
@@ -272,7 +273,9 @@ def run_evaluation(
     the conditions that measure it, on the oracles' seeds (0: never); ``max_steps``: cut episodes short
     (smoke tests only: held, t_s and the IAE then mean little); ``oracle_seeds``: the oracles run on the
     first that many of the ``n_seeds`` reporting seeds; ``jacobian_seeds``: the Jacobian error is measured on the first
-    that many. ``stats`` maps a condition name to :func:`reporting.aggregate`.
+    that many. ``first_seed``: the reporting seeds start at ``1000 + first_seed`` (default 0, the main job's; 30
+    replicates it on 30 other reporting tasks per object, :func:`baselines.evaluation.task_seeds`). ``stats`` maps
+    a condition name to :func:`reporting.aggregate`.
     ``workers``: processes (None or 0: one per core). ``backend``: ``"local"`` (a process pool) or ``"ray"`` (one
     Ray task per task; ``address``: a cluster, None: a local Ray with ``workers`` CPUs), same rows either way
     (:func:`baselines.jobs.map_jobs`).
@@ -289,7 +292,8 @@ def run_evaluation(
             check_choice(name, what, known)
     if not controllers and not oracles:
         raise ValueError("nothing to run: no controller and no oracle")
-    n_seeds = check_int(n_seeds, "n_seeds", low=1, high=TUNING_SEED_BASE - REPORTING_SEED_BASE)
+    first_seed = check_int(first_seed, "first_seed", low=0, high=TUNING_SEED_BASE - REPORTING_SEED_BASE - 1)
+    n_seeds = check_int(n_seeds, "n_seeds", low=1, high=TUNING_SEED_BASE - REPORTING_SEED_BASE - first_seed)
     oracle_every = check_int(oracle_every, "oracle_every", low=0)
     oracle_seeds = check_int(oracle_seeds, "oracle_seeds", low=1)
     jacobian_seeds = check_int(jacobian_seeds, "jacobian_seeds", low=1)
@@ -304,7 +308,7 @@ def run_evaluation(
     for env_id in objects:
         gym.spec(env_id)
     conditions = select_conditions(difficulties, features)
-    seeds = task_seeds(n_seeds)
+    seeds = task_seeds(n_seeds, first_seed)
     oracle_seed_set = set(seeds[:oracle_seeds])
     jacobian_seed_set = set(seeds[:jacobian_seeds])
     jobs = [
@@ -355,6 +359,7 @@ def run_evaluation(
         "tasks": len(jobs),
         "task_draw_s": float(sum(task["draw_s"] for task in done)),
         "conditions": [c.name for c in conditions],
+        "first_seed": first_seed,
         "oracle_every": oracle_every,
         "oracle_seeds": sorted(oracle_seed_set),
         "jacobian_seeds": sorted(jacobian_seed_set),

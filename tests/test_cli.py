@@ -98,6 +98,8 @@ def test_info_prints_every_env_id_and_the_feature_sets():
         (["evaluate", "--controllers", "PID"], ["--controllers", "'PID'", "FTSMC"]),
         (["evaluate", "--controllers", "--oracles"], ["nothing to run"]),
         (["evaluate", "--workers", "0"], ["--workers", "0"]),
+        (["evaluate", "--first-seed", "990", "--seeds", "30"], ["--first-seed 990", "--seeds 30", "1000-1999"]),
+        (["evaluate", "--first-seed", "-1"], ["--first-seed", "-1"]),
         (["jacobian", "--duration", "-1"], ["--duration"]),
         (["tune", "--kwargs", "[1]"], ["--kwargs", "JSON object"]),
         (["bench", "--peer", "atari"], ["--peer", "'atari'", "pusht"]),

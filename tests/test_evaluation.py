@@ -1,6 +1,7 @@
 """The evaluation harness and the main job's output folder."""
 
 import csv
+import json
 
 import gymnasium as gym
 import numpy as np
@@ -40,6 +41,17 @@ def test_reporting_and_tuning_seeds_never_overlap():
     assert not set(task_seeds(1000)) & set(tuning_seeds(1000))
     with pytest.raises(ValueError):
         task_seeds(1001)  # would run into the tuning seeds
+
+
+def test_task_seeds_from_a_later_first_seed_stay_reporting_seeds():
+    assert task_seeds(3, first=30) == [1030, 1031, 1032]
+    assert task_seeds(2, 998) == [1998, 1999]
+    with pytest.raises(ValueError, match="^n "):
+        task_seeds(3, first=998)  # 2000 is a tuning seed
+    with pytest.raises(ValueError, match="^first "):
+        task_seeds(1, first=-1)
+    with pytest.raises(TypeError, match="^first "):
+        task_seeds(1, first=1.0)
 
 
 def test_run_episode_records_everything():
@@ -267,6 +279,26 @@ def test_each_condition_runs_its_own_oracles_and_the_jacobian_error_on_its_seeds
     assert rows["Oracle-FTSMC", 1000]["oracle"] is True
     measured = {seed: np.isfinite(rows["FTSMC", seed]["jacobian_error"]) for seed in (1000, 1001)}
     assert measured == {1000: True, 1001: False}  # the Jacobian error on the first jacobian_seeds seeds only
+
+
+def test_run_evaluation_from_a_later_first_seed_replicates_on_other_reporting_tasks(tmp_path):
+    kwargs = dict(
+        objects=["ShapeServo/RigidBox-v1"], controllers=["FTSMC"], n_seeds=1, workers=1, oracle_every=5,
+        progress=False, oracles=["Oracle-pose"], difficulties=["default"], features=["moments"], max_steps=8,
+    )  # fmt: skip
+    later = run_evaluation(tmp_path / "later", first_seed=30, jacobian_seeds=1, **kwargs)
+    assert {(r["policy"], r["seed"]) for r in later["rows"]} == {("FTSMC", 1030), ("Oracle-pose", 1030)}
+    assert np.isfinite([r["jacobian_error"] for r in later["rows"] if r["policy"] == "FTSMC"]).all()
+    meta = json.loads((tmp_path / "later" / "run.json").read_text())
+    assert meta["first_seed"] == 30 and meta["seeds"] == [1030] and meta["oracle_seeds"] == [1030]
+    first = run_evaluation(tmp_path / "first", **kwargs)
+    assert {r["seed"] for r in first["rows"]} == {1000}
+    assert [r["initial_error"] for r in first["rows"]] != [r["initial_error"] for r in later["rows"]]  # other tasks
+    with pytest.raises(ValueError, match="^n_seeds "):
+        run_evaluation(tmp_path / "past", first_seed=999, **{**kwargs, "n_seeds": 2})  # 2000 is a tuning seed
+    with pytest.raises(TypeError, match="^first_seed "):
+        run_evaluation(tmp_path / "past", first_seed=True, **kwargs)
+    assert not (tmp_path / "past").exists()
 
 
 @pytest.mark.parametrize(

@@ -4,6 +4,7 @@
     shapeservo evaluate --objects ElasticCable RigidBox --controllers FTSMC --oracles --seeds 3
     shapeservo evaluate --difficulties default --features moments   # the default condition only
     shapeservo evaluate --out docs/results --report docs/results.md   # regenerates docs/results.md
+    shapeservo evaluate --first-seed 30 --out replication --report replication.md   # 30 other reporting tasks
     shapeservo evaluate --backend ray --workers 8              # one Ray task per task (the `ray` extra)
 
 (``python scripts/evaluate.py`` takes the same options.) Conditions (baselines.suite.CONDITIONS): default goals
@@ -49,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="feature sets of the conditions to run (default: all)")
     options.add_seeds(parser, DEFAULT_N_SEEDS, "reporting task seeds per object (1000, 1001, ...)",
                       high=options.MAX_SEEDS)
+    parser.add_argument("--first-seed", type=options.non_negative_int, default=0, metavar="K",
+                        help="start at the reporting seed 1000 + K (default 0); --first-seed 30 replicates the main "
+                        "job on 30 reporting tasks per object it has not used")
     parser.add_argument("--oracle-seeds", type=options.positive_int, default=DEFAULT_ORACLE_SEEDS, metavar="N",
                         help="the oracles run on the first N of those seeds, the time budget "
                         f"(default {DEFAULT_ORACLE_SEEDS})")
@@ -77,6 +81,11 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
     if not args.controllers and not args.oracles:
         parser.error("nothing to run: give --controllers or --oracles names")
     options.check_backend(args, parser)
+    if args.first_seed + args.seeds > options.MAX_SEEDS:
+        parser.error(
+            f"--first-seed {args.first_seed} with --seeds {args.seeds} runs past the reporting seeds "
+            f"(1000-{1000 + options.MAX_SEEDS - 1}): at most {options.MAX_SEEDS} in all"
+        )
     result = run_evaluation(
         args.out,
         objects=[shapeservo_gym.resolve_env_id(name) for name in args.objects],
@@ -95,6 +104,7 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
         command=invocation.command(),
         backend=args.backend,
         address=args.address,
+        first_seed=args.first_seed,
     )
     print(f"{len(result['rows'])} episodes in {result['wall_s']:.1f} s ({', '.join(result['conditions'])})")
     print(f"wrote {args.out}/metrics.csv, {args.out}/table_*.md and {args.out}/*.png")
