@@ -46,7 +46,8 @@ Finally ``u`` is scaled down uniformly (direction kept) into the limits and mapp
 
 Discrete-time safeguard shared by the four laws, the **hold band** (SPEC section 8): with
 ``e1_f`` the error low-passed by the derivative filter (time constant ``derivative_tau``), the policy
-*holds* (commands ``u = 0`` and freezes the Jacobian adaptation) once ``||e1_f|| <= hold_band`` and
+*holds* (commands ``u = 0`` and freezes the Jacobian adaptation, except in the visual-servoing laws' lagged-response
+model, which learns from the object's settling) once ``||e1_f|| <= hold_band`` and
 resumes the law once ``||e1_f|| > release_band`` (hysteresis; defaults 0.6 and 0.9 times the env's
 success tolerance, 0.018 and 0.027). Why: inside the tolerance ``e1`` is a few times the image-noise
 floor (0.002-0.008), and every law maps it through ``J^+``, whose weak directions (gripper rotations)
@@ -195,7 +196,8 @@ class ShapeServoController:
     attributes.
 
     Subclasses implement ``_initialise(J0, dR)`` (start the estimator from the exploration fit),
-    ``_update_estimate()`` (learn from the signals of this step) and ``_control() -> u`` (SI).
+    ``_update_estimate()`` (learn from the signals of this step; not called while holding unless the subclass sets
+    ``_adapt_while_holding``) and ``_control() -> u`` (SI).
 
     Args:
         n_features: Dimension n of the features ``s`` (the goals of the observation), an int >= 1; default 10
@@ -272,6 +274,10 @@ class ShapeServoController:
         ValueError: if a value is out of its range, not finite, of the wrong shape, or not one of the choices.
 
     """
+
+    #: Whether ``_update_estimate`` also runs while the policy holds (the visual-servoing laws' lagged-response
+    #: model learns from the object's settling then; every other law freezes its adaptation in the hold band).
+    _adapt_while_holding = False
 
     def __init__(
         self,
@@ -541,7 +547,7 @@ class ShapeServoController:
             holding = self._update_hold() and u_ext is None
             if not self._controlling:
                 self._start_control(s, r)
-            elif not holding:
+            elif not holding or self._adapt_while_holding:
                 self._update_estimate()
             if u_ext is not None:
                 u = u_ext

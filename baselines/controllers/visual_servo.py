@@ -16,10 +16,30 @@ _INFO_FLOOR = 1e-12
 #: The visual-servoing laws' default ``return_ratio`` (the base class's return rule, off there): measured on the
 #: tuning seeds, ``docs/design_notes.md``, "A return home for the visual-servoing laws".
 RETURN_RATIO = 2.0
+#: The visual-servoing laws' default ``response_lag`` (s): the time constant of the object's first-order lag in the
+#: estimator's model, measured on the tuning seeds, ``docs/design_notes.md``, "A lagged response in the estimators".
+RESPONSE_LAG = 0.3
 
 
 class _VisualServo(ShapeServoController):
-    """``u_k = -k J_k^+ e1_k``, saturated; ``J_k`` from ``(ds, u_{k-1} dt)`` every step.
+    """``u_k = -k J_k^+ e1_k``, saturated; ``J_k`` from ``(ds, dq)`` every step.
+
+    **A lagged response** (``response_lag = tau``, default 0.3 s, :data:`RESPONSE_LAG`). A deformable object does
+    not follow a moving grasp at once: it lags behind it and creeps on after it stops. The estimator's measurement
+    model is ``s_k = c + J q_k``, where ``q`` is the commanded displacement ``r`` passed through a first-order lag
+    of time constant ``tau``::
+
+        q_k = q_{k-1} + a (r_k - q_{k-1}),   a = dt / (tau + dt),   dq = q_k - q_{k-1}
+        ds = s_k - s_{k-1} = J dq + noise
+
+    So the estimator learns from ``(ds, dq)`` instead of ``(ds, dr)``, ``dr = u_{k-1} dt``. ``q`` starts at ``r``
+    when the law starts, and the first pair is ``dq = 0`` (skipped). The pairs keep coming while the policy holds,
+    because the object settles then and the model explains that motion; they stop by themselves once ``dq`` has
+    decayed below ``min_step``. ``J`` keeps its meaning: ``dq`` adds up to the same displacement as ``dr``, so a
+    settled object moves by ``J`` times the displacement. ``response_lag = 0`` is the plain model
+    ``ds = J dr`` (Hosoda & Asada; Qian & Su), learning only while the law acts. On the tuning seeds the lag fixed
+    201 tasks against 110 broken over RLS and LKF and the three conditions of the main job
+    (``docs/design_notes.md``).
 
     The base class's return rule is on by default here (``return_ratio = 2``, :data:`RETURN_RATIO`): once the
     low-passed ``||e1||`` has doubled from its smallest value of the law and exceeds ``return_band`` (1.5 times
@@ -29,16 +49,21 @@ class _VisualServo(ShapeServoController):
     (``docs/design_notes.md``); ``return_ratio=0`` turns it off.
     """
 
-    def __init__(self, *, gain: float = 2.0, **kwargs: Any) -> None:
+    def __init__(self, *, gain: float = 2.0, response_lag: float = RESPONSE_LAG, **kwargs: Any) -> None:
         self.gain = check_real(gain, "gain", low=0.0, low_open=True)
+        self.response_lag = check_real(response_lag, "response_lag", low=0.0)
         kwargs.setdefault("return_ratio", RETURN_RATIO)
         super().__init__(**kwargs)
+        self._lag_alpha = self.control_dt / (self.response_lag + self.control_dt)
+        # the lag model explains the object's settling while the policy holds: keep learning then
+        self._adapt_while_holding = self.response_lag > 0.0
 
     def _make_estimator(self) -> RLSEstimator | KalmanEstimator:
         raise NotImplementedError
 
     def _reset_law(self) -> None:
         self.estimator = self._make_estimator()
+        self._q: np.ndarray | None = None  # the lagged displacement q (response_lag > 0)
 
     def _initialise(self, J0: np.ndarray, dR: np.ndarray) -> None:
         # Continue as if the exploratory pairs had been processed: P0 = (sum dr dr^T)^{-1}, capped.
@@ -59,7 +84,15 @@ class _VisualServo(ShapeServoController):
 
     def _update_estimate(self) -> None:
         self.e2 = self.sdot - self._J @ self.u_f  # prediction error of J_{k-1}, for monitoring only
-        if self.estimator.update(self.ds, self.dr):
+        if self.response_lag > 0.0:
+            if self._q is None:
+                self._q = self._r.copy()
+            q = self._q + self._lag_alpha * (self._r - self._q)
+            dq = q - self._q
+            self._q = q
+        else:
+            dq = self.dr
+        if self.estimator.update(self.ds, dq):
             self._set_jacobian(self.estimator.jacobian)
 
     def _control(self) -> np.ndarray:
@@ -71,7 +104,7 @@ class RLS(_VisualServo):
 
     Law (every control step ``k``, after the exploration)::
 
-        J_k = RLS(J_{k-1}; ds = s_k - s_{k-1}, dr = u_{k-1} dt)
+        J_k = RLS(J_{k-1}; ds = s_k - s_{k-1}, dq = q_k - q_{k-1})   (q: r lagged by response_lag)
         u_k = sat(-k J_k^+ (s_k - s_d))
 
     ``J^+`` is the damped pseudo-inverse; the estimator starts from the exploration fit ``J(0)``
@@ -80,6 +113,8 @@ class RLS(_VisualServo):
 
     Args:
         gain: ``k`` (1/s), > 0; default 2.
+        response_lag: ``tau`` (s, >= 0) of the lagged-response model (:class:`_VisualServo`); default 0.3; 0 gives
+            the plain ``ds = J dr``.
         forgetting: RLS ``lambda``, in (0, 1]; default 0.99.
         p0: RLS covariance scale (1/m^2), > 0; default 1e4; also the bound ``trace(P0) <= 6 p0``.
         trace_max: Bound on ``trace(P)`` (> 0) or None; default ``6e5``.
@@ -115,7 +150,7 @@ class LKF(_VisualServo):
 
     Law (every control step ``k``, after the exploration)::
 
-        J_k = KF(J_{k-1}; ds = (I kron dr^T) vec(J) + v, dr = u_{k-1} dt; Q = q I, R = r I)
+        J_k = KF(J_{k-1}; ds = (I kron dq^T) vec(J) + v, dq = q_k - q_{k-1}; Q = q I, R = r I)
         u_k = sat(-k J_k^+ (s_k - s_d))
 
     The filter starts from the exploration fit ``J(0)`` with block covariance
@@ -123,6 +158,7 @@ class LKF(_VisualServo):
 
     Args:
         gain: ``k`` (1/s), > 0; default 2.
+        response_lag: As for :class:`RLS`; default 0.3.
         process_noise: ``q`` per step (feature^2/m^2), >= 0; default 1e-3.
         measurement_noise: ``r`` (feature^2), > 0; default 4e-6.
         p0: Default block covariance scale, > 0; default 1e2.

@@ -166,7 +166,7 @@ def test_a_non_finite_estimate_is_refused():
 
 def test_imposed_motion_is_followed_in_open_loop():
     # observe(): the given velocity is applied even inside the hold band, and the estimator keeps learning
-    ctrl = RLS(initial_jacobian=SELECT, hold_band=1.0, release_band=2.0)
+    ctrl = RLS(initial_jacobian=SELECT, hold_band=1.0, release_band=2.0, response_lag=0.0)  # one pair per step
     u = np.array([0.01, 0.0, 0.0, 0.0, 0.0, -0.05])
     for k in range(3):
         a = ctrl.observe(obs(np.full(10, 1e-3 * k)), u)

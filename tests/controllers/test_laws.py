@@ -690,6 +690,9 @@ def test_base_arguments_follow_the_rule(cls, kwargs, error, name):
         (LKF, {"measurement_noise": "4e-6"}, TypeError, "measurement_noise"),
         (LKF, {"process_noise": NAN}, ValueError, "process_noise"),
         (LKF, {"min_step": True}, TypeError, "min_step"),
+        (RLS, {"response_lag": -0.1}, ValueError, "response_lag"),
+        (LKF, {"response_lag": "0.3"}, TypeError, "response_lag"),
+        (LKF, {"response_lag": NAN}, ValueError, "response_lag"),
     ],
 )
 def test_law_arguments_follow_the_rule(cls, kwargs, error, name):
@@ -801,3 +804,78 @@ def test_return_rule_parameters_validated(kwargs, error, name):
     for cls in (RLS, FTSMC):
         with pytest.raises(error, match=name):
             cls(**kwargs)
+
+
+def _lagged_plant_run(policy, J, tau, steps=900, noise=0.0, seed=0):
+    """Impose piecewise-constant random velocities on the plant ``s = s0 + J q``, ``q`` the first-order lag of ``r``.
+
+    The policy only observes (``observe``); returns the true J's relative error of the final estimate.
+    """
+    rng = np.random.default_rng(seed)
+    s0, s_d = rng.normal(size=10) * 0.1, np.zeros(10)
+    r, q = np.zeros(6), np.zeros(6)
+    a = DT / (tau + DT)
+    u = np.zeros(6)
+    for k in range(steps):
+        s = s0 + J @ q
+        if k % 6 == 0:
+            u = rng.uniform(-1.0, 1.0, size=6) * LIMITS
+        policy.observe(obs(s + noise * rng.normal(size=10), s_d), u)
+        r = r + u * DT
+        q = q + a * (r - q)
+    return np.linalg.norm(policy.jacobian - J) / np.linalg.norm(J)
+
+
+@pytest.mark.parametrize("cls", [RLS, LKF])
+def test_response_lag_learns_the_jacobian_of_a_lagging_object(cls):
+    """An object that follows the grasp through a 0.3 s lag: the lagged-response model recovers J, the plain one not."""
+    J = well_conditioned_jacobian(4)
+    lagged = _lagged_plant_run(cls(response_lag=0.3), J, tau=0.3, noise=1e-4)
+    plain = _lagged_plant_run(cls(response_lag=0.0), J, tau=0.3, noise=1e-4)
+    assert lagged < 0.02 and plain > 0.5, (lagged, plain)  # measured: 0.003-0.005 against 0.71
+    # an object without lag is the plain model's: there it is the lagged one that is off
+    assert _lagged_plant_run(cls(response_lag=0.0), J, tau=1e-9) < 0.02
+
+
+@pytest.mark.parametrize("cls", [RLS, LKF])
+def test_response_lag_feeds_the_estimator_the_lagged_displacement_and_learns_while_holding(cls):
+    J = well_conditioned_jacobian(5)
+    for lag in (0.0, 0.3):
+        policy = cls(response_lag=lag, initial_jacobian=J)
+        assert policy.response_lag == lag and policy._adapt_while_holding == (lag > 0)
+        pairs = []
+        update = policy.estimator.update
+
+        def record(ds, dq, update=update, pairs=pairs, policy=policy):
+            pairs.append((policy.step_count, policy.holding, np.array(dq)))
+            return update(ds, dq)
+
+        s, s_d = np.full(10, 0.01), np.zeros(10)
+        r, rs = np.zeros(6), []
+        for k in range(150):
+            if k == 1:  # the estimator exists from the first step on (reset at the first predict)
+                policy.estimator.update = record
+            action, _ = policy.predict(obs(s, s_d))
+            rs.append(r.copy())
+            u = np.asarray(action, dtype=np.float64) * LIMITS
+            r = r + u * DT
+            s = s + J @ (u * DT)
+        dqs = np.array([dq for _, _, dq in pairs])
+        if lag == 0.0:
+            # the plain model: the commanded displacement of the last step, never while holding
+            assert not any(h for _, h, _ in pairs) and len(pairs) > 10
+            expected = [rs[k] - rs[k - 1] for k, _, _ in pairs]
+            np.testing.assert_allclose(dqs, np.array(expected), rtol=1e-12, atol=1e-15)
+        else:
+            a = DT / (0.3 + DT)
+            # q starts at r at the first update (step 1 here: no exploration), whose pair is dq = 0
+            q, expected = rs[1].copy(), [np.zeros(6)]
+            for rk in rs[2:]:
+                new = q + a * (rk - q)
+                expected.append(new - q)
+                q = new
+            np.testing.assert_allclose(dqs, np.array(expected), rtol=1e-12, atol=1e-15)
+            assert [k for k, _, _ in pairs] == list(range(1, 150))  # every step, holding or not
+            assert any(h for _, h, _ in pairs)  # the object settles while the policy holds: still learning
+    assert LSMC()._adapt_while_holding is False and FTSMC()._adapt_while_holding is False
+    assert RLS().response_lag == LKF().response_lag == 0.3

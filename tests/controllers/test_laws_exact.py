@@ -327,7 +327,8 @@ def test_unexcited_exploration_gives_a_positive_bounded_covariance(cls):
 def test_visual_servo_e2_vanishes_with_the_true_jacobian_on_a_linear_plant():
     # e2 = sdot - J u_f, the prediction error of J: zero on s = s_0 + J r with the matched filters
     J = np.vstack((np.diag([2.0, -1.0, 0.5, 1.5, -0.5, 1.0]), np.full((4, 6), 0.1)))
-    ctrl = RLS(control_dt=DT, velocity_limits=LIMITS, initial_jacobian=J, hold_band=0.0, release_band=0.0)
+    ctrl = RLS(control_dt=DT, velocity_limits=LIMITS, initial_jacobian=J, hold_band=0.0, release_band=0.0,
+               response_lag=0.0)  # the plain model: this plant has no lag
     r = np.zeros(6)
     s0 = np.full(10, 0.5)
     for _ in range(6):
@@ -342,6 +343,7 @@ def test_without_exploration_the_estimator_starts_from_the_given_jacobian(cls):
     # no exploratory pairs: J(0) = initial_jacobian and P0 = p0 I (even for a tiny measurement noise)
     J = np.vstack((np.diag([2.0, -1.0, 0.5, 1.5, -0.5, 1.0]), np.full((4, 6), 0.1)))
     kw = {} if cls is RLS else {"measurement_noise": 1e-15}
+    kw["response_lag"] = 0.0  # the plain model ds = J dr: this plant has no lag
     ctrl = cls(control_dt=DT, velocity_limits=LIMITS, initial_jacobian=J, hold_band=0.0, release_band=0.0, **kw)
     r = np.zeros(6)
     for _ in range(2):  # the first control step, then one estimator update on the exact linear plant
