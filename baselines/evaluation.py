@@ -46,8 +46,8 @@ _MAX_SEEDS = TUNING_SEED_BASE - REPORTING_SEED_BASE  # the two ranges never over
 EVAL_ENV_KWARGS: dict[str, Any] = {"terminate_on_success": False}
 
 
-def _seeds(base: int, n: int) -> list[int]:
-    return [base + i for i in range(check_int(n, "n", low=1, high=_MAX_SEEDS))]
+def _seeds(base: int, n: int, high: int = _MAX_SEEDS) -> list[int]:
+    return [base + i for i in range(check_int(n, "n", low=1, high=high))]
 
 
 def task_seeds(n: int = DEFAULT_N_SEEDS, first: int = 0) -> list[int]:
@@ -62,8 +62,7 @@ def task_seeds(n: int = DEFAULT_N_SEEDS, first: int = 0) -> list[int]:
             into the tuning seeds).
     """
     first = check_int(first, "first", low=0, high=_MAX_SEEDS - 1)
-    n = check_int(n, "n", low=1, high=_MAX_SEEDS - first)
-    return _seeds(REPORTING_SEED_BASE + first, n)
+    return _seeds(REPORTING_SEED_BASE + first, n, _MAX_SEEDS - first)
 
 
 #: The reporting seeds under the name that says what they are for.

@@ -7,6 +7,7 @@ The measurements quoted in the controllers' docstrings (hold band, FTSMC's phi1)
     shapeservo tune --seeds 12 --kwargs '{"hold_band": 0, "release_band": 0}'  # all four
     shapeservo tune --controllers FTSMC RLS --seeds 12 --oracle-j0   # J(0) from the oracle
     shapeservo tune --controllers FTSMC --seeds 24 --oracle-refresh 30   # the law on the oracle J: the estimator's gap
+    shapeservo tune --seeds 48 --contour-source geometric   # noise-free features on the same tasks
 
 (``python scripts/tune_controllers.py`` takes the same options.) Per object and controller: reached and held
 rates, the median share of saturated steps after the first reach, the median and 90th percentile of the final
@@ -82,6 +83,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--difficulty", choices=("default", "hard"), default="default",
                         help="goal difficulty (default default)")
     parser.add_argument("--features", default="moments", help="env feature set (default moments)")
+    parser.add_argument("--contour-source", choices=("image", "geometric"), default="image",
+                        help="diagnosis: the env's contour source; geometric reads the exact outline, without the "
+                        "image pipeline and its pixel noise, on the same tasks (default image)")
     options.add_workers(parser, None)
     parser.add_argument("--oracle-j0", action="store_true",
                         help="diagnosis: start the controllers from the quasi-static oracle Jacobian, no exploration")
@@ -100,6 +104,8 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
         parser.error("--oracle-j0 and --oracle-refresh change the controllers' Jacobian; the oracles "
                      f"{sorted(set(args.controllers) & set(ORACLES))} have none: leave them out")
     env_kwargs = {"goal_difficulty": args.difficulty, "features": args.features}
+    if args.contour_source != "image":  # the default image path stays out of the env options (and the csv)
+        env_kwargs["contour_source"] = args.contour_source
     names = tuple(args.controllers)
     jobs = [
         (shapeservo_gym.resolve_env_id(obj), names, seed, args.kwargs, env_kwargs, args.oracle_j0, args.oracle_refresh)

@@ -77,3 +77,26 @@ def test_tune_rejects_the_oracle_diagnoses_for_oracles(capsys):
     with pytest.raises(SystemExit):
         main(["tune", "--controllers", "Oracle-J", "--oracle-refresh", "30", "--seeds", "1"])
     assert "oracle" in capsys.readouterr().err.lower()
+
+
+def test_tune_contour_source_geometric_runs_the_same_task_on_the_exact_outline(monkeypatch, capsys):
+    """``--contour-source geometric`` reaches the env (the same start and goal poses); the default adds no option."""
+    import baselines.cli.tune as tune
+
+    seen = []
+    monkeypatch.setattr(tune, "map_jobs", lambda fn, jobs, **kw: [seen.append(j[4]) or fn(j) for j in jobs])
+    for source in ("image", "geometric"):
+        main(["tune", "--controllers", "RLS", "--objects", "RigidBox", "--seeds", "1", "--workers", "1",
+              "--contour-source", source])  # fmt: skip
+    assert seen == [{"goal_difficulty": "default", "features": "moments"},
+                    {"goal_difficulty": "default", "features": "moments", "contour_source": "geometric"}]
+    envs = [gym.make("ShapeServo/RigidBox-v1", **EVAL_ENV_KWARGS, **kw) for kw in seen]
+    poses = []
+    for env in envs:
+        env.reset(seed=2000)
+        poses.append((env.unwrapped.scene.gripper_poses(), env.unwrapped.goal.gripper_poses))
+        env.close()
+    np.testing.assert_array_equal(poses[0][0], poses[1][0])
+    np.testing.assert_array_equal(poses[0][1], poses[1][1])
+    assert envs[1].unwrapped.contour_source == "geometric"
+    capsys.readouterr()
