@@ -263,3 +263,170 @@ def test_an_episode_starting_between_the_bands_moves():
     ctrl = RLS(initial_jacobian=SELECT, hold_band=0.625, release_band=1.25, derivative_tau=0.0)
     a, _ = ctrl.predict(obs(np.r_[0.6, 0.8, np.zeros(8)]))  # ||e1|| = 1.0, between the bands
     assert ctrl.holding is False and np.any(a != 0.0)
+
+
+# ---------------------------------------------------------------- the exploration fit (written for the 2026-12-24 run)
+def _ols_with_intercept(S, R):
+    """Reference: S = c + J R by least squares on the design [1, R]; J, the residuals and inv(A^T A)."""
+    A = np.column_stack((np.ones(len(R)), R))
+    coef, *_ = np.linalg.lstsq(A, S, rcond=None)
+    return coef[1:].T, S - A @ coef, np.linalg.inv(A.T @ A)
+
+
+def _exploration_samples(m, seed=0):
+    rng = np.random.default_rng(seed)
+    R = rng.normal(scale=0.01, size=(m, 6))
+    J = rng.normal(size=(10, 6))
+    return J, 0.3 + R @ J.T + rng.normal(scale=2e-4, size=(m, 10)), R
+
+
+@pytest.mark.parametrize("m, k", [(9, 0.5), (12, 2.0), (8, 1.0)])
+def test_exploration_shrink_is_the_soft_threshold_at_k_standard_errors(m, k):
+    # se_ij^2 = sigma_i^2 [inv(A^T A)]_jj with sigma_i^2 = RSS_i / (m - 7) (6 slopes and one intercept);
+    # J_ij <- sign(J_ij) max(|J_ij| - k se_ij, 0)
+    _, S, R = _exploration_samples(m)
+    plain, resid, cov = _ols_with_intercept(S, R)
+    se = np.sqrt(np.outer((resid**2).sum(axis=0) / (m - 7), np.diag(cov)[1:]))
+    expected = np.sign(plain) * np.maximum(np.abs(plain) - k * se, 0.0)
+    assert np.any(expected != plain)  # the case shrinks
+    got = RLS(exploration_shrink=k)._fit_exploration(S, R)
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("m", [7, 6])
+def test_exploration_shrink_needs_a_residual_degree_of_freedom(m):
+    # with m <= 7 samples there is no residual variance to threshold with: the plain least-squares fit
+    _, S, R = _exploration_samples(m)
+    A = np.column_stack((np.ones(m), R))
+    coef = np.linalg.lstsq(A, S, rcond=None)[0] if m == 7 else None
+    got = RLS(exploration_shrink=1.0)._fit_exploration(S, R)
+    np.testing.assert_allclose(got, RLS()._fit_exploration(S, R), rtol=1e-12)
+    assert np.isfinite(got).all()
+    if coef is not None:  # 7 samples, 7 parameters: the fit interpolates them
+        np.testing.assert_allclose(got, coef[1:].T, rtol=1e-6)
+
+
+def test_trend_fit_is_exact_for_an_intercept_and_a_drift_per_direction_the_closing_sample_included():
+    # S = J R + c_j + d_j (t - mean t of direction j); the closing sample (after the last stroke) is direction 5's.
+    # R starts away from zero, as in a retried exploration, so the closing sample's row is not zero
+    ctrl = RLS(exploration_fit="trend", exploration_steps=2)
+    L = len(ctrl._schedule)
+    R = 0.01 * np.arange(1, 7) + np.vstack((np.zeros(6), np.cumsum(ctrl._schedule * DT_, axis=0)))  # L + 1 samples
+    which = np.minimum(np.arange(L + 1) // (L // 6), 5)
+    assert which[-1] == 5 and np.sum(which == 5) == L // 6 + 1
+    rng = np.random.default_rng(2)
+    J, c, d = rng.normal(size=(10, 6)), rng.normal(size=(6, 10)), rng.normal(scale=0.01, size=(6, 10))
+    t = np.arange(L + 1, dtype=float)
+    t_mean = np.array([t[which == j].mean() for j in range(6)])
+    S = R @ J.T + c[which] + d[which] * (t - t_mean[which])[:, None]
+    np.testing.assert_allclose(ctrl._fit_exploration(S, R), J, rtol=1e-7, atol=1e-9)
+
+
+# ---------------------------------------------------------------- the exploration retry
+DT_ = 1 / 30
+
+
+def _explorations(policy, J, base, snap):
+    """Exploration passes of ``policy`` on ``s = base + J r``, plus ``snap`` added once per pass, mid-pass."""
+    r, offset, L = np.zeros(6), np.zeros(10), len(policy._schedule)
+    for steps in range(20 * L):
+        if steps % L == L // 2:
+            offset = offset + snap
+        a, _ = policy.predict(obs(base + offset + J @ r))
+        if not policy.is_exploring:
+            return steps / L
+        r = r + a.astype(np.float64) * LIMITS * DT_
+    return float("inf")
+
+
+@pytest.mark.parametrize("retries", [0, 1, 2])
+def test_exploration_retries_repeat_the_exploration_exactly_that_often(retries):
+    # a snap in every pass: the features never come back, so every retry is used, and no more
+    J = np.eye(10, 6)
+    snap = np.r_[0.05, np.zeros(9)]  # 0.05 > the 0.02 return tolerance
+    policy = RLS(exploration_retries=retries)
+    assert _explorations(policy, J, np.full(10, 0.3), snap) == retries + 1
+
+
+def test_exploration_returning_to_its_start_features_is_not_retried():
+    # an elastic plant away from the origin whose one exploratory step moves s by more than the tolerance:
+    # the end is compared with the first sample of the pass, and it matches
+    J = np.eye(10, 6) * 20.0  # one step at the x limit: 20 * 0.06 / 30 = 0.04 > 0.02
+    policy = RLS(exploration_retries=2)
+    assert _explorations(policy, J, np.full(10, 0.3), np.zeros(10)) == 1
+
+
+# ---------------------------------------------------------------- the stall rule (tau = 0: the error is e1_f)
+def _stall_flags(norms, **kwargs):
+    kw = {"initial_jacobian": SELECT, "hold_band": 0.5, "release_band": 1.0, "stall_band": 0.75,
+          "derivative_tau": 0.0, "velocity_limits": np.full(6, 10.0), "control_dt": 0.1, **kwargs}  # fmt: skip
+    ctrl = RLS(**kw)
+    flags = []
+    for norm in norms:
+        ctrl.predict(obs(np.r_[0.6 * norm, 0.8 * norm, np.zeros(8)]))
+        flags.append(ctrl.holding)
+    return flags
+
+
+def test_stall_rule_holds_after_stall_hold_seconds_without_progress():
+    # stall_hold 0.3 s = 3 steps: progress is falling below 98 % of the best error since the law started
+    flags = _stall_flags([0.9, 0.7, 0.69, 0.7, 0.695, 0.7], stall_hold=0.3)
+    # 0.9 best (k0); 0.7 best (k1); 0.69 > 0.98 * 0.7 = 0.686: no progress; k4 - k1 = 3 steps: stalled, hold
+    assert flags == [False, False, False, False, True, True]
+
+
+def test_stall_rule_needs_the_error_inside_the_stall_band_and_counts_one_step_holds():
+    # a step of 0.1 s and stall_hold 0.1 s: one step without progress is enough, but only inside the band
+    assert _stall_flags([0.9, 0.9, 0.7, 0.7], stall_hold=0.1) == [False, False, False, True]
+    # an error that keeps falling by more than 2 % a step never stalls
+    assert not any(_stall_flags([0.74 * 0.97**k for k in range(6)], stall_hold=0.1))
+
+
+def test_stall_rule_restarts_its_clock_when_the_law_resumes():
+    # hold (band) at 0.4, release at 1.2 (> 1.0), then 0.74 is progress from 1.2: no hold until 3 steps without
+    flags = _stall_flags([0.9, 0.4, 1.2, 0.74, 0.74, 0.74, 0.74], stall_hold=0.3)
+    assert flags == [False, True, False, False, False, False, True]
+
+
+# ---------------------------------------------------------------- the return rule
+def test_return_rule_at_ratio_one_goes_home_and_holds_there_if_home_was_inside_the_release_band():
+    # the error rises above max(return_band, 1 x its smallest value): the grippers go back to where it was
+    # smallest (here one step back, inside the speed limit), then hold, as home's error is inside the release band
+    ctrl = RLS(initial_jacobian=SELECT, return_ratio=1.0, return_band=0.5, hold_band=0.0, release_band=0.8,
+               stall_hold=0.0, derivative_tau=0.0, gain=1.0)  # fmt: skip
+    e = lambda norm: np.r_[0.6 * norm, 0.8 * norm, np.zeros(8)]  # noqa: E731
+    ctrl.predict(obs(e(0.7)))
+    a2, _ = ctrl.predict(obs(e(0.6)))  # the smallest error: home is the displacement before this command
+    assert ctrl.returning is False and not ctrl.holding and np.any(a2 != 0.0)
+    a3, _ = ctrl.predict(obs(e(0.65)))  # 0.65 > max(0.5, 1.0 x 0.6): back by the last command, home at once
+    np.testing.assert_allclose(a3, -a2, rtol=1e-6)
+    assert ctrl.returns_left == 1 and ctrl.returning is False and ctrl.holding is True
+    a4, _ = ctrl.predict(obs(e(0.65)))
+    np.testing.assert_array_equal(a4, np.zeros(6))
+    # a home outside the release band: back home, then the law resumes
+    ctrl = RLS(initial_jacobian=SELECT, return_ratio=1.0, return_band=0.5, hold_band=0.0, release_band=0.55,
+               stall_hold=0.0, derivative_tau=0.0, gain=1.0)  # fmt: skip
+    ctrl.predict(obs(e(0.7)))
+    ctrl.predict(obs(e(0.6)))
+    ctrl.predict(obs(e(0.65)))
+    assert ctrl.returns_left == 1 and ctrl.returning is False and ctrl.holding is False
+
+
+# ---------------------------------------------------------------- the median window's displacement change
+def test_median_window_dr_is_the_change_of_the_median_displacement():
+    # with w = 3 the estimator's dr is median(r_{k-2..k}) - median(r_{k-3..k-1}) (fewer samples at the start),
+    # not the last command times dt; with w = 1 it is the last command times dt (zero at the first step)
+    for w in (3, 1):
+        ctrl = RLS(initial_jacobian=SELECT, median_window=w, response_lag=0.0, hold_band=0.0, release_band=0.0,
+                   stall_hold=0.0, return_ratio=0.0)  # fmt: skip
+        rng = np.random.default_rng(3)
+        r, history, previous, u_last = np.zeros(6), [], None, np.zeros(6)
+        for k in range(8):
+            history.append(r.copy())
+            med = np.median(np.asarray(history[-w:]), axis=0)
+            a, _ = ctrl.predict(obs(rng.uniform(-0.5, 0.5, 10)))
+            first = previous is None
+            expected = u_last * DT_ if w == 1 else (np.zeros(6) if first else med - previous)
+            np.testing.assert_allclose(ctrl.dr, expected, rtol=1e-12, atol=1e-15, err_msg=f"w={w} k={k}")
+            previous, u_last = med, a.astype(np.float64) * LIMITS
+            r = r + u_last * DT_
