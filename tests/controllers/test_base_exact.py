@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from baselines.controllers import LSMC, RLS, damped_pinv_solve
-from baselines.controllers.base import DEFAULT_SUCCESS_TOLERANCE
+from baselines.controllers.base import DEFAULT_CONTROL_DT, DEFAULT_SUCCESS_TOLERANCE
 
 LIMITS = np.array([0.06, 0.06, 0.2, 0.06, 0.06, 0.2])
 SELECT = np.vstack((np.eye(6), np.zeros((4, 6))))
+DT = DEFAULT_CONTROL_DT
 
 
 def obs(s):
@@ -297,13 +298,11 @@ def test_exploration_shrink_is_the_soft_threshold_at_k_standard_errors(m, k):
 def test_exploration_shrink_needs_a_residual_degree_of_freedom(m):
     # with m <= 7 samples there is no residual variance to threshold with: the plain least-squares fit
     _, S, R = _exploration_samples(m)
-    A = np.column_stack((np.ones(m), R))
-    coef = np.linalg.lstsq(A, S, rcond=None)[0] if m == 7 else None
     got = RLS(exploration_shrink=1.0)._fit_exploration(S, R)
     np.testing.assert_allclose(got, RLS()._fit_exploration(S, R), rtol=1e-12)
     assert np.isfinite(got).all()
-    if coef is not None:  # 7 samples, 7 parameters: the fit interpolates them
-        np.testing.assert_allclose(got, coef[1:].T, rtol=1e-6)
+    if m == 7:  # 7 samples, 7 parameters: the fit interpolates them
+        np.testing.assert_allclose(got, _ols_with_intercept(S, R)[0], rtol=1e-6)
 
 
 def test_trend_fit_is_exact_for_an_intercept_and_a_drift_per_direction_the_closing_sample_included():
@@ -311,7 +310,7 @@ def test_trend_fit_is_exact_for_an_intercept_and_a_drift_per_direction_the_closi
     # R starts away from zero, as in a retried exploration, so the closing sample's row is not zero
     ctrl = RLS(exploration_fit="trend", exploration_steps=2)
     L = len(ctrl._schedule)
-    R = 0.01 * np.arange(1, 7) + np.vstack((np.zeros(6), np.cumsum(ctrl._schedule * DT_, axis=0)))  # L + 1 samples
+    R = 0.01 * np.arange(1, 7) + np.vstack((np.zeros(6), np.cumsum(ctrl._schedule * DT, axis=0)))  # L + 1 samples
     which = np.minimum(np.arange(L + 1) // (L // 6), 5)
     assert which[-1] == 5 and np.sum(which == 5) == L // 6 + 1
     rng = np.random.default_rng(2)
@@ -323,9 +322,6 @@ def test_trend_fit_is_exact_for_an_intercept_and_a_drift_per_direction_the_closi
 
 
 # ---------------------------------------------------------------- the exploration retry
-DT_ = 1 / 30
-
-
 def _explorations(policy, J, base, snap):
     """Exploration passes of ``policy`` on ``s = base + J r``, plus ``snap`` added once per pass, mid-pass."""
     r, offset, L = np.zeros(6), np.zeros(10), len(policy._schedule)
@@ -335,7 +331,7 @@ def _explorations(policy, J, base, snap):
         a, _ = policy.predict(obs(base + offset + J @ r))
         if not policy.is_exploring:
             return steps / L
-        r = r + a.astype(np.float64) * LIMITS * DT_
+        r = r + a.astype(np.float64) * LIMITS * DT
     return float("inf")
 
 
@@ -426,7 +422,7 @@ def test_median_window_dr_is_the_change_of_the_median_displacement():
             med = np.median(np.asarray(history[-w:]), axis=0)
             a, _ = ctrl.predict(obs(rng.uniform(-0.5, 0.5, 10)))
             first = previous is None
-            expected = u_last * DT_ if w == 1 else (np.zeros(6) if first else med - previous)
+            expected = u_last * DT if w == 1 else (np.zeros(6) if first else med - previous)
             np.testing.assert_allclose(ctrl.dr, expected, rtol=1e-12, atol=1e-15, err_msg=f"w={w} k={k}")
             previous, u_last = med, a.astype(np.float64) * LIMITS
-            r = r + u_last * DT_
+            r = r + u_last * DT
