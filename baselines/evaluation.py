@@ -69,17 +69,19 @@ def task_seeds(n: int = DEFAULT_N_SEEDS, first: int = 0) -> list[int]:
 reporting_seeds = task_seeds
 
 
-def tuning_seeds(n: int = DEFAULT_N_SEEDS) -> list[int]:
-    """The first ``n`` tuning seeds ``2000, 2001, ...``: the only tasks defaults may be chosen on.
+def tuning_seeds(n: int = DEFAULT_N_SEEDS, first: int = 0) -> list[int]:
+    """``n`` tuning seeds from ``2000 + first``: ``2000, 2001, ...``, the only tasks defaults may be chosen on.
 
     Disjoint from :func:`task_seeds` for any ``n`` (both are capped at 1000 seeds). Tune a controller or
-    a protocol option on these, then report on :func:`task_seeds`.
+    a protocol option on these, then report on :func:`task_seeds`. ``first > 0`` skips the first ``first``
+    tuning seeds: a check of a choice made on the first ``first`` on tuning tasks it was not chosen on.
 
     Raises:
-        TypeError: if ``n`` is not an int (a bool or a float included).
-        ValueError: unless ``1 <= n <= 1000``.
+        TypeError: if ``n`` or ``first`` is not an int (a bool or a float included).
+        ValueError: unless ``1 <= n`` and ``0 <= first`` with ``first + n <= 1000``.
     """
-    return _seeds(TUNING_SEED_BASE, n)
+    first = check_int(first, "first", low=0, high=_MAX_SEEDS - 1)
+    return _seeds(TUNING_SEED_BASE + first, n, _MAX_SEEDS - first)
 
 
 def oracle_names() -> tuple[str, ...]:

@@ -64,6 +64,7 @@ from baselines import jobs as job_runner
 from baselines import reporting, statistics
 from baselines.controllers import CONTROLLERS
 from baselines.controllers.base import HOLD_FRACTION
+from baselines.controllers.object_defaults import object_defaults
 from baselines.controllers.oracles import ORACLES
 from baselines.evaluation import EVAL_ENV_KWARGS, REPORTING_SEED_BASE, TUNING_SEED_BASE, run_episode, task_seeds
 from baselines.markdown import generated_by, md_table, run_line, run_stamp
@@ -364,6 +365,7 @@ def run_evaluation(
         "oracle_seeds": sorted(oracle_seed_set),
         "jacobian_seeds": sorted(jacobian_seed_set),
         "oracle_kwargs": {o: ORACLE_KWARGS.get(o, {}) for o in oracles},
+        "object_defaults": {object_name(o): opts for o in objects if (opts := object_defaults(object_name(o)))},
         "max_steps": max_steps,
         "command": command,
         "timing": timing(rows),
@@ -831,6 +833,15 @@ def _report_header(path: Path, out: Path, controllers, oracles, conditions, meta
             f"({seed_range(meta['oracle_seeds'])}, the controllers' tasks)"
             + (f"; options {opts}" if opts else "")
             + ".",
+        ]
+    if meta.get("object_defaults"):
+        per_object = "; ".join(
+            f"{o}: {', '.join(f'`{k}={v}`' for k, v in kw.items())}" for o, kw in meta["object_defaults"].items()
+        )
+        parts += [
+            "",
+            "The controllers are built by `from_env(env)`: the generic defaults and, per object, the exploration "
+            f"options of `baselines.controllers.object_defaults` ({per_object}), chosen on the tuning seeds as well.",
         ]
     if meta.get("max_steps"):
         parts += ["", f"**Episodes cut at {meta['max_steps']} steps** (a smoke run): held, t_s and IAE mean little."]

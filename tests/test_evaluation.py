@@ -43,6 +43,17 @@ def test_reporting_and_tuning_seeds_never_overlap():
         task_seeds(1001)  # would run into the tuning seeds
 
 
+def test_tuning_seeds_from_a_later_first_seed_stay_tuning_seeds():
+    assert tuning_seeds(3, first=96) == [2096, 2097, 2098]
+    assert tuning_seeds(2, 998) == [2998, 2999]
+    with pytest.raises(ValueError, match="^n "):
+        tuning_seeds(3, first=998)
+    with pytest.raises(ValueError, match="^first "):
+        tuning_seeds(1, first=1000)
+    with pytest.raises(TypeError, match="^first "):
+        tuning_seeds(1, first=1.0)
+
+
 def test_task_seeds_from_a_later_first_seed_stay_reporting_seeds():
     assert task_seeds(3, first=30) == [1030, 1031, 1032]
     assert task_seeds(2, 998) == [1998, 1999]
@@ -245,8 +256,11 @@ def test_run_evaluation_writes_the_folder(tmp_path):
         "| FTSMC |",
         "reporting seeds 1000 (1 task",
         "tuning seeds 2000",
+        "per object, the exploration options of `baselines.controllers.object_defaults` (RigidBox: "
+        "`exploration_steps=2`)",  # the box's entry, the one object of this run
     ):
         assert part in text, part
+    assert json.loads((out / "run.json").read_text())["object_defaults"] == {"RigidBox": {"exploration_steps": 2}}
     with pytest.raises(ValueError, match="^controllers must be one of"):
         run_evaluation(out, controllers=["PID"], progress=False)
     with pytest.raises(ValueError, match="^oracles must be one of"):

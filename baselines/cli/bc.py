@@ -4,7 +4,7 @@
     shapeservo bc --objects RigidBox --episodes 30 --seeds 10 --rl-steps 20000   # + SAC+HER with / without demos
     shapeservo bc --objects RigidBox --episodes 3 --seeds 2 --max-steps 40 --out /tmp/bc --report /tmp/bc.md
 
-(``python scripts/bc.py`` takes the same options.) The datasets are ``shapeservo/<object>/<controller>-v0`` under
+(``python scripts/bc.py`` takes the same options.) The datasets are ``shapeservo/<object>/<controller>-v1`` under
 Minari's root (``--root``, else MINARI_DATASETS_PATH, else ~/.minari/datasets); a missing one is recorded first
 (baselines/datasets.py: dataset seeds 3000, 3001, ...). One BC policy per object (baselines/rl/bc.py) is trained on
 its dataset and saved in <out>/<Object>/; it and the demonstrating controller are scored by the harness on the
@@ -307,6 +307,7 @@ def report(summary: dict[str, Any]) -> str:
     res, ctrl_name, cfg = summary["results"], summary["controller"], summary["bc_config"]
     seeds = summary["seeds"]
     built = summary["datasets"]
+    version = res[0]["dataset"]["dataset_id"].rsplit("-v", 1)[-1] if res else "?"  # the ids the run read
     hidden = " x ".join(map(str, cfg["hidden"])) or "none (linear)"
     lines = [
         "# Behaviour cloning and demonstration-seeded SAC+HER on the controllers' datasets",
@@ -316,7 +317,7 @@ def report(summary: dict[str, Any]) -> str:
         "## Setup",
         "",
         f"- Run {summary['started']} to {summary['finished']} (UTC) on {summary['machine']}.",
-        f"- Demonstrations: {ctrl_name}'s Minari datasets `shapeservo/<object>/{ctrl_name.lower()}-v0` "
+        f"- Demonstrations: {ctrl_name}'s Minari datasets `shapeservo/<object>/{ctrl_name.lower()}-v{version}` "
         f"(baselines/datasets.py; dataset seeds 3000+, the evaluation protocol's env, 450-step episodes), under "
         f"`{built['root']}`"
         + (f"; recorded by this command for {', '.join(built['built'])} in {_minutes(built['wall_s'])}."

@@ -8,6 +8,8 @@ The measurements quoted in the controllers' docstrings (hold band, FTSMC's phi1)
     shapeservo tune --controllers FTSMC RLS --seeds 12 --oracle-j0   # J(0) from the oracle
     shapeservo tune --controllers FTSMC --seeds 24 --oracle-refresh 30   # the law on the oracle J: the estimator's gap
     shapeservo tune --seeds 48 --contour-source geometric   # noise-free features on the same tasks
+    shapeservo tune --seeds 96 --generic --kwargs '{"exploration_pause": 6}'   # without the per-object options
+    shapeservo tune --seeds 96 --first-seed 96     # 96 other tuning tasks: check a choice made on the first 96
 
 (``python scripts/tune_controllers.py`` takes the same options.) Per object and controller: reached and held
 rates, the median share of saturated steps after the first reach, the median and 90th percentile of the final
@@ -40,13 +42,15 @@ from baselines.reporting import write_csv
 POLICIES = {**CONTROLLERS, **ORACLES}
 
 
-def _job(job: tuple[str, tuple[str, ...], int, dict, dict, bool, int]) -> list[dict[str, Any]]:
+def _job(job: tuple[str, tuple[str, ...], int, dict, dict, bool, int, bool]) -> list[dict[str, Any]]:
     """One tuning task: every policy's episode on one env (the task drawn once, then restored by its cache)."""
-    env_id, names, seed, kwargs, env_kwargs, oracle_j0, oracle_refresh = job
+    env_id, names, seed, options_, env_kwargs, oracle_j0, oracle_refresh, generic = job
     env = gym.make(env_id, **EVAL_ENV_KWARGS, **env_kwargs)
     rows = []
     try:
         for name in names:
+            # --generic: the controllers without their per-object exploration options (the oracles have none)
+            kwargs = {**options_, "object_defaults": False} if generic and name in CONTROLLERS else options_
             if oracle_refresh:  # a diagnosis, not a controller: the law on the simulator's J, no estimator
                 policy = law_on_oracle_jacobian(POLICIES[name]).from_env(env, refresh=oracle_refresh, **kwargs)
             elif oracle_j0:  # a diagnosis: J(0) from the simulator, no exploration, then the estimator
@@ -78,6 +82,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "controllers)")
     options.add_objects(parser, list(shapeservo_gym.OBJECT_NAMES), "objects (default: all six)")
     options.add_seeds(parser, 12, "tuning tasks per object (2000, 2001, ...)", high=options.MAX_SEEDS)
+    parser.add_argument("--first-seed", type=options.non_negative_int, default=0, metavar="K",
+                        help="start at the tuning seed 2000 + K (default 0): check a choice made on the first K "
+                        "tuning tasks on others")
+    parser.add_argument("--generic", action="store_true",
+                        help="build the controllers without their per-object exploration options "
+                        "(`from_env(env, object_defaults=False)`, baselines.controllers.object_defaults)")
     parser.add_argument("--kwargs", type=_json_object, default={}, metavar="JSON",
                         help="controller options, as a JSON object (default {})")
     parser.add_argument("--difficulty", choices=("default", "hard"), default="default",
@@ -106,15 +116,22 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
     env_kwargs = {"goal_difficulty": args.difficulty, "features": args.features}
     if args.contour_source != "image":  # the default image path stays out of the env options (and the csv)
         env_kwargs["contour_source"] = args.contour_source
+    if args.first_seed + args.seeds > options.MAX_SEEDS:
+        parser.error(f"--first-seed {args.first_seed} with --seeds {args.seeds} runs past the tuning seeds "
+                     f"({options.MAX_SEEDS} in all)")
     names = tuple(args.controllers)
     jobs = [
-        (shapeservo_gym.resolve_env_id(obj), names, seed, args.kwargs, env_kwargs, args.oracle_j0, args.oracle_refresh)
+        (shapeservo_gym.resolve_env_id(obj), names, seed, args.kwargs, env_kwargs, args.oracle_j0, args.oracle_refresh,
+         args.generic)
         for obj in args.objects
-        for seed in tuning_seeds(args.seeds)
+        for seed in tuning_seeds(args.seeds, args.first_seed)
     ]
     t0 = time.perf_counter()
     results = [row for rows in map_jobs(_job, jobs, workers=args.workers, progress=False) for row in rows]
-    print(f"{len(results)} episodes, options {args.kwargs}, {env_kwargs}, {time.perf_counter() - t0:.0f} s")
+    seeds = tuning_seeds(args.seeds, args.first_seed)
+    print(f"{len(results)} episodes on the tuning seeds {seeds[0]}-{seeds[-1]}, options {args.kwargs}"
+          f"{' (generic: no per-object exploration options)' if args.generic else ''}, {env_kwargs}, "
+          f"{time.perf_counter() - t0:.0f} s")
     if args.csv is not None:
         condition = f"{args.difficulty}/{args.features}"
         for row in results:

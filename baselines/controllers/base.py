@@ -16,7 +16,9 @@ The same filter runs on ``s`` and on ``r`` (a matched, "filtered regressor"), so
 filter lag between the two sides of ``e2 = sdot - J u_f``. ``u_f`` is ``u_{k-1}`` low-passed.
 
 Episode anatomy: the first ``6 (4 exploration_steps + 3 exploration_pause)`` steps (72 by default, 2.4 s
-at 30 Hz) are the Jacobian initialisation of Algorithm 1 line 2. For each of six exploration directions
+at 30 Hz; :attr:`ShapeServoController.exploration_length`) are the Jacobian initialisation of Algorithm 1 line 2.
+``from_env`` sets the exploration options of the env's object where :mod:`.object_defaults` has them (the sponge:
+180 steps; the box: 48). For each of six exploration directions
 ``d_j`` in turn the policy commands ``+a``, ``-a``, ``-a``, ``+a`` times ``exploration_amplitude * L d_j``
 (``L = diag(velocity_limits)``), each for ``exploration_steps`` steps, so the grippers go out, back
 through the start, the other way and back to the start. The directions are the six velocity axes
@@ -80,6 +82,7 @@ import numpy as np
 
 from baselines.controllers.estimators import fit_jacobian_least_squares
 from baselines.controllers.filters import lowpass_alpha
+from baselines.controllers.object_defaults import object_defaults as tuned_for_object
 from shapeservo_gym.actions import ACTION_DIM, velocity_to_action
 from shapeservo_gym.validation import check_choice, check_int, check_real, real_array
 
@@ -371,15 +374,23 @@ class ShapeServoController:
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
-    def from_env(cls, env: Any, **kwargs: Any) -> ShapeServoController:
+    def from_env(cls, env: Any, object_defaults: bool = True, **kwargs: Any) -> ShapeServoController:
         """Build from the env's feature dimension, control period, velocity limits and success tolerance only.
 
         ``n_features`` is ``env.observation_space["achieved_goal"].shape[0]`` (10 when the env has no
         observation space, as a bare stand-in); ``env.unwrapped.control_dt`` and ``velocity_limits`` set the
         loop; the hold and release bands default to 0.6 and 0.9 times ``env.unwrapped.success_tolerance``
         (a task parameter a user knows, not simulator state; the feature set's by default).
+        ``object_defaults`` (default True): the exploration options tuned for ``env.unwrapped.object_name``
+        (:data:`baselines.controllers.object_defaults.OBJECT_DEFAULTS`: the object the user chose, like an
+        env id's hyperparameters in rl-zoo3), under the options passed here; False: the generic defaults.
         """
         base = env.unwrapped
+        if not isinstance(object_defaults, bool):
+            raise TypeError(f"object_defaults must be a bool, got {object_defaults!r}")
+        if object_defaults:
+            for key, value in tuned_for_object(getattr(base, "object_name", None)).items():
+                kwargs.setdefault(key, value)
         tol = float(getattr(base, "success_tolerance", DEFAULT_SUCCESS_TOLERANCE))
         kwargs.setdefault("hold_band", HOLD_FRACTION * tol)
         kwargs.setdefault("release_band", RELEASE_FRACTION * tol)
@@ -461,6 +472,13 @@ class ShapeServoController:
     def last_velocity(self) -> np.ndarray:
         """The velocity (SI, (6,)) commanded by the last ``predict``, as the env applies it."""
         return self._u1.copy()
+
+    @property
+    def exploration_length(self) -> int:
+        """Control steps of the exploration schedule, ``6 (4 exploration_steps + 3 exploration_pause)`` (0 with
+        an ``initial_jacobian``): the first step of the law, unless an exploration is repeated.
+        """
+        return len(self._schedule)
 
     @property
     def is_exploring(self) -> bool:

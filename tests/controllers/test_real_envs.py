@@ -101,13 +101,15 @@ def test_positions_rigid_box(box_env, name, seed):
 
 
 #: One fast closed-loop task per remaining object (tuning seeds; FTSMC, the default law): object -> seed.
-#: Measured with the defaults over 150 steps (5 s, the first ~60 of them the exploration): ``||e1(0)||``
+#: Measured with the generic defaults over 150 steps (5 s, the first 72 of them the exploration): ``||e1(0)||``
 #: 0.23, 0.13, 0.13, 0.14 and the tolerance first reached at step 109, 96, 99, 100 (min and final ``||e1||``
 #: 0.05-0.06 of ``||e1(0)||``); a seed with a large start error and a fast reach was picked for each object
 #: among 2000-2011 (the other three laws reach the tolerance on these tasks too, LKF on the sponge excepted).
+#: The sponge's exploration rests after each stroke (``object_defaults``: 180 steps), so the horizon counts
+#: from the end of the exploration.
 CONVERGE_SEEDS = {"LinearSponge": 2003, "PlasticFolder": 2005, "NHBeam": 2002, "ArticulatedWallet": 2002}
-#: The shortened horizon (control steps) and the step by which the tolerance must have been reached.
-CONVERGE_STEPS, REACH_BY = 150, 140
+#: Control steps after the exploration: the horizon, and the step by which the tolerance must have been reached.
+CONVERGE_STEPS, REACH_BY = 78, 68
 
 
 @pytest.mark.parametrize("obj", sorted(CONVERGE_SEEDS))
@@ -116,15 +118,16 @@ def test_ftsmc_reduces_the_error_on_every_deformable_object(obj):
     env = gym.make(f"ShapeServo/{obj}-v1", terminate_on_success=False)
     try:
         policy = CONTROLLERS["FTSMC"].from_env(env)
-        record = run_episode(env, policy, CONVERGE_SEEDS[obj], policy_name="FTSMC", max_steps=CONVERGE_STEPS)
+        n = policy.exploration_length
+        record = run_episode(env, policy, CONVERGE_SEEDS[obj], policy_name="FTSMC", max_steps=n + CONVERGE_STEPS)
     finally:
         env.close()
     e = record.errors
-    assert record.failure is None and record.steps == CONVERGE_STEPS
+    assert record.failure is None and record.steps == n + CONVERGE_STEPS
     assert e[0] > 3 * TOL  # a real task
     assert e.min() < 0.5 * e[0], f"{obj}: min ||e1|| {e.min():.4f} of {e[0]:.4f}"
     reach = np.flatnonzero(e <= TOL)
-    assert reach.size and reach[0] <= REACH_BY, f"{obj}: first inside the tolerance at {reach[:1]} (of {e.size})"
+    assert reach.size and reach[0] <= n + REACH_BY, f"{obj}: first inside the tolerance at {reach[:1]} (of {e.size})"
     assert e[-1] < 0.5 * e[0]  # and it did not run away again
 
 

@@ -33,7 +33,8 @@ def test_law_on_oracle_jacobian_runs_the_law_on_the_simulators_jacobian(name):
 
 def test_oracle_ftsmc_is_the_tune_diagnosis_of_ftsmc():
     """Oracle-FTSMC is, episode for episode, ``shapeservo tune --controllers FTSMC --oracle-refresh 30``."""
-    (diagnosis,) = _job(("ShapeServo/NHBeam-v1", ("FTSMC",), 2003, {}, {"goal_difficulty": "default"}, False, 30))
+    job = ("ShapeServo/NHBeam-v1", ("FTSMC",), 2003, {}, {"goal_difficulty": "default"}, False, 30, False)
+    (diagnosis,) = _job(job)
     env = gym.make("ShapeServo/NHBeam-v1", **EVAL_ENV_KWARGS, goal_difficulty="default")
     oracle = run_episode(env, ORACLES["Oracle-FTSMC"].from_env(env), 2003, policy_name="FTSMC").summary()
     env.close()
@@ -43,14 +44,14 @@ def test_oracle_ftsmc_is_the_tune_diagnosis_of_ftsmc():
 
 
 def test_tune_job_with_oracle_refresh_is_a_full_episode():
-    (row,) = _job(("ShapeServo/RigidBox-v1", ("LSMC",), 2000, {}, {"goal_difficulty": "default"}, False, 150))
+    (row,) = _job(("ShapeServo/RigidBox-v1", ("LSMC",), 2000, {}, {"goal_difficulty": "default"}, False, 150, False))
     assert (row["env_id"], row["policy"], row["seed"]) == ("ShapeServo/RigidBox-v1", "LSMC", 2000)
     assert row["steps"] == 450 and isinstance(row["held"], bool) and np.isfinite(row["final_contour_distance"])
 
 
 def test_a_tune_task_runs_each_policy_as_on_its_own_env():
     """One job per task: the second policy's episode is the one it gets alone (the task restored by the cache)."""
-    job = ("ShapeServo/RigidBox-v1", ("RLS", "FTSMC"), 2001, {}, {"goal_difficulty": "default"}, True, 0)
+    job = ("ShapeServo/RigidBox-v1", ("RLS", "FTSMC"), 2001, {}, {"goal_difficulty": "default"}, True, 0, False)
     rows = _job(job)
     (alone,) = _job((job[0], ("FTSMC",), *job[2:]))
     assert [r["policy"] for r in rows] == ["RLS", "FTSMC"]

@@ -1,0 +1,61 @@
+"""Per-object exploration options of the reference controllers, chosen on the tuning tasks.
+
+The four laws are generic: :meth:`~baselines.controllers.base.ShapeServoController.from_env` builds them from
+the env's feature dimension, control period, velocity limits and success tolerance. What is not generic is how
+the Jacobian ``J(0)`` is best measured at the start (Algorithm 1 line 2), because the objects answer a stroke
+of the grippers differently. Like rl-zoo3's hyperparameter files per env id, :data:`OBJECT_DEFAULTS` gives an
+object the exploration options chosen for it on the tuning tasks (seeds 2000+, never the reporting ones), the
+same for the four controllers:
+
+* ``LinearSponge``: ``exploration_pause = 6`` (0.2 s of rest after each stroke). The sponge is slow: it has not
+  followed a stroke when the next one starts, so without the rest the fit of ``J(0)`` reads a lagging response.
+* ``RigidBox``: ``exploration_steps = 2`` (4 mm strokes instead of 6 mm). The box cannot deform, so a
+  differential stroke only strains the two grasps; a shorter one strains them less.
+
+``from_env(env)`` applies the entry of ``env.unwrapped.object_name`` under any option passed explicitly;
+``from_env(env, object_defaults=False)`` builds the generic defaults. An object without an entry (or an env
+without ``object_name``) gets the generic defaults.
+
+Only exploration options may be in the table: they shape ``J(0)`` and nothing after it, so the laws, their hold
+band, stall and return rules and output stage are the same on every object, and the oracles of
+:mod:`baselines.controllers.oracles`, which do not explore, are untouched. ``docs/design_notes.md``
+("Exploration per object") has the measurements: ``shapeservo tune --seeds 96 --generic --kwargs ...`` per
+candidate on the tuning tasks 2000-2095, chosen on 2000-2047, checked on 2048-2095 and then on 2096-2191
+(``--first-seed 96``) before any reporting task was run with them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any
+
+__all__ = ["EXPLORATION_OPTIONS", "OBJECT_DEFAULTS", "object_defaults"]
+
+#: Options an entry of :data:`OBJECT_DEFAULTS` may set: the exploration's, nothing the law reads afterwards.
+EXPLORATION_OPTIONS = frozenset({"exploration_steps", "exploration_pause", "exploration_amplitude"})
+
+
+def _frozen(table: dict[str, dict[str, Any]]) -> Mapping[str, Mapping[str, Any]]:
+    """``table`` read-only, after checking that every entry sets exploration options only."""
+    for obj, opts in table.items():
+        extra = set(opts) - EXPLORATION_OPTIONS
+        if extra:
+            raise ValueError(f"OBJECT_DEFAULTS[{obj!r}] sets {sorted(extra)}, not exploration options")
+    return MappingProxyType({obj: MappingProxyType(dict(opts)) for obj, opts in table.items()})
+
+
+#: Object name -> exploration options of every reference controller on it (read-only). See the module docstring.
+OBJECT_DEFAULTS: Mapping[str, Mapping[str, Any]] = _frozen(
+    {
+        "LinearSponge": {"exploration_pause": 6},
+        "RigidBox": {"exploration_steps": 2},
+    }
+)
+
+
+def object_defaults(object_name: str | None) -> dict[str, Any]:
+    """The exploration options of the reference controllers on ``object_name`` (a new dict; {} for none)."""
+    if object_name is None:
+        return {}
+    return dict(OBJECT_DEFAULTS.get(object_name, {}))
