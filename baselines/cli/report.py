@@ -44,7 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the summary.json of `shapeservo bc` to quote in a section on learning from "
                         "demonstrations, if it exists (default docs/bc/summary.json)")
     parser.add_argument("--render-only", action="store_true",
-                        help="write the report again from <out>/run.json and <out>/table_*.md, scoring nothing")
+                        help="write the report again from <out>/run.json and <out>/table_*.md, scoring nothing "
+                        "(the --demos summary, if it exists, replaces the one run.json quotes)")
     options.add_workers(parser, 1, "processes for the episodes")
     options.add_no_progress(parser)
 
@@ -53,7 +54,7 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
     """Score the runs of ``args`` and write the report."""
     if args.render_only:
         try:
-            render_report(args.out, args.report)
+            render_report(args.out, args.report, demos=args.demos)
         except FileNotFoundError as exc:
             raise SystemExit(f"error: {exc}") from None
         print(f"wrote {args.report} from {args.out}/run.json")

@@ -315,16 +315,21 @@ def agent_colors(labels: list[str], algos: dict[str, str]):
     return reporting.temporary_colors(added)
 
 
-def render_report(out: Path, report: Path) -> None:
+def render_report(out: Path, report: Path, demos: Path | str | None = None) -> None:
     """Write the Markdown ``report`` again from a finished run's ``out/run.json`` and ``out/table_*.md`` alone.
 
-    Nothing is scored or plotted: the page of :func:`run_report`, from the numbers it saved.
+    Nothing is scored or plotted: the page of :func:`run_report`, from the numbers it saved. ``demos``: a
+    ``summary.json`` of ``shapeservo bc`` (scored by that command, not here) to quote instead of the one saved in
+    ``run.json``, if the file exists; ``run.json`` is then updated to quote it too.
 
     Raises:
         FileNotFoundError: if ``out/run.json`` or an object's table is missing.
     """
     out = Path(out)
     meta = json.loads((out / "run.json").read_text())
+    if demos is not None and Path(demos).is_file():
+        meta["demos"] = {"path": str(demos), "summary": json.loads(Path(demos).read_text())}
+        reporting.write_run_json(meta, out)
     env_ids = sorted({r["env_id"] for r in meta["runs"]}, key=lambda e: object_name(e))
     tables = {}
     for env_id in env_ids:

@@ -592,6 +592,15 @@ def test_report_scores_agents_beside_a_controller(trained, tmp_path):
     again = tmp_path / "again.md"
     render_report(tmp_path / "rl", again)
     assert again.read_text() == text  # the same page from the saved numbers alone
+    summary = json.loads((tmp_path / "rl" / "run.json").read_text())["demos"]["summary"]
+    summary["results"][0]["controller"]["held"] += 1  # a newer `shapeservo bc` run: FTSMC 4/4 on the NHBeam
+    newer = tmp_path / "newer_summary.json"
+    newer.write_text(json.dumps(summary))
+    render_report(tmp_path / "rl", again, demos=newer)
+    assert "BC holds 1/4, FTSMC 4/4" in again.read_text() and "FTSMC 3/4" not in again.read_text()
+    assert json.loads((tmp_path / "rl" / "run.json").read_text())["demos"]["summary"] == summary
+    render_report(tmp_path / "rl", again, demos=tmp_path / "missing.json")  # no such file: the saved one stays
+    assert "FTSMC 4/4" in again.read_text()
     assert (tmp_path / "rl" / "learning_ElasticCable.png").stat().st_size > 0
     assert (tmp_path / "rl" / "errors_ElasticCable.png").stat().st_size > 0
     assert (tmp_path / "rl" / "metrics.csv").exists()
