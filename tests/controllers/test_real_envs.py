@@ -212,8 +212,9 @@ def test_rank_deficient_initial_jacobian_gives_finite_action(box_env, name, rank
 def test_acceptance_tuning_seeds():
     """FTSMC *holds* the goal on at least 60 % of the 12 tuning tasks (2000-2011) of every object.
 
-    A regression guard, not the issue's target: measured with the defaults 83, 83, 100, 67, 75, 100 %
-    (cable, sponge, folder, beam, wallet, box); the reporting figures are in docs/results.md.
+    A regression guard, not the issue's target: measured with the defaults 92, 100, 100, 75, 92, 100 %
+    (cable, sponge, folder, beam, wallet, box; ``shapeservo tune --controllers FTSMC --seeds 12``); the reporting
+    figures are in docs/results.md.
     """
     rates = {}
     for env_id in shapeservo_gym.ENV_IDS:
