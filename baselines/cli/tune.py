@@ -120,15 +120,15 @@ def run(args: argparse.Namespace, invocation: options.Invocation, parser: argpar
         parser.error(f"--first-seed {args.first_seed} with --seeds {args.seeds} runs past the tuning seeds "
                      f"({options.MAX_SEEDS} in all)")
     names = tuple(args.controllers)
+    seeds = tuning_seeds(args.seeds, args.first_seed)
     jobs = [
         (shapeservo_gym.resolve_env_id(obj), names, seed, args.kwargs, env_kwargs, args.oracle_j0, args.oracle_refresh,
          args.generic)
         for obj in args.objects
-        for seed in tuning_seeds(args.seeds, args.first_seed)
+        for seed in seeds
     ]
     t0 = time.perf_counter()
     results = [row for rows in map_jobs(_job, jobs, workers=args.workers, progress=False) for row in rows]
-    seeds = tuning_seeds(args.seeds, args.first_seed)
     print(f"{len(results)} episodes on the tuning seeds {seeds[0]}-{seeds[-1]}, options {args.kwargs}"
           f"{' (generic: no per-object exploration options)' if args.generic else ''}, {env_kwargs}, "
           f"{time.perf_counter() - t0:.0f} s")
