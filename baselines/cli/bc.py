@@ -4,7 +4,7 @@
     shapeservo bc --objects RigidBox --episodes 30 --seeds 10 --rl-steps 20000   # + SAC+HER with / without demos
     shapeservo bc --objects RigidBox --episodes 3 --seeds 2 --max-steps 40 --out /tmp/bc --report /tmp/bc.md
 
-(``python scripts/bc.py`` takes the same options.) The datasets are ``shapeservo/<object>/<controller>-v1`` under
+(``python scripts/bc.py`` takes the same options.) The datasets are ``shapeservo/<object>/<controller>-v2`` under
 Minari's root (``--root``, else MINARI_DATASETS_PATH, else ~/.minari/datasets); a missing one is recorded first
 (baselines/datasets.py: dataset seeds 3000, 3001, ...). One BC policy per object (baselines/rl/bc.py) is trained on
 its dataset and saved in <out>/<Object>/; it and the demonstrating controller are scored by the harness on the
@@ -153,6 +153,17 @@ def _dataset_row(data: Any) -> dict[str, Any]:
     }
 
 
+def _check_reusable(layout: Any, steps: int, demos: tuple[str, ...]) -> None:
+    """Raise ``ValueError`` unless the finished run in ``layout`` was trained for ``steps`` on ``demos``."""
+    saved = json.loads(layout.config.read_text())
+    saved_demos = tuple((saved.get("demos") or {}).get("datasets", ()))
+    if saved.get("steps") != steps or saved_demos != tuple(demos):
+        raise ValueError(
+            f"{layout.root} holds a run of {saved.get('steps')} steps on demos {list(saved_demos)}, not {steps} on "
+            f"{list(demos)}: remove it or pass another --out"
+        )
+
+
 def _rl_runs(args: argparse.Namespace, obj: str, did: str, seeds: list[int]) -> list[dict[str, Any]]:
     from baselines.datasets import datasets_root
     from baselines.rl.agent import load_agent
@@ -160,12 +171,15 @@ def _rl_runs(args: argparse.Namespace, obj: str, did: str, seeds: list[int]) -> 
 
     out = []
     for variant, demos in (("demos", (did,)), ("plain", ())):
+        # the demos run's folder is keyed by the dataset (its version included): new demonstrations train afresh
+        folder = args.out / "rl" / variant / did.rsplit("/", 1)[-1] if demos else args.out / "rl" / variant
         config = TrainConfig(algo="sac_her", env_id=obj, steps=args.rl_steps, seed=args.train_seed,
-                             out=args.out / "rl" / variant, eval_freq=0, checkpoint_freq=0, progress=False,
+                             out=folder, eval_freq=0, checkpoint_freq=0, progress=False,
                              torch_threads=args.torch_threads, demos=demos)
         layout = config.layout
         reused = layout.final_model.exists()
         if reused:
+            _check_reusable(layout, args.rl_steps, demos)
             print(f"SAC+HER ({variant}) on {obj}: using the model in {layout.root}")
         else:
             print(f"SAC+HER ({variant}) on {obj}: {args.rl_steps} steps -> {layout.root}")

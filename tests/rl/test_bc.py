@@ -281,3 +281,43 @@ def test_the_report_names_the_reused_models_only():
     assert _reused_sentence([fresh, dict(fresh, name="SAC+HER")]) == ""
     assert _reused_sentence([fresh, old]).startswith(" SAC+HER was trained by an earlier run")
     assert "The models were trained by an earlier run" in _reused_sentence([old, dict(old, name="x")])
+
+
+def test_a_finished_rl_run_is_reused_only_for_the_same_steps_and_demos(tmp_path):
+    from types import SimpleNamespace
+
+    from baselines.cli.bc import _check_reusable
+
+    config = tmp_path / "config.json"
+    layout = SimpleNamespace(root=tmp_path, config=config)
+    demos = {"datasets": ["shapeservo/elasticcable/ftsmc-v2"], "episodes": 30}
+    config.write_text(json.dumps({"steps": 200, "demos": demos}))
+    _check_reusable(layout, 200, ("shapeservo/elasticcable/ftsmc-v2",))  # the same run: reused
+    stale = r"on demos \['shapeservo/elasticcable/ftsmc-v2'\], not 200 on \['shapeservo/elasticcable/ftsmc-v1'\]"
+    with pytest.raises(ValueError, match=stale):
+        _check_reusable(layout, 200, ("shapeservo/elasticcable/ftsmc-v1",))  # other demonstrations
+    with pytest.raises(ValueError, match="holds a run of 200 steps"):
+        _check_reusable(layout, 300, ("shapeservo/elasticcable/ftsmc-v2",))
+    config.write_text(json.dumps({"steps": 200}))  # a run without demos
+    _check_reusable(layout, 200, ())
+    with pytest.raises(ValueError, match=r"on demos \[\], not 200"):
+        _check_reusable(layout, 200, ("shapeservo/elasticcable/ftsmc-v2",))
+
+
+def test_the_demos_run_folder_is_keyed_by_the_dataset(tmp_path, monkeypatch):
+    import argparse
+
+    import baselines.cli.bc as bc
+    import baselines.rl.training as training
+
+    roots = []
+
+    def fake_train(config):
+        roots.append(config.layout.root)
+        raise RuntimeError("stop")  # only the folder is tested here
+
+    monkeypatch.setattr(training, "train", fake_train)
+    args = argparse.Namespace(out=tmp_path, rl_steps=10, train_seed=0, torch_threads=1, root=None, max_steps=None)
+    with pytest.raises(RuntimeError, match="stop"):
+        bc._rl_runs(args, "ElasticCable", "shapeservo/elasticcable/ftsmc-v2", [1000])
+    assert roots == [tmp_path / "rl" / "demos" / "ftsmc-v2" / "sac_her" / "ElasticCable" / "seed0"]
