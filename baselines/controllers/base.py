@@ -116,7 +116,13 @@ ROTATION_WEIGHT = 1.0
 #: Bases of the exploratory motions (see :class:`ShapeServoController`).
 EXPLORATION_BASES = ("axes", "dual")
 #: Models of the exploration fit of ``J(0)`` (see :class:`ShapeServoController`).
-EXPLORATION_FITS = ("global", "trend")
+EXPLORATION_FITS = ("global", "trend", "jumps")
+#: The ``"jumps"`` fit: a step is a jump when its one-step residual ``||ds - J dr||`` exceeds
+#: ``max(JUMP_FLOOR, JUMP_FACTOR * median)`` over the exploration's steps (``JUMP_FLOOR`` in feature units) ...
+JUMP_FACTOR = 4.0
+JUMP_FLOOR = 0.01
+#: ... and at most this share of the exploration's steps (the largest residuals) is taken as jumps.
+JUMP_SHARE = 0.1
 
 
 def damped_pinv_solve(J: np.ndarray, b: np.ndarray, damping: float, rcond: float = 0.0) -> np.ndarray:
@@ -230,9 +236,13 @@ class ShapeServoController:
             a new episode (reset). Off by default: a new episode is detected by ``episode_start`` or a change
             of ``s_d``.
         exploration_fit: The least-squares model of ``J(0)``: ``"global"`` (default: the features on the
-            displacement with one intercept) or ``"trend"`` (an intercept and a linear drift in time per
-            exploration direction: a creep of the object during a direction's strokes, which the
-            antisymmetric out-through-back stroke pattern correlates with, is not read as its response).
+            displacement with one intercept), ``"jumps"`` (the same with a level shift at each step the
+            linear response cannot explain: a snap-through or a single-frame spike; see
+            :meth:`_fit_exploration`; the ElasticCable's entry of
+            :data:`~baselines.controllers.object_defaults.OBJECT_DEFAULTS`) or ``"trend"`` (an intercept and
+            a linear drift in time per exploration direction: a creep of the object during a direction's
+            strokes, which the antisymmetric out-through-back stroke pattern correlates with, is not read as
+            its response).
         exploration_shrink: Soft threshold (>= 0, in standard errors) on the ``"global"`` fit: each entry of
             ``J(0)`` moves towards zero by ``exploration_shrink`` times its standard error (from the fit's
             residual variance per feature and ``(R^T R)^-1``), and to zero if it is within that; default 0
@@ -679,14 +689,24 @@ class ShapeServoController:
     def _fit_exploration(self, S: np.ndarray, R: np.ndarray) -> np.ndarray:
         """``J(0)`` from the exploration's features ``S`` (m+1, n) and displacements ``R`` (m+1, 6).
 
-        ``"global"``: ``S - mean(S)`` on ``R - mean(R)``. ``"trend"``: the samples of direction ``j`` (its
-        ``4 exploration_steps + 3 exploration_pause`` steps, the closing sample in the last direction) get
-        their own intercept and time columns, ``S = J R + sum_j 1_j (c_j + d_j (t - t_j))`` solved jointly
-        by least squares (``t_j`` the direction's mean time). A jump between two directions changes
+        ``"global"``: ``S - mean(S)`` on ``R - mean(R)``. ``"jumps"``: the global fit, then a level shift per
+        jump, ``S = J R + c + sum_j d_j 1[k > j]`` solved jointly by least squares, where a jump ``j`` is a
+        step whose one-step residual ``||(s_{j+1} - s_j) - J (r_{j+1} - r_j)||`` under the global ``J`` exceeds
+        ``max(JUMP_FLOOR, JUMP_FACTOR * median)`` (at most ``JUMP_SHARE`` of the steps, the largest): a
+        bowed cable snapping through within a direction's strokes moves the features by a step the linear
+        response cannot explain, and the global fit reads that step as response; here it is a level shift.
+        Two adjacent jumps with opposite shifts remove a single-frame spike.
+
+        ``"trend"``: the samples of direction ``j`` (its ``4 exploration_steps + 3 exploration_pause``
+        steps, the closing sample in the last direction) get their own intercept and time columns,
+        ``S = J R + sum_j 1_j (c_j + d_j (t - t_j))`` solved jointly by least squares (``t_j`` the
+        direction's mean time). A jump between two directions changes
         neither fit (each direction's stroke pattern has zero mean); a linear drift within a direction,
         which biases the global fit (the pattern is antisymmetric in time, like the drift), leaves this one
         exact.
         """
+        if self.exploration_fit == "jumps":
+            return self._fit_with_jumps(S, R)
         if self.exploration_fit == "global":
             X = R - R.mean(axis=0)
             Y = S - S.mean(axis=0)
@@ -712,6 +732,22 @@ class ShapeServoController:
         X = np.concatenate(columns, axis=1)
         coef = np.linalg.lstsq(X, S, rcond=None)[0]
         return coef[:N_INPUTS].T
+
+    def _fit_with_jumps(self, S: np.ndarray, R: np.ndarray) -> np.ndarray:
+        """The ``"jumps"`` fit of :meth:`_fit_exploration`: the global fit with a level shift per detected jump."""
+        J0 = fit_jacobian_least_squares(S - S.mean(axis=0), R - R.mean(axis=0))
+        m = len(S)
+        residual = np.linalg.norm(np.diff(S, axis=0) - np.diff(R, axis=0) @ J0.T, axis=1)  # (m-1,) one-step
+        jumps = np.flatnonzero(residual > max(JUMP_FLOOR, JUMP_FACTOR * float(np.median(residual))))
+        if jumps.size == 0:
+            return J0
+        limit = max(1, int(JUMP_SHARE * m))
+        if jumps.size > limit:  # the largest residuals, in time order
+            jumps = np.sort(jumps[np.argsort(residual[jumps], kind="stable")[::-1][:limit]])
+        # sample k >= j + 1 lies after the jump between samples j and j + 1
+        steps = (np.arange(m)[:, None] > jumps[None, :]).astype(np.float64)
+        A = np.concatenate((R, steps, np.ones((m, 1))), axis=1)
+        return np.linalg.lstsq(A, S, rcond=None)[0][:N_INPUTS].T
 
     def _output(self, u: np.ndarray) -> np.ndarray:
         """Saturate (uniform scaling), convert to an action and remember what the env will apply."""

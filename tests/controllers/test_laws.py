@@ -244,6 +244,59 @@ def test_trend_fit_reads_a_linear_drift_as_drift_and_a_jump_between_directions_a
         np.testing.assert_allclose(_explored_jacobian(RLS(exploration_fit=fit), J, jump_at=24, jump=jump), J, atol=1e-6)
 
 
+def test_jumps_fit_reads_a_snap_inside_a_direction_as_a_level_shift():
+    # a snap within the differential x strokes (step 21 of 12-23, as on the cable) biases the global fit;
+    # the jump-aware fit detects the step the linear response cannot explain and is exact again
+    J = well_conditioned_jacobian(6)
+    jump = np.linspace(1.0, 2.0, 10) * 0.01  # ||jump|| = 0.05, above JUMP_FLOOR
+    biased = _explored_jacobian(RLS(), J, jump_at=21, jump=jump)
+    assert np.linalg.norm(biased - J) / np.linalg.norm(J) > 0.01
+    np.testing.assert_allclose(_explored_jacobian(RLS(exploration_fit="jumps"), J, jump_at=21, jump=jump), J, atol=1e-6)
+    # without a jump it is the global fit
+    np.testing.assert_allclose(
+        _explored_jacobian(RLS(exploration_fit="jumps"), J), _explored_jacobian(RLS(), J), rtol=0, atol=0
+    )
+
+
+def test_jumps_fit_removes_a_single_frame_spike_and_keeps_the_global_fit_under_noise_alone():
+    J = well_conditioned_jacobian(6)
+    ctrl = RLS(exploration_fit="jumps")
+    R = np.vstack((np.zeros(6), np.cumsum(ctrl._schedule * DT, axis=0)))
+    S = R @ J.T
+    spiked = S.copy()  # sample 27: the top of the third direction's first stroke (R[27] != mean R)
+    spiked[27] += np.linspace(-1.0, 1.0, 10) * 0.05  # one frame off, the next back: two opposite jumps
+    assert np.linalg.norm(RLS()._fit_exploration(spiked, R) - J) / np.linalg.norm(J) > 0.01
+    np.testing.assert_allclose(ctrl._fit_exploration(spiked, R), J, atol=1e-9)
+    # white noise far below the floor: no step is a jump, the fit is the global one bit for bit
+    noisy = S + np.random.default_rng(4).normal(0.0, 2e-4, S.shape)
+    np.testing.assert_array_equal(ctrl._fit_exploration(noisy, R), RLS()._fit_exploration(noisy, R))
+
+
+def test_jumps_fit_takes_at_most_a_share_of_the_steps_as_jumps_the_largest(monkeypatch):
+    import baselines.controllers.base as base
+
+    J = well_conditioned_jacobian(6)
+    ctrl = RLS(exploration_fit="jumps")
+    R = np.vstack((np.zeros(6), np.cumsum(ctrl._schedule * DT, axis=0)))
+    m = len(R)
+    S = R @ J.T
+    for k, size in ((5, 0.15), (25, 0.05), (45, 0.2), (65, 0.1)):  # four jumps, the first and third the largest
+        S[k:] += size
+    monkeypatch.setattr(base, "JUMP_SHARE", 2.5 / m)  # room for two
+    seen, original = {}, np.linalg.lstsq
+
+    def lstsq(A, B, rcond=None):
+        seen["A"] = A  # the last call's design: the six displacement columns, the shifts, the intercept
+        return original(A, B, rcond=rcond)
+
+    monkeypatch.setattr(base.np.linalg, "lstsq", lstsq)
+    assert np.isfinite(ctrl._fit_exploration(S, R)).all()
+    k = np.arange(m)
+    expected = np.stack(((k >= 5), (k >= 45)), axis=1).astype(float)  # in time order
+    np.testing.assert_array_equal(seen["A"][:, 6:-1], expected)
+    np.testing.assert_array_equal(seen["A"][:, -1], np.ones(m))
+
+
 def test_exploration_shrink_zeroes_what_the_noise_cannot_resolve_and_keeps_what_it_can():
     J = well_conditioned_jacobian(6)
     J[:7] *= 1e-3  # shape rows far below the noise; centroid and angle rows far above it
