@@ -4,11 +4,11 @@
 :data:`baselines.controllers.CONTROLLERS` on the **dataset seeds** (:func:`dataset_seeds`: ``3000, 3001, ...``,
 apart from the reporting seeds 1000+ that every report is computed on and the tuning seeds 2000+) through the
 evaluation harness (:func:`baselines.evaluation.run_episode`) and writes one Minari dataset per object and
-controller, ``shapeservo/<object>/<controller>-v1`` (:func:`dataset_id`, lower case: ``shapeservo/elasticcable/
-ftsmc-v1``), under Minari's root (``~/.minari/datasets``, or ``MINARI_DATASETS_PATH``, or ``root=``)::
+controller, ``shapeservo/<object>/<controller>-v2`` (:func:`dataset_id`, lower case: ``shapeservo/elasticcable/
+ftsmc-v2``), under Minari's root (``~/.minari/datasets``, or ``MINARI_DATASETS_PATH``, or ``root=``)::
 
     import minari
-    data = minari.load_dataset("shapeservo/elasticcable/ftsmc-v1")
+    data = minari.load_dataset("shapeservo/elasticcable/ftsmc-v2")
     env = data.recover_environment(eval_env=True)       # the env the episodes were recorded on
     ok = data.filter_episodes(lambda ep: ep.infos["failure"][-1] == 0)
 
@@ -86,8 +86,9 @@ NAMESPACE = "shapeservo"
 #: Dataset version of the ids written here; bump it when the episodes change. v1 (2026-12-24): the controllers'
 #: per-object exploration (:mod:`baselines.controllers.object_defaults`) changed their sponge and box episodes;
 #: v0 had been re-recorded under the same id through the earlier controller changes (the stall and return rules,
-#: the lagged-response model), which from v1 on each bump the version instead.
-DATASET_VERSION = 1
+#: the lagged-response model), which from v1 on each bump the version instead. v2 (2026-12-24): the cable's
+#: jump-aware exploration fit changed its episodes.
+DATASET_VERSION = 2
 #: The ``infos`` keys of every step (``contour`` is added with ``contours=True``).
 INFO_KEYS = ("shape_error", "is_success", "failure", "features", "gripper_poses", "velocity", "grasp_strain",
              "grasp_slip")
@@ -115,7 +116,7 @@ def dataset_seeds(n: int) -> list[int]:
 
 def dataset_id(env: str, controller: str, version: int = DATASET_VERSION) -> str:
     """``shapeservo/<object>/<controller>-v<version>``, lower case: ``("ElasticCable", "FTSMC")`` ->
-    ``"shapeservo/elasticcable/ftsmc-v1"``.
+    ``"shapeservo/elasticcable/ftsmc-v2"``.
 
     Raises:
         TypeError, ValueError: ``env`` is neither an object name nor an env id.

@@ -7,6 +7,9 @@ of the grippers differently. Like rl-zoo3's hyperparameter files per env id, :da
 object the exploration options chosen for it on the tuning tasks (seeds 2000+, never the reporting ones), the
 same for the four controllers:
 
+* ``ElasticCable``: ``exploration_fit = "jumps"``. The bowed cable can snap through to its other side during
+  the differential strokes (the centroid feature jumps by 0.02-0.1 within a step); the global fit reads that
+  jump as the response to the strokes, the jump-aware fit takes it as a level shift.
 * ``LinearSponge``: ``exploration_pause = 6`` (0.2 s of rest after each stroke). The sponge is slow: it has not
   followed a stroke when the next one starts, so without the rest the fit of ``J(0)`` reads a lagging response.
 * ``RigidBox``: ``exploration_steps = 2`` (4 mm strokes instead of 6 mm). The box cannot deform, so a
@@ -21,7 +24,8 @@ band, stall and return rules and output stage are the same on every object, and 
 :mod:`baselines.controllers.oracles`, which do not explore, are untouched. ``docs/design_notes.md``
 ("Exploration per object") has the measurements: ``shapeservo tune --seeds 96 --generic --kwargs ...`` per
 candidate on the tuning tasks 2000-2095, chosen on 2000-2047, checked on 2048-2095 and then on 2096-2191
-(``--first-seed 96``) before any reporting task was run with them.
+(``--first-seed 96``) before any reporting task was run with them; the cable's entry in "A jump-aware exploration
+fit for the cable", chosen the same way on the cable's tuning tasks.
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ from typing import Any
 __all__ = ["EXPLORATION_OPTIONS", "OBJECT_DEFAULTS", "object_defaults"]
 
 #: Options an entry of :data:`OBJECT_DEFAULTS` may set: the exploration's, nothing the law reads afterwards.
-EXPLORATION_OPTIONS = frozenset({"exploration_steps", "exploration_pause", "exploration_amplitude"})
+EXPLORATION_OPTIONS = frozenset({"exploration_steps", "exploration_pause", "exploration_amplitude", "exploration_fit"})
 
 
 def _frozen(table: dict[str, dict[str, Any]]) -> Mapping[str, Mapping[str, Any]]:
@@ -48,6 +52,7 @@ def _frozen(table: dict[str, dict[str, Any]]) -> Mapping[str, Mapping[str, Any]]
 #: Object name -> exploration options of every reference controller on it (read-only). See the module docstring.
 OBJECT_DEFAULTS: Mapping[str, Mapping[str, Any]] = _frozen(
     {
+        "ElasticCable": {"exploration_fit": "jumps"},
         "LinearSponge": {"exploration_pause": 6},
         "RigidBox": {"exploration_steps": 2},
     }

@@ -63,7 +63,8 @@ def test_from_env_applies_the_objects_entry_under_explicit_options(sponge, name)
 def test_other_objects_and_bare_envs_get_the_generic_defaults():
     cable = gym.make("ShapeServo/ElasticCable-v1")
     try:
-        assert RLS.from_env(cable).exploration_steps == 3  # no entry for this object
+        policy = RLS.from_env(cable)  # no entry for this object in the patched table
+        assert (policy.exploration_steps, policy.exploration_fit) == (3, "global")
     finally:
         cable.close()
     bare = SimpleNamespace(unwrapped=SimpleNamespace(control_dt=1 / 30, velocity_limits=np.full(6, 0.05)))
@@ -91,7 +92,9 @@ def test_the_committed_entries_reach_the_policies_and_change_the_exploration():
             for cls in CONTROLLERS.values():
                 policy, generic = cls.from_env(env), cls.from_env(env, object_defaults=False)
                 assert {key: getattr(policy, key) for key in opts} == dict(opts), (cls.__name__, obj)
-                assert not np.array_equal(policy._exploration_schedule(), generic._exploration_schedule())
+                assert policy.exploration_fit != generic.exploration_fit or not np.array_equal(
+                    policy._exploration_schedule(), generic._exploration_schedule()
+                )  # the entry changes the strokes or their fit
         finally:
             env.close()
 
