@@ -743,7 +743,7 @@ class ShapeServoController:
             return J0
         limit = max(1, int(JUMP_SHARE * m))
         if jumps.size > limit:  # the largest residuals, in time order
-            jumps = np.sort(jumps[np.argsort(residual[jumps], kind="stable")[::-1][:limit]])
+            jumps = np.sort(jumps[np.argsort(residual[jumps])[::-1][:limit]])
         # sample k >= j + 1 lies after the jump between samples j and j + 1
         steps = (np.arange(m)[:, None] > jumps[None, :]).astype(np.float64)
         A = np.concatenate((R, steps, np.ones((m, 1))), axis=1)

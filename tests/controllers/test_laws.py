@@ -280,9 +280,10 @@ def test_jumps_fit_takes_at_most_a_share_of_the_steps_as_jumps_the_largest(monke
     R = np.vstack((np.zeros(6), np.cumsum(ctrl._schedule * DT, axis=0)))
     m = len(R)
     S = R @ J.T
-    for k, size in ((5, 0.15), (25, 0.05), (45, 0.2), (65, 0.1)):  # four jumps, the first and third the largest
+    # four jumps at the starts of directions (a level shift there does not bias the global fit, so all four are
+    # detected against a zero median); the first and third are the largest
+    for k, size in ((12, 0.15), (24, 0.05), (36, 0.2), (48, 0.1)):
         S[k:] += size
-    monkeypatch.setattr(base, "JUMP_SHARE", 2.5 / m)  # room for two
     seen, original = {}, np.linalg.lstsq
 
     def lstsq(A, B, rcond=None):
@@ -290,11 +291,15 @@ def test_jumps_fit_takes_at_most_a_share_of_the_steps_as_jumps_the_largest(monke
         return original(A, B, rcond=rcond)
 
     monkeypatch.setattr(base.np.linalg, "lstsq", lstsq)
-    assert np.isfinite(ctrl._fit_exploration(S, R)).all()
     k = np.arange(m)
-    expected = np.stack(((k >= 5), (k >= 45)), axis=1).astype(float)  # in time order
+    ctrl._fit_exploration(S, R)
+    assert seen["A"].shape[1] == 6 + 4 + 1  # all four detected
+    monkeypatch.setattr(base, "JUMP_SHARE", 2.5 / m)  # room for two
+    got = ctrl._fit_exploration(S, R)
+    expected = np.stack(((k >= 12), (k >= 36)), axis=1).astype(float)  # the two largest, in time order
     np.testing.assert_array_equal(seen["A"][:, 6:-1], expected)
     np.testing.assert_array_equal(seen["A"][:, -1], np.ones(m))
+    np.testing.assert_allclose(got, J, atol=1e-9)  # the other two jumps bias nothing here
 
 
 def test_exploration_shrink_zeroes_what_the_noise_cannot_resolve_and_keeps_what_it_can():
