@@ -171,8 +171,9 @@ def _rl_runs(args: argparse.Namespace, obj: str, did: str, seeds: list[int]) -> 
 
     out = []
     for variant, demos in (("demos", (did,)), ("plain", ())):
-        # the demos run's folder is keyed by the dataset (its version included): new demonstrations train afresh
-        folder = args.out / "rl" / variant / did.rsplit("/", 1)[-1] if demos else args.out / "rl" / variant
+        folder = args.out / "rl" / variant
+        if demos:  # keyed by the dataset (its version included): new demonstrations train afresh
+            folder = folder / did.rsplit("/", 1)[-1]
         config = TrainConfig(algo="sac_her", env_id=obj, steps=args.rl_steps, seed=args.train_seed,
                              out=folder, eval_freq=0, checkpoint_freq=0, progress=False,
                              torch_threads=args.torch_threads, demos=demos)
