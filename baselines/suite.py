@@ -580,7 +580,8 @@ def hold_band_sentence(rows: list[dict[str, Any]], controllers: list[str], oracl
     """Where the median final ``||e1||`` (in units of each episode's tolerance) lies against the hold band.
 
     Which controllers end inside their hold band (:data:`~baselines.controllers.base.HOLD_FRACTION` x the
-    tolerance, below which a controller holds still) and whether ``oracle`` ends below every controller: stated
+    tolerance, below which a controller holds still; its lead and stall rule also stop it a little above, inside
+    the release band) and whether ``oracle`` ends below every controller: stated
     from ``rows``, whatever they show. "" when ``rows`` have no controller or no ``oracle`` episode.
     """
 

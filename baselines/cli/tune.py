@@ -10,6 +10,7 @@ The measurements quoted in the controllers' docstrings (hold band, FTSMC's phi1)
     shapeservo tune --seeds 48 --contour-source geometric   # noise-free features on the same tasks
     shapeservo tune --seeds 96 --generic --kwargs '{"exploration_pause": 6}'   # without the per-object options
     shapeservo tune --seeds 96 --first-seed 96     # 96 other tuning tasks: check a choice made on the first 96
+    shapeservo tune --seeds 96 --kwargs '{"hold_lead": 0}'   # without the hold's lead
 
 (``python scripts/tune_controllers.py`` takes the same options.) Per object and controller: reached and held
 rates, the median share of saturated steps after the first reach, the median and 90th percentile of the final

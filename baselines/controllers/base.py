@@ -63,6 +63,12 @@ limit ``|u_k - u_{k-1}| <= slew_rate * dt * limit`` per axis (``slew_rate`` in 1
 that also holds once the low-passed error has made no progress for ``stall_hold`` seconds (default 1 s) inside
 ``stall_band`` (default 0.0225, between the two bands), so that an error stalled inside the tolerance above
 ``hold_band`` stops the law instead of leaving it to act on its estimate there; ``stall_hold=0`` turns it off.
+On by default: the hold's **lead** (``hold_lead = 0.3`` s): the hold is also entered once the low-passed error
+extrapolated ``hold_lead`` ahead along the filtered feature rate, ``||e1_f + hold_lead * sdot|| <= hold_band``,
+provided ``||e1_f|| <= release_band``. The low-pass delays the hold decision by about ``derivative_tau`` (0.2 s),
+and a deformable object goes on moving for a while after the grippers stop, so a law that stops only once the
+lagged error is in the band passes through it (and a law hovering near the goal misses its brief dips);
+``hold_lead=0`` turns it off.
 Optional (off in the base class, on by default in :class:`~baselines.controllers.RLS` and
 :class:`~baselines.controllers.LKF`): a **return rule**. The policy keeps, as *home*, the commanded displacement
 ``r`` at which the low-passed error was smallest since the law started; once that error has grown past both
@@ -70,7 +76,8 @@ Optional (off in the base class, on by default in :class:`~baselines.controllers
 the policy drives its grippers straight back to home (``u = (r_home - r) / dt``, saturated uniformly, so a straight
 line at the limit speed; the estimator learns from that motion too), at most ``return_limit`` times an episode,
 then holds there if home was inside ``release_band`` and otherwise lets the law resume on the corrected estimate.
-The measurements behind the band, the cutoff, the slew-rate and the stall-rule defaults: ``docs/design_notes.md``.
+The measurements behind the band, the cutoff, the slew-rate, the stall-rule and the lead defaults:
+``docs/design_notes.md``.
 """
 
 from __future__ import annotations
@@ -105,6 +112,8 @@ RELEASE_FRACTION = 0.9
 STALL_PROGRESS = 0.98
 #: Default ``stall_hold`` (s): hold once the error inside ``stall_band`` has not progressed for this long.
 STALL_HOLD = 1.0
+#: Default ``hold_lead`` (s): the hold is also entered once the error extrapolated this far ahead is in the band.
+HOLD_LEAD = 0.3
 #: ``return_band`` as a fraction of the success tolerance (see ``from_env``): the return rule's floor.
 RETURN_FRACTION = 1.5
 #: Default ``return_limit``: returns per episode.
@@ -260,6 +269,11 @@ class ShapeServoController:
             the estimator, the law) reads those: a single-frame spike of a log-Hu feature (an invariant
             crossing zero; up to 0.1 on the deformables) is removed, at a delay of ``(w - 1) / 2`` steps that
             the displacement's median shares, so the matched filter pair stays matched.
+        hold_lead: Seconds (>= 0) of the hold band's lead; default 0.3 (``HOLD_LEAD``): the policy also enters the hold
+            once the low-passed error extrapolated ``hold_lead`` ahead along the filtered feature rate,
+            ``||e1_f + hold_lead * sdot||``, is within ``hold_band`` while ``||e1_f|| <= release_band``. A
+            deformable object lags its grasp and goes on moving for a while after the grippers stop, so a law
+            that stops only once the error is in the band overshoots it; 0 turns the lead off.
         rotation_weight: Weight (> 0) of the two angular axes in the pseudo-inverse's metric ``L_w`` (see the
             module docstring); default 1.
         hold_band: The hold band on the low-passed ``||e1||`` (see the module docstring), >= 0: hold below
@@ -312,6 +326,7 @@ class ShapeServoController:
         slew_rate: float = 0.0,
         stall_hold: float = STALL_HOLD,
         stall_band: float | None = None,
+        hold_lead: float = HOLD_LEAD,
         rotation_weight: float = ROTATION_WEIGHT,
         exploration_fit: str = "global",
         exploration_shrink: float = 0.0,
@@ -367,6 +382,7 @@ class ShapeServoController:
             else check_real(stall_band, "stall_band", low=0.0)
         )
         self._stall_steps = int(round(self.stall_hold / self.control_dt))
+        self.hold_lead = check_real(hold_lead, "hold_lead", low=0.0)
         self.return_ratio = check_real(return_ratio, "return_ratio", low=0.0)
         if 0.0 < self.return_ratio < 1.0:
             raise ValueError(f"return_ratio must be 0 (off) or >= 1, got {return_ratio!r}")
@@ -648,8 +664,14 @@ class ShapeServoController:
                 and err <= self.stall_band
                 and self.step_count - self._best_step >= self._stall_steps
             )
-            self.holding = err <= self.hold_band or stalled
+            self.holding = err <= self.hold_band or stalled or self._lead_enters(e1_f, err)
         return self.holding
+
+    def _lead_enters(self, e1_f: np.ndarray, err: float) -> bool:
+        """The lead of the hold: ``||e1_f + hold_lead sdot|| <= hold_band`` with ``||e1_f|| <= release_band``."""
+        if self.hold_lead <= 0.0 or err > self.release_band:
+            return False
+        return float(np.linalg.norm(e1_f + self.hold_lead * self.sdot)) <= self.hold_band
 
     def _return_velocity(self, r: np.ndarray) -> np.ndarray | None:
         """The return rule (module docstring): the velocity back home, or None (the law acts)."""

@@ -354,7 +354,7 @@ def test_exploration_returning_to_its_start_features_is_not_retried():
 
 # ---------------------------------------------------------------- the stall rule (tau = 0: the error is e1_f)
 def _stall_flags(norms, **kwargs):
-    kw = {"initial_jacobian": SELECT, "hold_band": 0.5, "release_band": 1.0, "stall_band": 0.75,
+    kw = {"initial_jacobian": SELECT, "hold_band": 0.5, "release_band": 1.0, "stall_band": 0.75, "hold_lead": 0.0,
           "derivative_tau": 0.0, "velocity_limits": np.full(6, 10.0), "control_dt": 0.1, **kwargs}  # fmt: skip
     ctrl = RLS(**kw)
     flags = []
@@ -382,6 +382,36 @@ def test_stall_rule_restarts_its_clock_when_the_law_resumes():
     # hold (band) at 0.4, release at 1.2 (> 1.0), then 0.74 is progress from 1.2: no hold until 3 steps without
     flags = _stall_flags([0.9, 0.4, 1.2, 0.74, 0.74, 0.74, 0.74], stall_hold=0.3)
     assert flags == [False, True, False, False, False, False, True]
+
+
+# ---------------------------------------------------------------- the hold's lead (tau = 0: sdot is the difference)
+def _lead_flags(points, **kwargs):
+    kw = {"initial_jacobian": SELECT, "hold_band": 0.5, "release_band": 1.0, "stall_hold": 0.0,
+          "derivative_tau": 0.0, "velocity_limits": np.full(6, 10.0), "control_dt": 0.1, **kwargs}  # fmt: skip
+    ctrl = RLS(**kw)
+    flags = []
+    for point in points:
+        ctrl.predict(obs(np.r_[point, np.zeros(8)]))
+        flags.append(ctrl.holding)
+    return flags
+
+
+def test_hold_lead_enters_once_the_extrapolated_error_is_in_the_band():
+    # falling 0.2 a step along s1 (sdot = -2 /s), lead 0.2 s: the extrapolation is e1 - 0.4
+    # 1.4 (no rate yet) -> 1.2 (0.8) -> 1.0 (0.6) -> 0.8 (0.4 <= 0.5 and 0.8 <= 1.0: hold) -> 0.8 (kept)
+    falling = [(1.4, 0.0), (1.2, 0.0), (1.0, 0.0), (0.8, 0.0), (0.8, 0.0)]
+    assert _lead_flags(falling, hold_lead=0.2) == [False, False, False, True, True]
+    assert not any(_lead_flags(falling, hold_lead=0.0))  # the band alone: 0.8 > 0.5
+    assert not any(_lead_flags(falling, hold_lead=0.1))  # 0.8 - 0.2 = 0.6 > 0.5
+
+
+def test_hold_lead_needs_the_error_inside_the_release_band_and_a_falling_error():
+    # 1.5 -> 1.1 (sdot -4: extrapolated 0.3, but 1.1 > 1.0) -> 0.7 (extrapolated |-0.1| = 0.1: hold)
+    assert _lead_flags([(1.5, 0.0), (1.1, 0.0), (0.7, 0.0)], hold_lead=0.2) == [False, False, True]
+    # a rising error extrapolates away from the band; across it, the norm of the extrapolation counts
+    assert not any(_lead_flags([(0.6, 0.0), (0.7, 0.0), (0.8, 0.0)], hold_lead=0.2))
+    assert _lead_flags([(0.0, 0.9), (0.0, 0.6)], hold_lead=0.2) == [False, True]  # 0.6 - 0.6 = 0
+    assert not any(_lead_flags([(0.0, 0.9), (0.0, 0.6)], hold_lead=0.4))  # 0.6 - 1.2: |-0.6| > 0.5
 
 
 # ---------------------------------------------------------------- the return rule

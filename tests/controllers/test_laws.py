@@ -70,7 +70,7 @@ def test_reaches_goal_on_well_conditioned_plant(name):
     s0 = np.random.default_rng(1).uniform(-0.3, 0.3, 10)
     du = np.array([0.04, -0.03, 0.2, -0.02, 0.05, -0.15])  # reachable: s_d = s0 + J du
     s_d = s0 + J @ du
-    policy = CONTROLLERS[name]()
+    policy = CONTROLLERS[name](hold_lead=0.0)  # the law's convergence (the lead stops it earlier, inside 0.027)
     errors, actions, _ = rollout(policy, J, s0, s_d, steps=300, noise=5e-4)
     assert errors[0] > 0.2
     reached = np.flatnonzero(errors < 0.02)
@@ -86,7 +86,7 @@ def test_reaches_goal_on_rank_deficient_rigid_box(name):
     du = np.array([0.05, -0.04, 0.1, 0.05, -0.02, 0.1])
     s_d = s0 + J @ du  # goal differs only in s8, s9, s10
     assert np.allclose((s_d - s0)[:7], 0.0)
-    policy = CONTROLLERS[name]()
+    policy = CONTROLLERS[name](hold_lead=0.0)
     errors, _, _ = rollout(policy, J, s0, s_d, steps=300, noise=5e-4, seed=3)
     reached = np.flatnonzero(errors < 0.02)
     assert reached.size and reached[0] < 250, f"{name}: min error {errors.min():.4f}"
@@ -568,12 +568,14 @@ def _converge_then_hold(name, noise_norm, steps=600, **kwargs):
     return errors, actions
 
 
+@pytest.mark.parametrize("lead", [0.0, 0.3])
 @pytest.mark.parametrize("name", NAMES)
-def test_hold_band_holds_under_noise_floor(name):
-    """With frame noise at the measured floor, each law ends inside the tolerance and stays there, still."""
+def test_hold_band_holds_under_noise_floor(name, lead):
+    """With frame noise at the measured floor, each law ends inside the tolerance and stays there, still
+    (with and without the hold's lead, which reads the noisy filtered rate ``sdot``)."""
     from shapeservo_gym.metrics import held
 
-    errors, actions = _converge_then_hold(name, NOISE_FLOOR)
+    errors, actions = _converge_then_hold(name, NOISE_FLOOR, hold_lead=lead)
     assert held(np.concatenate(([1.0], errors)), TOL, DT), f"{name}: last errors {errors[-60:].max():.4f}"
     assert np.all(errors[-200:] <= TOL), f"{name}: max error over the last 200 steps {errors[-200:].max():.4f}"
     # holding means not moving: over the last 200 steps most actions are exactly zero
@@ -620,7 +622,7 @@ def _stalled_rollout(name, **kwargs):
     s0 = np.random.default_rng(1).uniform(-0.3, 0.3, 10)
     s_d = s0 + J @ np.array([0.04, -0.03, 0.2, -0.02, 0.05, -0.15])
     s_d[0] = s0[0] + 0.02
-    policy = CONTROLLERS[name](**kwargs)
+    policy = CONTROLLERS[name](**{"hold_lead": 0.0, **kwargs})  # the stall rule alone
     errors, actions, _ = rollout(policy, J, s0, s_d, steps=600, noise=NOISE_FLOOR / np.sqrt(10), seed=4)
     return policy, errors, actions
 
@@ -645,6 +647,8 @@ def test_stall_rule_holds_an_error_that_stopped_falling_inside_the_tolerance(nam
         ({"hold_band": -0.1}, "hold_band"),
         ({"hold_band": 0.02, "release_band": 0.01}, "release_band"),
         ({"slew_rate": -1.0}, "slew_rate"),
+        ({"hold_lead": -0.1}, "hold_lead"),
+        ({"hold_lead": float("inf")}, "hold_lead"),
         ({"hold_band": float("nan")}, "hold_band"),
     ],
 )
