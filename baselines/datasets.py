@@ -87,8 +87,9 @@ NAMESPACE = "shapeservo"
 #: per-object exploration (:mod:`baselines.controllers.object_defaults`) changed their sponge and box episodes;
 #: v0 had been re-recorded under the same id through the earlier controller changes (the stall and return rules,
 #: the lagged-response model), which from v1 on each bump the version instead. v2 (2026-12-24): the cable's
-#: jump-aware exploration fit changed its episodes.
-DATASET_VERSION = 2
+#: jump-aware exploration fit changed its episodes. v3 (2026-12-24): the hold's lead (``hold_lead``) changed
+#: FTSMC's episodes on every object.
+DATASET_VERSION = 3
 #: The ``infos`` keys of every step (``contour`` is added with ``contours=True``).
 INFO_KEYS = ("shape_error", "is_success", "failure", "features", "gripper_poses", "velocity", "grasp_strain",
              "grasp_slip")
