@@ -414,6 +414,15 @@ def test_hold_lead_needs_the_error_inside_the_release_band_and_a_falling_error()
     assert not any(_lead_flags([(0.0, 0.9), (0.0, 0.6)], hold_lead=0.4))  # 0.6 - 1.2: |-0.6| > 0.5
 
 
+def test_hold_lead_bounds_are_inclusive():
+    # exact binary values (dt = 0.125): 1.5 -> 1.0 is sdot = -4 /s, a 0.125 s lead extrapolates to 0.5
+    exact = {"control_dt": 0.125, "hold_lead": 0.125}
+    # the extrapolation exactly on hold_band holds (release 2.0, far above the error)
+    assert _lead_flags([(1.5, 0.0), (1.0, 0.0)], release_band=2.0, **exact) == [False, True]
+    # the error exactly on release_band still may (a 0.25 s lead: extrapolated to 0)
+    assert _lead_flags([(1.5, 0.0), (1.0, 0.0)], control_dt=0.125, hold_lead=0.25) == [False, True]
+
+
 # ---------------------------------------------------------------- the return rule
 def test_return_rule_at_ratio_one_goes_home_and_holds_there_if_home_was_inside_the_release_band():
     # the error rises above max(return_band, 1 x its smallest value): the grippers go back to where it was
