@@ -4,11 +4,11 @@
 :data:`baselines.controllers.CONTROLLERS` on the **dataset seeds** (:func:`dataset_seeds`: ``3000, 3001, ...``,
 apart from the reporting seeds 1000+ that every report is computed on and the tuning seeds 2000+) through the
 evaluation harness (:func:`baselines.evaluation.run_episode`) and writes one Minari dataset per object and
-controller, ``shapeservo/<object>/<controller>-v2`` (:func:`dataset_id`, lower case: ``shapeservo/elasticcable/
-ftsmc-v2``), under Minari's root (``~/.minari/datasets``, or ``MINARI_DATASETS_PATH``, or ``root=``)::
+controller, ``shapeservo/<object>/<controller>-v3`` (:func:`dataset_id`, lower case: ``shapeservo/elasticcable/
+ftsmc-v3``), under Minari's root (``~/.minari/datasets``, or ``MINARI_DATASETS_PATH``, or ``root=``)::
 
     import minari
-    data = minari.load_dataset("shapeservo/elasticcable/ftsmc-v2")
+    data = minari.load_dataset("shapeservo/elasticcable/ftsmc-v3")
     env = data.recover_environment(eval_env=True)       # the env the episodes were recorded on
     ok = data.filter_episodes(lambda ep: ep.infos["failure"][-1] == 0)
 
@@ -117,7 +117,7 @@ def dataset_seeds(n: int) -> list[int]:
 
 def dataset_id(env: str, controller: str, version: int = DATASET_VERSION) -> str:
     """``shapeservo/<object>/<controller>-v<version>``, lower case: ``("ElasticCable", "FTSMC")`` ->
-    ``"shapeservo/elasticcable/ftsmc-v2"``.
+    ``"shapeservo/elasticcable/ftsmc-v3"``.
 
     Raises:
         TypeError, ValueError: ``env`` is neither an object name nor an env id.
