@@ -621,12 +621,14 @@ def run_benchmarks(env_ids: list[str] | None = None, quick: bool = False, peer: 
     vec["lockstep_us"] = lockstep_profile(vec_id, steps // 2)
     out["vector"] = vec
     try:  # the SB3 face of the vector env, if the `rl` extra is installed
-        from baselines.rl.vec_env import ppo_rollout_rate, ppo_step_anatomy
+        from baselines.rl.vec_env import ppo_rollout_runs, ppo_step_anatomy
     except ImportError:
         pass
     else:
         n_steps, reps = (128, 1) if quick else (512, repeats)
-        out["ppo_rollout"] = {"env_id": vec_id, "n_envs": 2, **ppo_rollout_rate(vec_id, n_steps=n_steps, repeats=reps)}
+        runs = ppo_rollout_runs(vec_id, n_steps=n_steps, repeats=reps)
+        medians = {kind: statistics.median(values) for kind, values in runs.items()}
+        out["ppo_rollout"] = {"env_id": vec_id, "n_envs": 2, **medians, "runs": runs}
         out["ppo_rollout"]["anatomy"] = ppo_step_anatomy(vec_id, n_steps=n_steps, repeats=1 if quick else 3)
     for name, cls in CONTROLLERS.items():
         out["predict_ms"][name] = predict_time(cls.from_env, repeats=repeats)
@@ -645,6 +647,21 @@ def _columns_table(label: str, columns: tuple[str, ...], rows: dict[str, dict[st
 def _spread(stats: dict[str, float], fmt: str) -> str:
     """``"median (min-max)"`` of :func:`_stats`, each formatted with ``fmt``."""
     return f"{fmt.format(stats['median'])} ({fmt.format(stats['min'])}-{fmt.format(stats['max'])})"
+
+
+def ppo_face_ratio(ppo: dict[str, Any]) -> float:
+    """The SB3 face against ``SubprocVecEnv`` in PPO's rollouts: the median of the repeats' paired ratios.
+
+    :func:`baselines.rl.vec_env.ppo_rollout_runs` measures the two kinds one just after the other in every
+    repeat, so the ratio repeat by repeat is free of the host's drift between repeats (the peer ratios are
+    taken the same way). A saved run without the per-repeat ``runs`` gives the ratio of the medians.
+    """
+    runs = ppo.get("runs")
+    if runs and "shapeservo" in runs and "subproc" in runs:
+        from baselines.rl.vec_env import paired_ratio
+
+        return paired_ratio(runs, "shapeservo", "subproc")
+    return ppo["shapeservo"] / ppo["subproc"]
 
 
 def _ppo_lines(results: dict[str, Any]) -> list[str]:
@@ -672,6 +689,15 @@ def _ppo_lines(results: dict[str, Any]) -> list[str]:
              for k in ("shapeservo", "subproc", "dummy", "replay") if k in pr],  # fmt: skip
         ),
     ]
+    runs = pr.get("runs", {})
+    if "shapeservo" in runs and "subproc" in runs:
+        ratios = ", ".join(f"{a / b:.2f}x" for a, b in zip(runs["shapeservo"], runs["subproc"]))
+        lines += [
+            "",
+            f"Paired, repeat by repeat (`shapeservo` timed just before or after `subproc`): {ratios}; median "
+            f"**{ppo_face_ratio(pr):.2f}x**, the figure of the targets table (the column above divides medians "
+            "taken over repeats that the host's speed drifts between).",
+        ]
     return lines
 
 
@@ -834,8 +860,9 @@ def targets_lines(results: dict[str, Any]) -> list[str]:
                      _met(speedup >= tg["vector"])])
     ppo = results.get("ppo_rollout")
     if ppo is not None:
-        ratio = ppo["shapeservo"] / ppo["subproc"]
-        rows.append([f"PPO rollouts, 2 envs, SB3 face >= {tg['ppo']}x `SubprocVecEnv`", f"{ratio:.2f}x",
+        ratio = ppo_face_ratio(ppo)
+        paired = " (median of the paired repeats)" if "runs" in ppo else ""
+        rows.append([f"PPO rollouts, 2 envs, SB3 face >= {tg['ppo']}x `SubprocVecEnv`", f"{ratio:.2f}x{paired}",
                      _met(ratio >= tg["ppo"])])
     if "FTSMC" in results.get("predict_ms", {}):
         ms = results["predict_ms"]["FTSMC"]["median"]

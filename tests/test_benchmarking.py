@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from baselines.benchmarking import VECTOR_ROWS, markdown
 
 
@@ -214,6 +216,38 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
     assert other not in text.split("Every id's step against")[1]
     assert markdown(results).index("## Targets (issue #13)") < markdown(results).index("## Measurements")
     assert targets_lines({"machine": "m", "predict_ms": {}}) == []  # nothing measured, no section
+
+
+def test_the_ppo_target_reads_the_paired_repeats_when_the_run_has_them():
+    from baselines.benchmarking import ppo_face_ratio, targets_lines
+
+    # medians 900 / 600 = 1.50x; repeat by repeat 1000 / 800, 900 / 500, 700 / 600 = 1.25x, 1.80x, 1.17x
+    runs = {"shapeservo": [1000.0, 900.0, 700.0], "subproc": [800.0, 500.0, 600.0]}
+    ppo = {"env_id": ENV_ID, "n_envs": 2, "shapeservo": 900.0, "subproc": 600.0, "runs": runs}
+    assert ppo_face_ratio(ppo) == pytest.approx(1.25)
+    assert ppo_face_ratio({"shapeservo": 900.0, "subproc": 600.0}) == pytest.approx(1.5)  # an older saved run
+    results = fake_results()
+    results["ppo_rollout"] = ppo
+    text = "\n".join(targets_lines(results))
+    row = "| PPO rollouts, 2 envs, SB3 face >= 1.5x `SubprocVecEnv` | 1.25x (median of the paired repeats) | **no** |"
+    assert row in text
+    page = markdown(results)
+    assert "| shapeservo | 900 | 1.50x |" in page  # the medians' column stays
+    paired = "repeat (`shapeservo` timed just before or after `subproc`): 1.25x, 1.80x, 1.17x; median **1.25x**"
+    assert paired in page
+
+
+def test_paired_ratio_pairs_repeat_by_repeat_and_checks_the_counts():
+    from baselines.rl.vec_env import paired_ratio
+
+    runs = {"a": [2.0, 9.0, 3.0, 4.0], "b": [1.0, 3.0, 3.0, 1.0]}
+    assert paired_ratio(runs, "a", "b") == pytest.approx(2.5)  # median of 2, 3, 1, 4
+    with pytest.raises(ValueError, match="same number of repeats"):
+        paired_ratio({"a": [1.0], "b": [1.0, 2.0]}, "a", "b")
+    with pytest.raises(ValueError, match="same number of repeats"):
+        paired_ratio({"a": [], "b": []}, "a", "b")
+    with pytest.raises(KeyError):
+        paired_ratio(runs, "a", "c")
 
 
 def test_the_ppo_anatomy_sentence_follows_the_measurement():

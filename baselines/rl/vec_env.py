@@ -34,7 +34,15 @@ from shapeservo_gym.vector import shape_servo_vector_env as _sve
 from shapeservo_gym.vector.shape_servo_vector_env import ShapeServoVectorEnv
 from shapeservo_gym.vector.workers import SPIN_S
 
-__all__ = ["BENCH_KINDS", "ReplayVecEnv", "ShapeServoSB3VecEnv", "ppo_rollout_rate", "ppo_step_anatomy"]
+__all__ = [
+    "BENCH_KINDS",
+    "ReplayVecEnv",
+    "ShapeServoSB3VecEnv",
+    "paired_ratio",
+    "ppo_rollout_rate",
+    "ppo_rollout_runs",
+    "ppo_step_anatomy",
+]
 
 #: The ``vec_env`` kinds :func:`ppo_rollout_rate` compares; ``"replay"`` is :class:`ReplayVecEnv` (no env cost).
 BENCH_KINDS = ("shapeservo", "subproc", "dummy", "replay")
@@ -535,7 +543,7 @@ def _rollout_rate(env_id: str, kind: str, n_envs: int, n_steps: int, seed: int, 
     return n_envs * n_steps / elapsed
 
 
-def ppo_rollout_rate(
+def ppo_rollout_runs(
     env_id: str = "ElasticCable",
     vec_env: str | Iterable[str] = BENCH_KINDS,
     n_envs: int = 2,
@@ -545,16 +553,18 @@ def ppo_rollout_rate(
     seed: int = 0,
     warmup_steps: int = 16,
     torch_threads: int | None = 1,
-) -> dict[str, float]:
-    """Env steps per second of PPO's rollout collection, per ``vec_env`` kind: the median over ``repeats``.
+) -> dict[str, list[float]]:
+    """Env steps per second of PPO's rollout collection, per ``vec_env`` kind: every repeat's, in order.
 
     Each measurement builds the envs with :func:`baselines.rl.envs.make_vec_env` (``VecNormalize`` as the
     hyperparameters say) and a PPO model with the project's hyperparameters (``n_steps`` per env), runs
     ``warmup_steps`` steps of ``collect_rollouts``, then times one ``collect_rollouts`` of ``n_steps`` steps
     per env (policy inference, env steps, the rollout buffer; no gradient update, no env construction),
     and closes the envs, so no kind's workers or CPU pinning outlive its own measurement. The kinds take
-    turns, in reversed order every other repeat. ``"replay"`` (:class:`ReplayVecEnv`) steps no env while
-    timed: its rate is that of the learner's own work per step, the ceiling of every vector env.
+    turns, in reversed order every other repeat, so repeat ``r`` of two kinds adjacent in ``vec_env`` ran
+    one just after the other: their ratio, repeat by repeat, does not see the host's speed drift between
+    repeats. ``"replay"`` (:class:`ReplayVecEnv`) steps no env while timed: its rate is that of the learner's
+    own work per step, the ceiling of every vector env.
 
     Args:
         env_id: an object name or id.
@@ -567,7 +577,7 @@ def ppo_rollout_rate(
         torch_threads: ``torch.set_num_threads`` meanwhile (None: unchanged); 1 is training's default.
 
     Returns:
-        ``{kind: median env steps per second}`` (``n_envs`` steps per vector step).
+        ``{kind: [env steps per second of repeat 0, 1, ...]}`` (``n_envs`` steps per vector step).
 
     Raises:
         TypeError: an argument of the wrong type.
@@ -598,7 +608,40 @@ def ppo_rollout_rate(
                 rates[kind].append(_rollout_rate(env_id, kind, n_envs, n_steps, seed, warmup_steps))
     finally:
         torch.set_num_threads(threads)
-    return {kind: statistics.median(values) for kind, values in rates.items()}
+    return rates
+
+
+def ppo_rollout_rate(
+    env_id: str = "ElasticCable",
+    vec_env: str | Iterable[str] = BENCH_KINDS,
+    n_envs: int = 2,
+    n_steps: int = 512,
+    repeats: int = 5,
+    *,
+    seed: int = 0,
+    warmup_steps: int = 16,
+    torch_threads: int | None = 1,
+) -> dict[str, float]:
+    """:func:`ppo_rollout_runs`'s median per kind: ``{kind: median env steps per second}`` (same arguments)."""
+    runs = ppo_rollout_runs(
+        env_id, vec_env, n_envs, n_steps, repeats, seed=seed, warmup_steps=warmup_steps, torch_threads=torch_threads
+    )
+    return {kind: statistics.median(values) for kind, values in runs.items()}
+
+
+def paired_ratio(runs: dict[str, list[float]], kind: str, reference: str) -> float:
+    """The median over the repeats of ``runs[kind][r] / runs[reference][r]`` (:func:`ppo_rollout_runs`'s runs).
+
+    Raises:
+        KeyError: a kind that ``runs`` lacks.
+        ValueError: the two kinds have different numbers of repeats, or none.
+    """
+    a, b = runs[kind], runs[reference]
+    if len(a) != len(b) or not a:
+        raise ValueError(
+            f"{kind!r} and {reference!r} need the same number of repeats (>= 1), got {len(a)} and {len(b)}"
+        )
+    return statistics.median(x / y for x, y in zip(a, b))
 
 
 def _timed_local_step(venv: ShapeServoSB3VecEnv) -> list[float]:

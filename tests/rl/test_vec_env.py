@@ -347,6 +347,25 @@ def test_replay_kind_measures_the_learner_alone():
     assert set(rates) == {"replay"} and rates["replay"] > 0.0
 
 
+def test_rollout_runs_keep_every_repeat_and_the_rate_is_their_median(monkeypatch):
+    import baselines.rl.vec_env as vec_env
+
+    calls = []
+
+    def fake_rate(env_id, kind, n_envs, n_steps, seed, warmup_steps):
+        calls.append(kind)
+        return float(len(calls))
+
+    monkeypatch.setattr(vec_env, "_rollout_rate", fake_rate)
+    runs = vec_env.ppo_rollout_runs(ENV, vec_env=("shapeservo", "subproc"), repeats=3)
+    # the kinds take turns, reversed every other repeat: shapeservo, subproc | subproc, shapeservo | ...
+    assert calls == ["shapeservo", "subproc", "subproc", "shapeservo", "shapeservo", "subproc"]
+    assert runs == {"shapeservo": [1.0, 4.0, 5.0], "subproc": [2.0, 3.0, 6.0]}
+    calls.clear()
+    assert vec_env.ppo_rollout_rate(ENV, vec_env=("shapeservo", "subproc"), repeats=3) == {"shapeservo": 4.0,
+                                                                                           "subproc": 3.0}
+
+
 def test_ppo_step_anatomy_times_env0_beside_ppo_and_in_a_loop():
     from baselines.rl.vec_env import ppo_step_anatomy
 
