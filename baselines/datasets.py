@@ -4,11 +4,11 @@
 :data:`baselines.controllers.CONTROLLERS` on the **dataset seeds** (:func:`dataset_seeds`: ``3000, 3001, ...``,
 apart from the reporting seeds 1000+ that every report is computed on and the tuning seeds 2000+) through the
 evaluation harness (:func:`baselines.evaluation.run_episode`) and writes one Minari dataset per object and
-controller, ``shapeservo/<object>/<controller>-v3`` (:func:`dataset_id`, lower case: ``shapeservo/elasticcable/
-ftsmc-v3``), under Minari's root (``~/.minari/datasets``, or ``MINARI_DATASETS_PATH``, or ``root=``)::
+controller, ``shapeservo/<object>/<controller>-v4`` (:func:`dataset_id`, lower case: ``shapeservo/elasticcable/
+ftsmc-v4``), under Minari's root (``~/.minari/datasets``, or ``MINARI_DATASETS_PATH``, or ``root=``)::
 
     import minari
-    data = minari.load_dataset("shapeservo/elasticcable/ftsmc-v3")
+    data = minari.load_dataset("shapeservo/elasticcable/ftsmc-v4")
     env = data.recover_environment(eval_env=True)       # the env the episodes were recorded on
     ok = data.filter_episodes(lambda ep: ep.infos["failure"][-1] == 0)
 
@@ -88,8 +88,9 @@ NAMESPACE = "shapeservo"
 #: v0 had been re-recorded under the same id through the earlier controller changes (the stall and return rules,
 #: the lagged-response model), which from v1 on each bump the version instead. v2 (2026-12-24): the cable's
 #: jump-aware exploration fit changed its episodes. v3 (2026-12-24): the hold's lead (``hold_lead``) changed
-#: FTSMC's episodes on every object.
-DATASET_VERSION = 3
+#: FTSMC's episodes on every object. v4 (2026-12-24): the prior ``J(0)`` of the cable and the beam
+#: (``jacobian_prior``, :mod:`baselines.controllers.jacobian_priors`) changed every controller's episodes there.
+DATASET_VERSION = 4
 #: The ``infos`` keys of every step (``contour`` is added with ``contours=True``).
 INFO_KEYS = ("shape_error", "is_success", "failure", "features", "gripper_poses", "velocity", "grasp_strain",
              "grasp_slip")
@@ -117,7 +118,7 @@ def dataset_seeds(n: int) -> list[int]:
 
 def dataset_id(env: str, controller: str, version: int = DATASET_VERSION) -> str:
     """``shapeservo/<object>/<controller>-v<version>``, lower case: ``("ElasticCable", "FTSMC")`` ->
-    ``"shapeservo/elasticcable/ftsmc-v3"``.
+    ``"shapeservo/elasticcable/ftsmc-v4"``.
 
     Raises:
         TypeError, ValueError: ``env`` is neither an object name nor an env id.

@@ -71,7 +71,8 @@ def run_study(
     for name in names:
         env = gym.make(env_id, max_episode_steps=1_000_000)
         unwrapped = env.unwrapped
-        policy = CONTROLLERS[name].from_env(env)
+        # the paper's procedure (Sect. VI-B): J(0) from the controller's own exploration, never an object's prior
+        policy = CONTROLLERS[name].from_env(env, jacobian_prior=False)
         obs, _ = env.reset(seed=seed)
         dt, limits = unwrapped.control_dt, unwrapped.velocity_limits
         while True:  # the initialisation: the controller's own exploratory motions

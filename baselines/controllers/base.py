@@ -89,6 +89,7 @@ import numpy as np
 
 from baselines.controllers.estimators import fit_jacobian_least_squares
 from baselines.controllers.filters import lowpass_alpha
+from baselines.controllers.jacobian_priors import has_prior, prior_jacobian
 from baselines.controllers.object_defaults import object_defaults as tuned_for_object
 from shapeservo_gym.actions import ACTION_DIM, velocity_to_action
 from shapeservo_gym.validation import check_choice, check_int, check_real, real_array
@@ -400,7 +401,9 @@ class ShapeServoController:
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
-    def from_env(cls, env: Any, object_defaults: bool = True, **kwargs: Any) -> ShapeServoController:
+    def from_env(
+        cls, env: Any, object_defaults: bool = True, jacobian_prior: bool | None = None, **kwargs: Any
+    ) -> ShapeServoController:
         """Build from the env's feature dimension, control period, velocity limits and success tolerance only.
 
         ``n_features`` is ``env.observation_space["achieved_goal"].shape[0]`` (10 when the env has no
@@ -410,13 +413,34 @@ class ShapeServoController:
         ``object_defaults`` (default True): the exploration options tuned for ``env.unwrapped.object_name``
         (:data:`baselines.controllers.object_defaults.OBJECT_DEFAULTS`: the object the user chose, like an
         env id's hyperparameters in rl-zoo3), under the options passed here; False: the generic defaults.
+        ``jacobian_prior``: True starts from the prior ``J(0)`` of the env's object and feature set
+        (:mod:`baselines.controllers.jacobian_priors`: the mean quasi-static Jacobian at the start of tuning
+        tasks, measured offline) instead of exploring, exclusive with ``initial_jacobian``; False explores;
+        None (the default): the object's entry in ``OBJECT_DEFAULTS`` decides (False without one, with
+        ``object_defaults=False``, with an ``initial_jacobian``, or where the table has no prior for the env's
+        feature set with its parameters).
         """
         base = env.unwrapped
         if not isinstance(object_defaults, bool):
             raise TypeError(f"object_defaults must be a bool, got {object_defaults!r}")
-        if object_defaults:
-            for key, value in tuned_for_object(getattr(base, "object_name", None)).items():
-                kwargs.setdefault(key, value)
+        tuned = tuned_for_object(getattr(base, "object_name", None)) if object_defaults else {}
+        prior_by_default = bool(tuned.pop("jacobian_prior", False))
+        for key, value in tuned.items():
+            kwargs.setdefault(key, value)
+        feature_set = getattr(base, "feature_set", None)
+        prior_key = (
+            getattr(base, "object_name", None),
+            str(getattr(feature_set, "name", getattr(base, "features", "moments"))),
+            getattr(feature_set, "params", None),
+        )
+        if jacobian_prior is None:
+            jacobian_prior = prior_by_default and kwargs.get("initial_jacobian") is None and has_prior(*prior_key)
+        if not isinstance(jacobian_prior, bool):
+            raise TypeError(f"jacobian_prior must be a bool, got {jacobian_prior!r}")
+        if jacobian_prior:
+            if kwargs.get("initial_jacobian") is not None:
+                raise TypeError("pass initial_jacobian or jacobian_prior=True, not both")
+            kwargs["initial_jacobian"] = prior_jacobian(*prior_key)
         tol = float(getattr(base, "success_tolerance", DEFAULT_SUCCESS_TOLERANCE))
         kwargs.setdefault("hold_band", HOLD_FRACTION * tol)
         kwargs.setdefault("release_band", RELEASE_FRACTION * tol)

@@ -7,9 +7,16 @@ of the grippers differently. Like rl-zoo3's hyperparameter files per env id, :da
 object the exploration options chosen for it on the tuning tasks (seeds 2000+, never the reporting ones), the
 same for the four controllers:
 
-* ``ElasticCable``: ``exploration_fit = "jumps"``. The bowed cable can snap through to its other side during
-  the differential strokes (the centroid feature jumps by 0.02-0.1 within a step); the global fit reads that
-  jump as the response to the strokes, the jump-aware fit takes it as a level shift.
+* ``ElasticCable``: ``jacobian_prior = True``: ``J(0)`` is the cable's prior
+  (:mod:`baselines.controllers.jacobian_priors`: the mean quasi-static Jacobian at the start of the tuning tasks
+  2000-2047, measured offline), and the policy does not explore. No stroke pattern measures the cable's ``J(0)``
+  near its quasi-static Jacobian (a median relative error of 0.84-0.99, noise-free features included: the bowed,
+  table-friction cable answers a 6 mm stroke unlike a 1 mm probe), while the prior is nearer each task's own
+  (0.59). ``exploration_fit = "jumps"`` stays for ``jacobian_prior=False``: the bowed cable can snap through to
+  its other side during the differential strokes (the centroid feature jumps by 0.02-0.1 within a step); the
+  global fit reads that jump as the response to the strokes, the jump-aware fit takes it as a level shift.
+* ``NHBeam``: ``jacobian_prior = True``, for the same reason (the beam's prior is 0.67 of the quasi-static
+  Jacobian's size from each task's own, and in closed loop it holds more tasks than the exploration's ``J(0)``).
 * ``LinearSponge``: ``exploration_pause = 6`` (0.2 s of rest after each stroke). The sponge is slow: it has not
   followed a stroke when the next one starts, so without the rest the fit of ``J(0)`` reads a lagging response.
 * ``RigidBox``: ``exploration_steps = 2`` (4 mm strokes instead of 6 mm). The box cannot deform, so a
@@ -19,13 +26,16 @@ same for the four controllers:
 ``from_env(env, object_defaults=False)`` builds the generic defaults. An object without an entry (or an env
 without ``object_name``) gets the generic defaults.
 
-Only exploration options may be in the table: they shape ``J(0)`` and nothing after it, so the laws, their hold
+Only exploration options (and ``jacobian_prior``, which replaces the exploration) may be in the table: they shape
+``J(0)`` and nothing after it, so the laws, their hold
 band, stall and return rules and output stage are the same on every object, and the oracles of
 :mod:`baselines.controllers.oracles`, which do not explore, are untouched. ``docs/design_notes.md``
 ("Exploration per object") has the measurements: ``shapeservo tune --seeds 96 --generic --kwargs ...`` per
 candidate on the tuning tasks 2000-2095, chosen on 2000-2047, checked on 2048-2095 and then on 2096-2191
-(``--first-seed 96``) before any reporting task was run with them; the cable's entry in "A jump-aware exploration
-fit for the cable", chosen the same way on the cable's tuning tasks.
+(``--first-seed 96``) before any reporting task was run with them; the cable's fit in "A jump-aware exploration
+fit for the cable", chosen the same way on the cable's tuning tasks; the prior of the cable and the beam in "A prior
+Jacobian for J(0)": the prior measured on 2000-2047, chosen per object on 2048-2095, checked on 2096-2191 and on
+the hard goals and the reflection-aware features before any reporting task was run with it.
 """
 
 from __future__ import annotations
@@ -37,7 +47,9 @@ from typing import Any
 __all__ = ["EXPLORATION_OPTIONS", "OBJECT_DEFAULTS", "object_defaults"]
 
 #: Options an entry of :data:`OBJECT_DEFAULTS` may set: the exploration's, nothing the law reads afterwards.
-EXPLORATION_OPTIONS = frozenset({"exploration_steps", "exploration_pause", "exploration_amplitude", "exploration_fit"})
+EXPLORATION_OPTIONS = frozenset(
+    {"exploration_steps", "exploration_pause", "exploration_amplitude", "exploration_fit", "jacobian_prior"}
+)
 
 
 def _frozen(table: dict[str, dict[str, Any]]) -> Mapping[str, Mapping[str, Any]]:
@@ -52,8 +64,9 @@ def _frozen(table: dict[str, dict[str, Any]]) -> Mapping[str, Mapping[str, Any]]
 #: Object name -> exploration options of every reference controller on it (read-only). See the module docstring.
 OBJECT_DEFAULTS: Mapping[str, Mapping[str, Any]] = _frozen(
     {
-        "ElasticCable": {"exploration_fit": "jumps"},
+        "ElasticCable": {"exploration_fit": "jumps", "jacobian_prior": True},
         "LinearSponge": {"exploration_pause": 6},
+        "NHBeam": {"jacobian_prior": True},
         "RigidBox": {"exploration_steps": 2},
     }
 )

@@ -194,7 +194,7 @@ def law_on_oracle_jacobian(controller: type[ShapeServoController]) -> type[Shape
         @classmethod
         def from_env(cls, env: Any, **kwargs: Any) -> Any:
             """Build on ``env`` (kept: the oracle reads its simulator), as the controller's ``from_env``."""
-            return super().from_env(env, oracle_env=env, **kwargs)
+            return super().from_env(env, oracle_env=env, jacobian_prior=False, **kwargs)
 
         def _oracle_jacobian(self) -> np.ndarray | None:
             try:

@@ -9,6 +9,7 @@ import pytest
 import shapeservo_gym
 from baselines.controllers import CONTROLLERS, FTSMC, RLS
 from baselines.controllers import object_defaults as od
+from baselines.controllers.jacobian_priors import prior_jacobian
 from baselines.controllers.oracles import OracleFTSMC
 
 TABLE = {"LinearSponge": {"exploration_pause": 6, "exploration_steps": 5}}
@@ -88,15 +89,64 @@ def test_the_committed_entries_reach_the_policies_and_change_the_exploration():
     assert od.OBJECT_DEFAULTS  # the table is not empty
     for obj, opts in od.OBJECT_DEFAULTS.items():
         env = gym.make(shapeservo_gym.resolve_env_id(obj))
+        strokes = {key: value for key, value in opts.items() if key != "jacobian_prior"}
         try:
             for cls in CONTROLLERS.values():
                 policy, generic = cls.from_env(env), cls.from_env(env, object_defaults=False)
-                assert {key: getattr(policy, key) for key in opts} == dict(opts), (cls.__name__, obj)
-                assert policy.exploration_fit != generic.exploration_fit or not np.array_equal(
-                    policy._exploration_schedule(), generic._exploration_schedule()
-                )  # the entry changes the strokes or their fit
+                assert {key: getattr(policy, key) for key in strokes} == strokes, (cls.__name__, obj)
+                assert generic.initial_jacobian is None and generic.exploration_length > 0
+                if opts.get("jacobian_prior"):  # J(0) is the object's prior: no exploration
+                    assert np.array_equal(policy.initial_jacobian, prior_jacobian(obj, "moments"))
+                    assert policy.exploration_length == 0
+                    explored = cls.from_env(env, jacobian_prior=False)  # the paper's exploration, with the entry's fit
+                    assert explored.initial_jacobian is None and explored.exploration_length > 0
+                    assert {key: getattr(explored, key) for key in strokes} == strokes
+                else:
+                    assert policy.initial_jacobian is None
+                    assert policy.exploration_fit != generic.exploration_fit or not np.array_equal(
+                        policy._exploration_schedule(), generic._exploration_schedule()
+                    )  # the entry changes the strokes or their fit
         finally:
             env.close()
+
+
+PRIOR_TABLE = {"LinearSponge": {"jacobian_prior": True}}
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_an_entry_with_the_prior_starts_from_it_unless_told_otherwise(monkeypatch, sponge, name):
+    monkeypatch.setattr(od, "OBJECT_DEFAULTS", od._frozen(PRIOR_TABLE))
+    cls, prior = CONTROLLERS[name], prior_jacobian("LinearSponge", "moments")
+    policy = cls.from_env(sponge)
+    assert np.array_equal(policy.initial_jacobian, prior) and policy.exploration_length == 0
+    for explored in (cls.from_env(sponge, jacobian_prior=False), cls.from_env(sponge, object_defaults=False)):
+        assert explored.initial_jacobian is None and explored.exploration_length > 0
+    own = np.full((10, 6), 0.5)
+    assert np.array_equal(cls.from_env(sponge, initial_jacobian=own).initial_jacobian, own)  # an explicit J(0) wins
+    oracle = OracleFTSMC.from_env(sponge)  # the oracle never takes the prior: J(0) is the simulator's
+    assert oracle.exploration_length == 0 and not np.array_equal(oracle.initial_jacobian, prior)
+
+
+def test_the_prior_needs_the_feature_parameters_it_was_measured_with():
+    cable = gym.make("ShapeServo/ElasticCable-v1", features="points", feature_params={"n_points": 20})
+    try:
+        policy = RLS.from_env(cable)  # the cable's entry asks for the prior; there is none for 20 points
+        assert policy.initial_jacobian is None and policy.exploration_length > 0
+        with pytest.raises(ValueError, match=r"'points' and feature parameters \{'n_points': 20\}"):
+            RLS.from_env(cable, jacobian_prior=True)
+    finally:
+        cable.close()
+    fourier = gym.make("ShapeServo/ElasticCable-v1", features="fourier")  # a set the priors were not checked on
+    try:
+        assert RLS.from_env(fourier).exploration_length > 0
+    finally:
+        fourier.close()
+    reflection = gym.make("ShapeServo/ElasticCable-v1", features="moments_reflection")
+    try:
+        prior = prior_jacobian("ElasticCable", "moments_reflection")
+        assert np.array_equal(RLS.from_env(reflection).initial_jacobian, prior)
+    finally:
+        reflection.close()
 
 
 @pytest.mark.usefixtures("table")

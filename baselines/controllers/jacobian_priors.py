@@ -1,0 +1,146 @@
+"""Prior Jacobians ``J(0)`` per object and feature set, measured offline on the tuning tasks.
+
+Algorithm 1 line 2 of the paper measures ``J(0)`` online with exploratory strokes of the grippers (what
+:class:`~baselines.controllers.base.ShapeServoController` does by default). A *prior* is the alternative a lab
+would call a calibration: measured once, before any task it is used on, from the simulator's quasi-static
+Jacobian at the start of the object's tuning tasks,
+
+    J_prior = (1 / N) sum_i J_qs(x0_i),   i over the tasks PRIOR_SEEDS (2000-2047),
+
+with ``J_qs = env.unwrapped.deformation_jacobian(method="quasi_static")`` (features per SI unit of gripper
+displacement, (n, 6)) right after ``env.reset(seed=i)``. The table is data: ``python scripts/make_jacobian_priors.py``
+writes it to ``jacobian_priors.json`` beside this module, with the seeds it was measured on; nothing in it comes
+from a reporting task (seeds 1000+). At run time a policy built with
+``from_env(env, jacobian_prior=True)`` starts from the entry of its env's object and feature set and skips the
+exploration; it reads only observations afterwards, like every controller. It is not an oracle: the oracles read
+the simulator during the episode, the prior never does.
+
+Why (``docs/design_notes.md``, "A prior Jacobian for J(0)"): on the cable the exploration's ``J(0)`` is as far from
+the quasi-static Jacobian as that Jacobian's own size, for every stroke pattern tried, while the mean of the
+quasi-static Jacobian over other tasks of the same object is much nearer to each task's own.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "PRIOR_FEATURE_SETS",
+    "PRIOR_SEEDS",
+    "PRIORS_FILE",
+    "has_prior",
+    "measure_prior",
+    "prior_jacobian",
+    "read_priors",
+    "write_priors",
+]
+
+#: The tuning tasks a prior is the mean over (``range(2000, 2048)``): the first half of the tuning tasks 2000-2095,
+#: so that the second half and every later tuning task check it on tasks it has not seen.
+PRIOR_SEEDS = range(2000, 2048)
+#: The feature sets of the committed table: those the priors were chosen and checked on (the paper's moments and the
+#: reflection-aware variant of the evaluation). With another set an object's ``jacobian_prior`` entry explores.
+PRIOR_FEATURE_SETS = ("moments", "moments_reflection")
+#: The committed table (``scripts/make_jacobian_priors.py``).
+PRIORS_FILE = Path(__file__).with_name("jacobian_priors.json")
+
+
+def measure_prior(
+    env_id: str, seeds: Iterable[int] = PRIOR_SEEDS, *, features: str = "moments", env_kwargs: Mapping | None = None
+) -> np.ndarray:
+    """The mean quasi-static Jacobian (n, 6) at the start of the tasks ``seeds`` of ``env_id`` (module docstring).
+
+    Raises:
+        ValueError: ``seeds`` is empty or holds a reporting seed (below 2000), or a Jacobian is not finite.
+    """
+    import gymnasium as gym
+
+    from baselines.evaluation import TUNING_SEED_BASE
+
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("seeds must name at least one tuning task")
+    if min(seeds) < TUNING_SEED_BASE:
+        raise ValueError(f"a prior is measured on tuning tasks only (seeds >= {TUNING_SEED_BASE}), got {min(seeds)}")
+    env = gym.make(env_id, features=features, **dict(env_kwargs or {}))
+    try:
+        total = None
+        for seed in seeds:
+            env.reset(seed=seed)
+            J = np.asarray(env.unwrapped.deformation_jacobian(method="quasi_static"), dtype=np.float64)
+            if not np.isfinite(J).all():
+                raise ValueError(f"the quasi-static Jacobian of {env_id} at seed {seed} is not finite")
+            total = J.copy() if total is None else total + J
+    finally:
+        env.close()
+    return total / len(seeds)
+
+
+def write_priors(
+    table: Mapping[str, Mapping[str, np.ndarray]], seeds: Iterable[int], path: Path = PRIORS_FILE
+) -> None:
+    """Write ``{object: {feature set: J}}`` with the ``seeds`` it was measured on as JSON (float repr: exact).
+
+    Each entry keeps the feature set's parameters (its defaults, :func:`~shapeservo_gym.feature_sets.make_feature_set`):
+    a prior holds for the set as measured, not for the same set with other parameters.
+    """
+    from shapeservo_gym.feature_sets import make_feature_set
+
+    seeds = [int(s) for s in seeds]
+    doc: dict[str, Any] = {
+        "seeds": [min(seeds), max(seeds) + 1] if seeds == list(range(min(seeds), max(seeds) + 1)) else seeds,
+        "method": "mean of deformation_jacobian(method='quasi_static') after reset(seed), SI units",
+        "priors": {
+            obj: {
+                fs: {"params": make_feature_set(fs).params, "jacobian": np.asarray(J, dtype=np.float64).tolist()}
+                for fs, J in sets.items()
+            }
+            for obj, sets in table.items()
+        },
+    }
+    Path(path).write_text(json.dumps(doc, indent=1) + "\n")
+
+
+def read_priors(path: Path = PRIORS_FILE) -> dict[str, Any]:
+    """The table as written by :func:`write_priors` (``{"seeds", "method", "priors"}``)."""
+    return json.loads(Path(path).read_text())
+
+
+def _entry(object_name: str | None, features: str, params: Mapping | None, path: Path) -> dict | None:
+    entry = read_priors(path)["priors"].get(object_name, {}).get(features)
+    if entry is None or (params is not None and json.loads(json.dumps(dict(params))) != entry["params"]):
+        return None
+    return entry
+
+
+def has_prior(object_name: str | None, features: str, params: Mapping | None = None, path: Path = PRIORS_FILE) -> bool:
+    """Whether the table has a prior for ``object_name`` with the feature set ``features`` (and ``params``)."""
+    return _entry(object_name, features, params, path) is not None
+
+
+def prior_jacobian(
+    object_name: str | None, features: str, params: Mapping | None = None, path: Path = PRIORS_FILE
+) -> np.ndarray:
+    """The prior ``J(0)`` (n, 6) of ``object_name`` with the feature set ``features``.
+
+    ``params`` (None: any): the feature set's parameters, which must equal those the prior was measured with.
+
+    Raises:
+        ValueError: the table has no entry for that object, feature set and parameters (the message lists
+            what it has).
+    """
+    entry = _entry(object_name, features, params, path)
+    if entry is None:
+        priors = read_priors(path)["priors"]
+        have = sorted(f"{o}/{f} {e['params']}" for o, sets in priors.items() for f, e in sets.items())
+        raise ValueError(
+            f"no prior Jacobian for object {object_name!r} with features {features!r}"
+            + ("" if params is None else f" and feature parameters {dict(params)}")
+            + f" in {Path(path).name} (it has {', '.join(have)}); run scripts/make_jacobian_priors.py"
+        )
+    return np.asarray(entry["jacobian"], dtype=np.float64)
