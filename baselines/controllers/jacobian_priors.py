@@ -93,7 +93,7 @@ def write_priors(
 
     seeds = [int(s) for s in seeds]
     doc: dict[str, Any] = {
-        "seeds": [min(seeds), max(seeds) + 1] if seeds == list(range(min(seeds), max(seeds) + 1)) else seeds,
+        "seeds": seeds,
         "method": "mean of deformation_jacobian(method='quasi_static') after reset(seed), SI units",
         "priors": {
             obj: {

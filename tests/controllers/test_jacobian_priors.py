@@ -44,19 +44,19 @@ def test_the_table_round_trips_exactly_and_names_what_it_lacks(tmp_path):
     path = tmp_path / "priors.json"
     write_priors({"RigidBox": {"moments": J}}, range(2000, 2048), path)
     doc = read_priors(path)
-    assert doc["seeds"] == [2000, 2048]
+    assert doc["seeds"] == list(range(2000, 2048))
     assert np.array_equal(prior_jacobian("RigidBox", "moments", path=path), J)  # bit for bit through JSON
     with pytest.raises(ValueError, match=r"'ElasticCable' with features 'moments'.*RigidBox/moments"):
         prior_jacobian("ElasticCable", "moments", path=path)
     with pytest.raises(ValueError, match="'fourier'"):
         prior_jacobian("RigidBox", "fourier", path=path)
     write_priors({"RigidBox": {"moments": J}}, [2000, 2005], path)
-    assert read_priors(path)["seeds"] == [2000, 2005]  # not a range: the seeds themselves
+    assert read_priors(path)["seeds"] == [2000, 2005]  # the seeds themselves, whatever their spacing
 
 
 def test_the_committed_table_covers_every_object_and_the_checked_feature_sets_from_the_prior_seeds():
     doc = read_priors()
-    assert doc["seeds"] == [PRIOR_SEEDS.start, PRIOR_SEEDS.stop] and PRIOR_SEEDS.start >= 2000
+    assert doc["seeds"] == list(PRIOR_SEEDS) and PRIOR_SEEDS.start >= 2000
     assert set(PRIOR_FEATURE_SETS) < set(FEATURE_SETS)
     for obj in OBJECT_NAMES:
         assert set(doc["priors"][obj]) == set(PRIOR_FEATURE_SETS)
