@@ -415,7 +415,9 @@ class ShapeServoController:
         env id's hyperparameters in rl-zoo3), under the options passed here; False: the generic defaults.
         ``jacobian_prior``: True starts from the prior ``J(0)`` of the env's object and feature set
         (:mod:`baselines.controllers.jacobian_priors`: the mean quasi-static Jacobian at the start of tuning
-        tasks, measured offline) instead of exploring, exclusive with ``initial_jacobian``; False explores;
+        tasks, measured offline) instead of exploring, exclusive with ``initial_jacobian``
+        (:class:`~baselines.controllers.LKF` also takes the prior's block covariance as its
+        ``initial_covariance``); False explores;
         None (the default): the object's entry in ``OBJECT_DEFAULTS`` decides (False without one, with
         ``object_defaults=False``, with an ``initial_jacobian``, or where the table has no prior for the env's
         feature set with its parameters).
@@ -441,6 +443,8 @@ class ShapeServoController:
             if kwargs.get("initial_jacobian") is not None:
                 raise TypeError("pass initial_jacobian or jacobian_prior=True, not both")
             kwargs["initial_jacobian"] = prior_jacobian(*prior_key)
+            for key, value in cls._prior_options(*prior_key).items():
+                kwargs.setdefault(key, value)
         tol = float(getattr(base, "success_tolerance", DEFAULT_SUCCESS_TOLERANCE))
         kwargs.setdefault("hold_band", HOLD_FRACTION * tol)
         kwargs.setdefault("release_band", RELEASE_FRACTION * tol)
@@ -451,6 +455,11 @@ class ShapeServoController:
             velocity_limits=np.asarray(base.velocity_limits, dtype=np.float64),
             **kwargs,
         )
+
+    @classmethod
+    def _prior_options(cls, object_name: str | None, features: str, params: Any) -> dict[str, Any]:
+        """Options a law takes from the prior's table beside ``J(0)`` (``from_env``, ``jacobian_prior``); none here."""
+        return {}
 
     def _exploration_schedule(self) -> np.ndarray:
         """The (6 (4 n + 3 P), 6) exploratory velocities (SI), or an empty array without exploration."""

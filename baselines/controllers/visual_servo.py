@@ -8,7 +8,8 @@ import numpy as np
 
 from baselines.controllers.base import N_FEATURES, N_INPUTS, ShapeServoController
 from baselines.controllers.estimators import KalmanEstimator, RLSEstimator
-from shapeservo_gym.validation import check_real
+from baselines.controllers.jacobian_priors import prior_covariance
+from shapeservo_gym.validation import check_real, real_array
 
 __all__ = ["LKF", "RLS"]
 
@@ -19,6 +20,19 @@ RETURN_RATIO = 2.0
 #: The visual-servoing laws' default ``response_lag`` (s): the time constant of the object's first-order lag in the
 #: estimator's model, measured on the tuning seeds, ``docs/design_notes.md``, "A lagged response in the estimators".
 RESPONSE_LAG = 0.3
+
+
+def _check_block_covariance(P: Any) -> np.ndarray | None:
+    """``P`` as a finite, symmetric, positive semi-definite (6, 6) array, or None."""
+    if P is None:
+        return None
+    P = real_array(P, "initial_covariance", shape=(N_INPUTS, N_INPUTS)).copy()
+    scale = max(float(np.abs(P).max()), 1e-300)
+    if float(np.abs(P - P.T).max()) > 1e-12 * scale:
+        raise ValueError("initial_covariance must be symmetric")
+    if float(np.linalg.eigvalsh(P).min()) < -1e-12 * scale:
+        raise ValueError("initial_covariance must be positive semi-definite")
+    return P
 
 
 class _VisualServo(ShapeServoController):
@@ -77,7 +91,11 @@ class _VisualServo(ShapeServoController):
                 P0 *= cap / tr
             est.reset(J0, P0)
         else:
-            est.reset(J0)
+            est.reset(J0, self._prior_covariance())
+
+    def _prior_covariance(self) -> np.ndarray | None:
+        """The estimator's ``P(0)`` when the law starts from ``initial_jacobian`` (None: its default)."""
+        return None
 
     def _covariance_scale(self) -> float:
         return 1.0
@@ -154,7 +172,14 @@ class LKF(_VisualServo):
         u_k = sat(-k J_k^+ (s_k - s_d))
 
     The filter starts from the exploration fit ``J(0)`` with block covariance
-    ``Pb0 = r (sum dr dr^T)^{-1}`` over the exploratory steps, bounded by ``n p0``.
+    ``Pb0 = r (sum dr dr^T)^{-1}`` over the exploratory steps, bounded by ``n p0``. Without an exploration (an
+    ``initial_jacobian``) it starts from ``Pb0 = initial_covariance``, or ``p0 I`` if that is None. ``from_env``
+    with an object's prior ``J(0)`` (:mod:`baselines.controllers.jacobian_priors`) passes the prior's own block
+    covariance: how far a task's quasi-static Jacobian lies from the prior, measured on the same tuning tasks, so
+    the filter weighs the prior against the first measurements as a Kalman filter should. With ``p0 I`` it
+    discarded the prior within a step (``p0 dq^T dq`` is about 25 ``r`` for a 1 mm step); on the tuning tasks the
+    prior's covariance fixed 99 LKF tasks against 32 broken on the cable and the beam (``docs/design_notes.md``,
+    "The prior's covariance for the Kalman filter").
 
     Args:
         gain: ``k`` (1/s), > 0; default 2.
@@ -164,11 +189,15 @@ class LKF(_VisualServo):
         p0: Default block covariance scale, > 0; default 1e2.
         trace_max: Bound on the block trace (> 0) or None; default ``6e3``.
         min_step: Skip corrections for ``||u_{k-1} dt|| <`` this, >= 0; default 1e-6.
+        initial_covariance: ``Pb0`` (6, 6) when the law starts from ``initial_jacobian``: finite, symmetric and
+            positive semi-definite (feature^2 per SI unit^2, as ``J^2``), or None (default: ``p0 I``); needs an
+            ``initial_jacobian`` (an exploration sets ``Pb0`` itself).
         **kwargs: Those of :class:`~baselines.controllers.base.ShapeServoController`.
 
     Raises:
         TypeError: if an argument has the wrong type (a bool or a string for a number).
-        ValueError: if a value is out of its range or not finite.
+        ValueError: if a value is out of its range or not finite, or ``initial_covariance`` is not symmetric
+            positive semi-definite or comes without an ``initial_jacobian``.
 
     """
 
@@ -181,8 +210,12 @@ class LKF(_VisualServo):
         p0: float = 1e2,
         trace_max: float | None = None,
         min_step: float = 1e-6,
+        initial_covariance: Any = None,
         **kwargs: Any,
     ) -> None:
+        self._initial_covariance = _check_block_covariance(initial_covariance)
+        if self._initial_covariance is not None and kwargs.get("initial_jacobian") is None:
+            raise ValueError("initial_covariance needs an initial_jacobian (an exploration sets P(0) itself)")
         self._est_kwargs = {
             "process_noise": process_noise,
             "measurement_noise": measurement_noise,
@@ -195,6 +228,13 @@ class LKF(_VisualServo):
 
     def _make_estimator(self) -> KalmanEstimator:
         return KalmanEstimator(self.n_features, N_INPUTS, **self._est_kwargs)
+
+    def _prior_covariance(self) -> np.ndarray | None:
+        return self._initial_covariance
+
+    @classmethod
+    def _prior_options(cls, object_name: str | None, features: str, params: Any) -> dict[str, Any]:
+        return {"initial_covariance": prior_covariance(object_name, features, params)}
 
     def _covariance_scale(self) -> float:
         return self.estimator.measurement_noise

@@ -755,6 +755,12 @@ def test_base_arguments_follow_the_rule(cls, kwargs, error, name):
         (RLS, {"response_lag": -0.1}, ValueError, "response_lag"),
         (LKF, {"response_lag": "0.3"}, TypeError, "response_lag"),
         (LKF, {"response_lag": NAN}, ValueError, "response_lag"),
+        (LKF, {"initial_covariance": np.eye(5)}, ValueError, "initial_covariance"),
+        (LKF, {"initial_covariance": np.full((6, 6), NAN)}, ValueError, "initial_covariance"),
+        (LKF, {"initial_covariance": "eye"}, TypeError, "initial_covariance"),
+        (LKF, {"initial_covariance": np.triu(np.ones((6, 6)))}, ValueError, "initial_covariance"),
+        (LKF, {"initial_covariance": -np.eye(6)}, ValueError, "initial_covariance"),
+        (LKF, {"initial_covariance": np.eye(6)}, ValueError, "initial_covariance"),  # without an initial_jacobian
     ],
 )
 def test_law_arguments_follow_the_rule(cls, kwargs, error, name):
@@ -941,3 +947,33 @@ def test_response_lag_feeds_the_estimator_the_lagged_displacement_and_learns_whi
             assert any(h for _, h, _ in pairs)  # the object settles while the policy holds: still learning
     assert LSMC()._adapt_while_holding is False and FTSMC()._adapt_while_holding is False
     assert RLS().response_lag == LKF().response_lag == 0.3
+
+
+def test_lkf_weighs_a_prior_by_its_covariance():
+    """A right prior with a small covariance survives noisy first measurements; with ``p0 I`` the filter drops it.
+
+    One correction is the Kalman formula with ``Pb^- = Pb0 + q I`` (estimators), and over a noisy run the filter
+    that knows the prior is good stays near it while the one with the default ``p0 I`` follows the noise.
+    """
+    J = well_conditioned_jacobian(6)
+    rng = np.random.default_rng(0)
+    J0 = J + 0.02 * np.abs(J).mean() * rng.normal(size=J.shape)  # a good prior
+    C = (0.02 * np.abs(J).mean()) ** 2 * np.eye(6)  # its own spread
+    policy = LKF(initial_jacobian=J0, initial_covariance=C, response_lag=0.0)
+    s, s_d = np.full(10, 0.05), np.zeros(10)
+    policy.predict(obs(s, s_d))
+    np.testing.assert_array_equal(policy.estimator.block_covariance, C)
+    est = policy.estimator
+    dr, ds = np.full(6, 1e-3), J @ np.full(6, 1e-3) + 0.01
+    P = C + est.process_noise * np.eye(6)
+    k = P @ dr / (dr @ P @ dr + est.measurement_noise)
+    est.update(ds, dr)
+    np.testing.assert_allclose(est.jacobian, J0 + np.outer(ds - J0 @ dr, k), rtol=1e-12, atol=1e-12)
+    errors = {}
+    for name, cov in (("prior", C), ("p0", None)):
+        errors[name] = _lagged_plant_run(
+            LKF(initial_jacobian=J0, initial_covariance=cov, response_lag=0.0, process_noise=0.0),
+            J, tau=1e-9, steps=60, noise=2e-3,
+        )
+    prior_error = np.linalg.norm(J0 - J) / np.linalg.norm(J)
+    assert errors["prior"] < 1.5 * prior_error < errors["p0"], (errors, prior_error)
