@@ -27,7 +27,8 @@ same for the four controllers:
 without ``object_name``) gets the generic defaults.
 
 Only exploration options (and ``jacobian_prior``, which replaces the exploration) may be in the table: they shape
-``J(0)`` and nothing after it, so the laws, their hold
+the estimate's start, ``J(0)`` (and with the prior LKF's ``P(0)``, the prior's measured spread) and nothing after
+it, so the laws, their hold
 band, stall and return rules and output stage are the same on every object, and the oracles of
 :mod:`baselines.controllers.oracles`, which do not explore, are untouched. ``docs/design_notes.md``
 ("Exploration per object") has the measurements: ``shapeservo tune --seeds 96 --generic --kwargs ...`` per
