@@ -400,6 +400,25 @@ def write_doc(block: str) -> None:
     DOC.write_text(text[:i] + block + text[j + len(END) :], encoding="utf-8")
 
 
+def sync_data_files() -> list[Path]:
+    """Copy the package data that changed since ``mutants/`` was made (mutmut copies it once, then only ``.py``).
+
+    A table such as ``baselines/controllers/jacobian_priors.json`` that the code reads would otherwise stay as it was
+    at the first run, and the tests of an incremental run would read the old one. Returns the files copied.
+    """
+    copied = []
+    for top in _config()["source_paths"]:
+        for src in sorted((ROOT / top).rglob("*")):
+            if not src.is_file() or src.suffix in (".py", ".pyc") or "__pycache__" in src.parts:
+                continue
+            dst = MUTANTS / src.relative_to(ROOT)
+            if not dst.exists() or dst.read_bytes() != src.read_bytes():
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                dst.write_bytes(src.read_bytes())
+                copied.append(dst)
+    return copied
+
+
 def run_mutmut(workers: int, names: list[str] | None = None) -> dict:
     """Run ``mutmut run`` (from the repo root, as configured) and return what the report says about the run.
 
@@ -414,6 +433,8 @@ def run_mutmut(workers: int, names: list[str] | None = None) -> dict:
     for module in _config()["only_mutate"]:  # what mutmut is about to read (it regenerates changed files only)
         (SOURCES / module).parent.mkdir(parents=True, exist_ok=True)
         (SOURCES / module).write_text((ROOT / module).read_text(encoding="utf-8"), encoding="utf-8")
+    if not fresh:
+        sync_data_files()
     t0 = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, "-m", "mutmut", "run", "--max-children", str(workers), *names],
