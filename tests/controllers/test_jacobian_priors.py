@@ -143,3 +143,32 @@ def test_lkf_from_the_prior_starts_from_the_prior_covariance_and_the_others_do_n
     rls.predict(obs)
     assert np.array_equal(rls.estimator.covariance, rls.estimator.p0 * np.eye(6))  # RLS keeps p0 I
     env.close()
+
+
+class _BareEnv:
+    """A stand-in env without an observation space: only what ``from_env`` reads."""
+
+    def __init__(self, **attrs):
+        self.object_name = "ElasticCable"
+        self.control_dt = 1.0 / 30.0
+        self.velocity_limits = np.array([0.06, 0.06, 0.2, 0.06, 0.06, 0.2])
+        self.__dict__.update(attrs)
+
+    @property
+    def unwrapped(self):
+        return self
+
+
+def test_from_env_finds_the_prior_by_the_env_feature_set_then_its_features_name_then_the_paper_set():
+    from types import SimpleNamespace
+
+    from shapeservo_gym.feature_sets import make_feature_set
+
+    refl, moments = (prior_jacobian("ElasticCable", f) for f in ("moments_reflection", "moments"))
+    fs = SimpleNamespace(name="moments_reflection", params=make_feature_set("moments_reflection").params)
+    # the feature set object names the set, even where ``features`` says another (a set assigned afterwards)
+    assert np.array_equal(LKF.from_env(_BareEnv(feature_set=fs, features="moments")).initial_jacobian, refl)
+    # without a feature set object, the ``features`` name; without either, the paper's moments
+    assert np.array_equal(LKF.from_env(_BareEnv(features="moments_reflection")).initial_jacobian, refl)
+    assert np.array_equal(LKF.from_env(_BareEnv()).initial_jacobian, moments)
+    assert np.array_equal(LKF.from_env(_BareEnv())._initial_covariance, prior_covariance("ElasticCable", "moments"))
