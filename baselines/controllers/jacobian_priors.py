@@ -64,7 +64,11 @@ PRIORS_FILE = Path(__file__).with_name("jacobian_priors.json")
 def _start_jacobians(
     env_id: str, seeds: Iterable[int], features: str, env_kwargs: Mapping | None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``(sum of J_qs, stacked J_qs (N, n, 6))`` at the start of the tasks ``seeds`` (tuning tasks only)."""
+    """``(sum of J_qs, stacked J_qs (N, n, 6))`` at the start of the tasks ``seeds`` (tuning tasks only).
+
+    The sum is accumulated in seed order, so the mean is the committed table's bit for bit (``stack.sum(0)`` sums
+    pairwise and rounds differently).
+    """
     import gymnasium as gym
 
     from baselines.evaluation import TUNING_SEED_BASE

@@ -63,6 +63,9 @@ class _VisualServo(ShapeServoController):
     (``docs/design_notes.md``); ``return_ratio=0`` turns it off.
     """
 
+    #: The estimator's ``P(0)`` when the law starts from ``initial_jacobian`` (None: the estimator's ``p0 I``).
+    _initial_covariance: np.ndarray | None = None
+
     def __init__(self, *, gain: float = 2.0, response_lag: float = RESPONSE_LAG, **kwargs: Any) -> None:
         self.gain = check_real(gain, "gain", low=0.0, low_open=True)
         self.response_lag = check_real(response_lag, "response_lag", low=0.0)
@@ -91,11 +94,7 @@ class _VisualServo(ShapeServoController):
                 P0 *= cap / tr
             est.reset(J0, P0)
         else:
-            est.reset(J0, self._prior_covariance())
-
-    def _prior_covariance(self) -> np.ndarray | None:
-        """The estimator's ``P(0)`` when the law starts from ``initial_jacobian`` (None: its default)."""
-        return None
+            est.reset(J0, self._initial_covariance)
 
     def _covariance_scale(self) -> float:
         return 1.0
@@ -228,9 +227,6 @@ class LKF(_VisualServo):
 
     def _make_estimator(self) -> KalmanEstimator:
         return KalmanEstimator(self.n_features, N_INPUTS, **self._est_kwargs)
-
-    def _prior_covariance(self) -> np.ndarray | None:
-        return self._initial_covariance
 
     @classmethod
     def _prior_options(cls, object_name: str | None, features: str, params: Any) -> dict[str, Any]:
