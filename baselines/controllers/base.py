@@ -1,9 +1,11 @@
 """Shared machinery of the model-based shape-servoing policies.
 
 A :class:`ShapeServoController` is an SB3-style policy: ``predict(observation, state, episode_start,
-deterministic) -> (action, state)``. It reads only ``observation["achieved_goal"]`` (the features
-``s``) and ``observation["desired_goal"]`` (``s_d``), remembers the velocities it commanded, and is
-built from the control period and the velocity limits alone (:meth:`ShapeServoController.from_env`).
+deterministic) -> (action, state)``. It reads ``observation["achieved_goal"]`` (the features
+``s``) and ``observation["desired_goal"]`` (``s_d``), and with the grasp-closure guard (below) the gripper
+poses of ``observation["observation"]``; it remembers the velocities it commanded, and is built from the
+control period and the velocity limits (:meth:`ShapeServoController.from_env`; with the guard, also the
+object's closure geometry and the camera's table area).
 
 Signals at step ``k`` (SI units; ``r_k = sum_{i<k} u_i dt`` is the commanded displacement)::
 
@@ -76,7 +78,16 @@ Optional (off in the base class, on by default in :class:`~baselines.controllers
 the policy drives its grippers straight back to home (``u = (r_home - r) / dt``, saturated uniformly, so a straight
 line at the limit speed; the estimator learns from that motion too), at most ``return_limit`` times an episode,
 then holds there if home was inside ``release_band`` and otherwise lets the law resume on the corrected estimate.
-The measurements behind the band, the cutoff, the slew-rate, the stall-rule and the lead defaults:
+For the box and the three-panel wallet (on by default through :meth:`ShapeServoController.from_env`'s
+``closure_guard``): the **grasp-closure guard** (:mod:`.grasp_closure`). Two rigid grasps of a closed chain
+allow only the gripper motions that keep the chain closed, ``A u = 0`` with ``A = dc/dq`` of the closure
+residual ``c`` of the observed gripper poses (the wallet's middle panel keeps its length, the box its relative
+pose). The pseudo-inverse then solves within those motions, ``J^+ b = L_w N (J L_w N)^+ b`` with ``N`` a basis
+of the null space of ``A L_w``, and the velocity of the law or the return rule is made to satisfy
+``A u = -closure_gain c`` (default 1/s) by its nearest correction in the metric ``L_w^2``, so a strain left
+by the exploration decays and the law never pulls a grasp apart (without it the laws drove the wallet's grasps
+up to 15 cm past their slip distance of 1 cm). The exploration's strokes are left as they are.
+The measurements behind the band, the cutoff, the slew-rate, the stall-rule, the lead and the guard's defaults:
 ``docs/design_notes.md``.
 """
 
@@ -89,11 +100,15 @@ import numpy as np
 
 from baselines.controllers.estimators import fit_jacobian_least_squares
 from baselines.controllers.filters import lowpass_alpha
+from baselines.controllers.grasp_closure import CLOSURE_GAIN, allowed_basis, guard_closure, poses_from_observation
 from baselines.controllers.jacobian_priors import has_prior, prior_jacobian
 from baselines.controllers.object_defaults import object_defaults as tuned_for_object
 from shapeservo_gym.actions import ACTION_DIM, velocity_to_action
+from shapeservo_gym.sim.objects import GraspClosure, grasp_closure
 from shapeservo_gym.validation import check_choice, check_int, check_real, real_array
 
+#: Whether :meth:`ShapeServoController.from_env` turns the grasp-closure guard on by default (box, wallet).
+CLOSURE_GUARD = True
 #: Default dimension of the feature vector ``s``: the paper's 10 contour moments. A controller built by
 #: :meth:`ShapeServoController.from_env` takes the env's (``observation_space["achieved_goal"]``).
 N_FEATURES = 10
@@ -296,6 +311,15 @@ class ShapeServoController:
         return_band: The return rule's floor on the low-passed ``||e1||`` (>= 0); default 0.045 (:meth:`from_env`:
             1.5 times the env's ``success_tolerance``), so an error inside the tolerance never triggers it.
         return_limit: Returns per episode, an int >= 0; default 2.
+        grasp_closure: None (default: off) or the object's
+            :class:`~shapeservo_gym.sim.objects.GraspClosure` (the box, the wallet; :meth:`from_env` sets it,
+            see ``closure_guard`` there): the **grasp-closure guard** of :mod:`.grasp_closure` replaces every
+            velocity of the law (and of the return rule) by the nearest one in the pseudo-inverse's metric
+            that the two rigid grasps allow, ``A u' = -closure_gain c``, with the gripper poses read from
+            ``observation["observation"]`` (the exploration's strokes are left as they are). Needs ``workspace``.
+        closure_gain: Rate (1/s, >= 0) at which the guard brings the closure residual back to zero; default 1.
+        workspace: ``(W, H)`` (m), the camera's table area that normalises the observed gripper poses; needed
+            with ``grasp_closure``.
 
     Raises:
         TypeError: if an argument has the wrong type (a bool or a string for a number, a non-real array).
@@ -337,6 +361,9 @@ class ShapeServoController:
         return_ratio: float = 0.0,
         return_band: float = RETURN_FRACTION * DEFAULT_SUCCESS_TOLERANCE,
         return_limit: int = RETURN_LIMIT,
+        grasp_closure: GraspClosure | None = None,
+        closure_gain: float = CLOSURE_GAIN,
+        workspace: tuple[float, float] | None = None,
     ) -> None:
         self.n_features = check_int(n_features, "n_features", low=1)
         self.control_dt = check_real(control_dt, "control_dt", low=0.0, low_open=True)
@@ -390,6 +417,18 @@ class ShapeServoController:
         self.return_band = check_real(return_band, "return_band", low=0.0)
         self.return_limit = check_int(return_limit, "return_limit", low=0)
         self.rotation_weight = check_real(rotation_weight, "rotation_weight", low=0.0, low_open=True)
+        if grasp_closure is not None and not isinstance(grasp_closure, GraspClosure):
+            raise TypeError(f"grasp_closure must be a GraspClosure or None, got {type(grasp_closure).__name__}")
+        self.grasp_closure = grasp_closure
+        self.closure_gain = check_real(closure_gain, "closure_gain", low=0.0)
+        if workspace is not None:
+            size = real_array(workspace, "workspace", shape=(2,))
+            if not np.all(size > 0):
+                raise ValueError(f"workspace must be two positive sizes (m), got {workspace!r}")
+            workspace = (float(size[0]), float(size[1]))
+        elif grasp_closure is not None:
+            raise ValueError("grasp_closure needs the workspace (W, H) that normalises the observed gripper poses")
+        self.workspace = workspace
         # the metric of the pseudo-inverse: L_w = diag(limits) with the angular axes times rotation_weight
         self._pinv_scale = limits * np.where(np.arange(N_INPUTS) % 3 == 2, self.rotation_weight, 1.0)
         if self.release_band < self.hold_band:
@@ -397,12 +436,19 @@ class ShapeServoController:
         if self.stall_band > self.release_band:
             raise ValueError(f"stall_band ({stall_band!r}) must be <= release_band ({release_band!r})")
         self._schedule = self._exploration_schedule()
+        # the closure guard's (c, A) at the gripper poses of the observation of this step (set by predict)
+        self._closure: tuple[np.ndarray, np.ndarray] | None = None
         self.reset()
 
     # ------------------------------------------------------------------ construction helpers
     @classmethod
     def from_env(
-        cls, env: Any, object_defaults: bool = True, jacobian_prior: bool | None = None, **kwargs: Any
+        cls,
+        env: Any,
+        object_defaults: bool = True,
+        jacobian_prior: bool | None = None,
+        closure_guard: bool | None = None,
+        **kwargs: Any,
     ) -> ShapeServoController:
         """Build from the env's feature dimension, control period, velocity limits and success tolerance only.
 
@@ -421,10 +467,18 @@ class ShapeServoController:
         None (the default): the object's entry in ``OBJECT_DEFAULTS`` decides (False without one, with
         ``object_defaults=False``, with an ``initial_jacobian``, or where the table has no prior for the env's
         feature set with its parameters).
+        ``closure_guard``: True turns on the grasp-closure guard (``grasp_closure``) where the env's object
+        imposes a closure (:func:`shapeservo_gym.sim.objects.grasp_closure` of ``env.unwrapped.preset``: the
+        box, the wallet; elsewhere it does nothing), reading the gripper poses of the observation; False
+        leaves it off; None (the default): :data:`CLOSURE_GUARD`. It needs ``observation["observation"]``:
+        with ``obs_mode="pixels"`` True raises and None leaves it off.
         """
         base = env.unwrapped
         if not isinstance(object_defaults, bool):
             raise TypeError(f"object_defaults must be a bool, got {object_defaults!r}")
+        if closure_guard is not None and not isinstance(closure_guard, bool):
+            raise TypeError(f"closure_guard must be a bool or None, got {closure_guard!r}")
+        kwargs.update(cls._closure_options(env, closure_guard))
         tuned = tuned_for_object(getattr(base, "object_name", None)) if object_defaults else {}
         prior_by_default = bool(tuned.pop("jacobian_prior", False))
         for key, value in tuned.items():
@@ -455,6 +509,26 @@ class ShapeServoController:
             velocity_limits=np.asarray(base.velocity_limits, dtype=np.float64),
             **kwargs,
         )
+
+    @staticmethod
+    def _closure_options(env: Any, closure_guard: bool | None) -> dict[str, Any]:
+        """``grasp_closure`` and ``workspace`` for :meth:`from_env`'s ``closure_guard`` (empty when it is off)."""
+        base = env.unwrapped
+        wanted = CLOSURE_GUARD if closure_guard is None else closure_guard
+        preset = getattr(base, "preset", None)
+        closure = grasp_closure(preset) if wanted and preset is not None else None
+        if closure is None:
+            return {}
+        space = getattr(env, "observation_space", None)
+        if space is None or "observation" not in getattr(space, "spaces", {}):
+            if closure_guard:
+                raise ValueError(
+                    "closure_guard=True reads the gripper poses of observation['observation'], which "
+                    "this env's observations lack (obs_mode='pixels')"
+                )
+            return {}
+        camera = base.camera_config
+        return {"grasp_closure": closure, "workspace": (float(camera.width_m), float(camera.height_m))}
 
     @classmethod
     def _prior_options(cls, object_name: str | None, features: str, params: Any) -> dict[str, Any]:
@@ -576,8 +650,24 @@ class ShapeServoController:
         ``state`` is passed through; ``deterministic`` is ignored (the laws are deterministic).
         """
         s, s_d, batched = self._read(observation)
+        if self.grasp_closure is not None:
+            poses = self._read_poses(observation)
+            self._closure = (self.grasp_closure.residual(poses), self.grasp_closure.jacobian(poses))
         action = self._step(s, s_d, episode_start, None)
         return (action[None, :] if batched else action), state
+
+    def _read_poses(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The gripper poses (2, 3) (m, rad) of ``observation["observation"]`` (the closure guard's input)."""
+        if "observation" not in observation:
+            raise ValueError("the grasp-closure guard reads the gripper poses of observation['observation'], missing")
+        v = real_array(observation["observation"], "observation['observation']").reshape(-1)
+        p = self.n_features
+        if v.shape != (p + N_INPUTS,):
+            raise ValueError(
+                f"observation['observation'] must have {p + N_INPUTS} components (features, then 6 gripper pose "
+                f"values), got {v.shape[0]}"
+            )
+        return poses_from_observation(v[p:], self.workspace)
 
     def observe(
         self, observation: Mapping[str, np.ndarray], velocity: np.ndarray, episode_start: Any = None
@@ -634,6 +724,8 @@ class ShapeServoController:
                 u = self._return_velocity(r)
                 if u is None:
                     u = self._control()
+                if self._closure is not None:
+                    u = guard_closure(u, *self._closure, self.closure_gain, self._pinv_scale)
         action = self._output(u)
         self.step_count += 1
         return action
@@ -836,6 +928,9 @@ class ShapeServoController:
     def _pinv(self, b: np.ndarray) -> np.ndarray:
         """``J^+ b`` in the weighted metric: ``L_w (J L_w)^+ b``, ``L_w`` the limits, rotations x the weight."""
         lim = self._pinv_scale
+        if self._closure is not None:  # within the motions the grasps allow (the closure guard)
+            N = allowed_basis(self._closure[1], lim)
+            return lim * (N @ damped_pinv_solve((self._J * lim) @ N, b, self.damping, self.pinv_rcond))
         return lim * damped_pinv_solve(self._J * lim, b, self.damping, self.pinv_rcond)
 
     def _set_jacobian(self, J: np.ndarray) -> None:

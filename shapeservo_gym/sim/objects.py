@@ -54,6 +54,65 @@ class GraspEnd:
     anchors: tuple[Vec, Vec]  #: the two strain anchors in the body frame (m)
 
 
+@dataclass(frozen=True)
+class GraspClosure:
+    """The loop closure that rigid grasps of both end links of a chain of ``n <= 3`` links impose (pure geometry).
+
+    Built from the object's geometry alone (:meth:`ObjectHandle.closure`), so a controller may hold it: it
+    reads gripper poses ``[[x1, y1, th1], [x2, y2, th2]]`` (m, rad; the grippers at their end links' body
+    angles), never the simulator. With ``J1`` the far joint of the first link and ``J2`` the near joint of
+    the last, both fixed in their gripper's frame, :meth:`residual` is ``n = 1`` (box) the relative pose's
+    error (3 residuals: ``d = p2 - (p1 + (x_last - x_first) u1)`` and ``wrap(th2 - th1) l_0 / 2``), ``n = 2``
+    the joints' gap ``J1 - J2`` (2), ``n = 3`` the middle link's length, ``|J1 - J2| - l_1`` (1).
+    """
+
+    half_lengths: tuple[float, ...]  #: half the length of each link (m), first to last
+    first_point: float  #: the first grasp point's x in its link's frame (m)
+    last_point: float  #: the last grasp point's x in its link's frame (m)
+
+    @property
+    def size(self) -> int:
+        """Number of residuals: 3, 2 or 1 for one, two or three links."""
+        return 4 - len(self.half_lengths)
+
+    def residual(self, gripper_poses: np.ndarray) -> np.ndarray:
+        """The closure residual (m) of gripper poses ``(..., 2, 3)``: ``(..., size)``, zero when holdable."""
+        poses = np.asarray(gripper_poses, dtype=np.float64)
+        half = self.half_lengths
+        p1, p2 = poses[..., 0, :2], poses[..., 1, :2]
+        a1, a2 = poses[..., 0, 2], poses[..., 1, 2]
+        u1 = np.stack([np.cos(a1), np.sin(a1)], axis=-1)
+        if len(half) == 1:
+            d = p2 - (p1 + (self.last_point - self.first_point) * u1)
+            dtheta = (a2 - a1 + math.pi) % (2.0 * math.pi) - math.pi
+            return np.concatenate([d, (dtheta * half[0])[..., None]], axis=-1)
+        u2 = np.stack([np.cos(a2), np.sin(a2)], axis=-1)
+        gap = (p1 + (half[0] - self.first_point) * u1) - (p2 + (-half[-1] - self.last_point) * u2)
+        if len(half) == 2:
+            return gap
+        return (np.sqrt(np.einsum("...i,...i->...", gap, gap)) - 2.0 * half[1])[..., None]
+
+    def jacobian(self, gripper_poses: np.ndarray, step: float = 1e-7) -> np.ndarray:
+        """``d residual / d [x1, y1, th1, x2, y2, th2]`` at poses (2, 3): (size, 6), central differences."""
+        x = np.asarray(gripper_poses, dtype=np.float64).reshape(6)
+        probes = np.concatenate([np.eye(6), -np.eye(6)]) * step
+        around = self.residual((x + probes).reshape(12, 2, 3))
+        return (around[:6] - around[6:]).T / (2.0 * step)
+
+
+def grasp_closure(preset: ObjectPreset) -> GraspClosure | None:
+    """The :class:`GraspClosure` of an object built from ``preset``: a chain of at most three links (the box,
+    the wallet), from the preset alone; None for any other object (it imposes no closure).
+    """
+    if not isinstance(preset, ChainPreset):
+        return None
+    half = 0.5 * np.asarray(preset.link_lengths(), dtype=np.float64)
+    if half.shape[0] > 3:
+        return None
+    inset = preset.grasp_inset
+    return GraspClosure(tuple(half.tolist()), float(-half[0] + inset), float(half[-1] - inset))
+
+
 class ObjectHandle:
     """The bodies and constraints of one object in a space, and its geometry.
 
@@ -119,6 +178,10 @@ class ObjectHandle:
         """
         return np.zeros(0)
 
+    def closure(self) -> GraspClosure | None:
+        """The object's :class:`GraspClosure` (pure geometry, picklable), or None if it imposes none."""
+        return None
+
     def _outline(self, positions: np.ndarray, angles: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
@@ -145,31 +208,15 @@ class ChainHandle(ObjectHandle):
         return self._geometry(positions, angles)[0]
 
     def closure_residual(self, gripper_poses: np.ndarray) -> np.ndarray:
-        """Closure of a chain of ``n <= 3`` rigid links held at both end links (grippers at body angles).
+        """Closure of a chain of ``n <= 3`` rigid links held at both end links: :meth:`GraspClosure.residual`."""
+        closure = self.closure()
+        if closure is None:
+            return np.zeros(np.shape(gripper_poses)[:-2] + (0,))
+        return closure.residual(gripper_poses)
 
-        With ``J1`` the far joint of the first link and ``J2`` the near joint of the last, both fixed in
-        their gripper's frame: ``n = 1`` (box) the relative pose is fixed (3 residuals), ``n = 2`` the
-        joints coincide, ``J1 - J2`` (2), ``n = 3`` the middle link's length holds, ``|J1 - J2| - l_1`` (1).
-        Vectorised: poses ``(..., 2, 3)`` give residuals ``(..., r)``.
-        """
-        poses = np.asarray(gripper_poses, dtype=np.float64)
-        n = self._half.shape[0]
-        if n > 3:
-            return np.zeros(poses.shape[:-2] + (0,))
-        p1, p2 = poses[..., 0, :2], poses[..., 1, :2]
-        a1, a2 = poses[..., 0, 2], poses[..., 1, 2]
-        u1 = np.stack([np.cos(a1), np.sin(a1)], axis=-1)
-        p_first, p_last = self.ends[0].point[0], self.ends[1].point[0]
-        half = self._half[:, 0]
-        if n == 1:
-            d = p2 - (p1 + (p_last - p_first) * u1)
-            dtheta = (a2 - a1 + math.pi) % (2.0 * math.pi) - math.pi
-            return np.concatenate([d, (dtheta * half[0])[..., None]], axis=-1)
-        u2 = np.stack([np.cos(a2), np.sin(a2)], axis=-1)
-        gap = (p1 + (half[0] - p_first) * u1) - (p2 + (-half[-1] - p_last) * u2)
-        if n == 2:
-            return gap
-        return (np.sqrt(np.einsum("...i,...i->...", gap, gap)) - 2.0 * half[1])[..., None]
+    def closure(self) -> GraspClosure | None:
+        """The grasp closure of a chain of at most three links (box, wallet), None for a longer chain."""
+        return grasp_closure(self.preset)
 
     def _geometry(self, positions: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Centre line (n+1, 2) and link axes (n, 2) of the chain."""

@@ -1,4 +1,5 @@
 import math
+import pickle
 
 import numpy as np
 import pymunk
@@ -7,6 +8,7 @@ import pytest
 from shapeservo_gym.config import GripperConfig, SceneConfig
 from shapeservo_gym.presets import PRESETS, make_preset
 from shapeservo_gym.sim import Scene
+from shapeservo_gym.sim.objects import grasp_closure
 from shapeservo_gym.sim.scene import STATE_KEYS, solver_cache_layout
 
 NAMES = list(PRESETS)
@@ -385,3 +387,50 @@ def test_two_panel_wallet_closure():
     scene = Scene(make_preset("ArticulatedWallet", n_panels=2))
     assert scene.closure_residual().shape == (2,)
     np.testing.assert_allclose(scene.closure_residual(), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("name", "kw"), [("RigidBox", {}), ("ArticulatedWallet", {}), ("ArticulatedWallet", {"n_panels": 2})]
+)
+def test_grasp_closure_from_the_preset_is_the_scene_s_and_pickles(name, kw):
+    preset = make_preset(name, **kw)
+    scene = Scene(preset)
+    closure = grasp_closure(preset)
+    assert closure == scene.object.closure()
+    assert pickle.loads(pickle.dumps(closure)) == closure
+    rng = np.random.default_rng(0)
+    poses = scene.gripper_poses() + rng.normal(0.0, 0.01, (5, 2, 3))
+    np.testing.assert_array_equal(closure.residual(poses), scene.closure_residual(poses))
+    assert closure.residual(poses).shape == (5, closure.size)
+
+
+@pytest.mark.parametrize("name", ["ElasticCable", "LinearSponge", "PlasticFolder", "NHBeam"])
+def test_objects_with_three_or_more_internal_degrees_of_freedom_have_no_grasp_closure(name):
+    assert grasp_closure(make_preset(name)) is None
+    assert Scene(make_preset(name)).object.closure() is None
+
+
+def test_grasp_closure_jacobian_in_closed_form():
+    # the box: d = p2 - p1 - (xl - xf) u1(th1), a = wrap(th2 - th1) l/2
+    box = grasp_closure(make_preset("RigidBox"))
+    (half,), span = box.half_lengths, box.last_point - box.first_point
+    th1 = 0.3
+    poses = np.array([[0.3, 0.2, th1], [0.5, 0.25, th1 + 0.01]])
+    expected = np.zeros((3, 6))
+    expected[:2, 0:2], expected[:2, 3:5] = -np.eye(2), np.eye(2)
+    expected[:2, 2] = span * np.array([np.sin(th1), -np.cos(th1)])
+    expected[2, 2], expected[2, 5] = -half, half
+    np.testing.assert_allclose(box.jacobian(poses), expected, atol=1e-7)
+    # the three-panel wallet: one residual |J1 - J2| - l1, its gradient the unit gap direction at each joint
+    wallet = grasp_closure(make_preset("ArticulatedWallet"))
+    h = wallet.half_lengths
+    poses = np.array([[0.2, 0.3, 0.1], [0.45, 0.32, -0.2]])
+    u1, u2 = (np.array([np.cos(a), np.sin(a)]) for a in poses[:, 2])
+    n1, n2 = (np.array([-np.sin(a), np.cos(a)]) for a in poses[:, 2])
+    gap = poses[0, :2] + (h[0] - wallet.first_point) * u1 - poses[1, :2] - (-h[2] - wallet.last_point) * u2
+    g = gap / np.linalg.norm(gap)
+    expected = np.concatenate(
+        [g, [g @ n1 * (h[0] - wallet.first_point)], -g, [-(g @ n2) * (-h[2] - wallet.last_point)]]
+    )
+    np.testing.assert_allclose(wallet.jacobian(poses)[0], expected, atol=1e-7)
+    np.testing.assert_allclose(wallet.residual(poses), [np.linalg.norm(gap) - 2 * h[1]], atol=1e-15)

@@ -1,0 +1,116 @@
+"""The grasp-closure guard (:mod:`baselines.controllers.grasp_closure`): its projection in closed form, the
+observed poses, the options of ``from_env``, and what it does on the real wallet (tuning seeds only)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import shapeservo_gym  # noqa: F401
+from baselines.controllers import FTSMC, LKF, LSMC, RLS
+from baselines.controllers.grasp_closure import guard_closure, poses_from_observation
+from shapeservo_gym.presets import make_preset
+from shapeservo_gym.sim.objects import grasp_closure
+
+METRIC = np.array([0.06, 0.06, 0.2, 0.06, 0.06, 0.2])
+
+
+@pytest.mark.parametrize("name", ["RigidBox", "ArticulatedWallet"])
+def test_the_guard_is_the_nearest_velocity_with_the_closure_rate_minus_k_c(name):
+    closure = grasp_closure(make_preset(name))
+    rng = np.random.default_rng(1)
+    poses = np.array([[0.25, 0.3, 0.1], [0.54, 0.31, 0.05]])
+    c, A = closure.residual(poses), closure.jacobian(poses)
+    assert np.abs(c).max() > 1e-3  # off the closure: the correction term acts
+    W = METRIC**2
+    for gain in (0.0, 1.0, 3.0):
+        u = rng.normal(0.0, 1.0, 6) * METRIC
+        v = guard_closure(u, c, A, gain, METRIC)
+        np.testing.assert_allclose(A @ v, -gain * c, atol=1e-12)
+        # the change lies in the range of W A^T: the nearest such velocity in the metric W^-1
+        lam = np.linalg.lstsq((W * A).T, u - v, rcond=None)[0]
+        np.testing.assert_allclose((W * A).T @ lam, u - v, atol=1e-12)
+
+
+def test_the_guard_leaves_an_allowed_motion_alone():
+    closure = grasp_closure(make_preset("ArticulatedWallet"))
+    poses = np.array([[0.25, 0.3, 0.1], [0.52, 0.31, 0.05]])
+    A = closure.jacobian(poses)
+    # a null-space motion of A, with no residual to remove (gain 0)
+    null = np.linalg.svd(A)[2][-1]
+    u = 0.05 * null
+    np.testing.assert_allclose(guard_closure(u, closure.residual(poses), A, 0.0, METRIC), u, atol=1e-15)
+    # the motion that only pulls the middle panel's ends apart is removed entirely
+    pull = A[0] * METRIC**2
+    np.testing.assert_allclose(guard_closure(pull, closure.residual(poses), A, 0.0, METRIC), 0.0, atol=1e-15)
+
+
+def test_poses_from_observation_inverts_the_env_s_normalisation():
+    env = gym.make("ShapeServo/ArticulatedWallet-v1")
+    obs, info = env.reset(seed=2000)
+    base = env.unwrapped
+    size = (base.camera_config.width_m, base.camera_config.height_m)
+    poses = poses_from_observation(obs["observation"][base.feature_set.dim :], size)
+    np.testing.assert_allclose(poses, info["gripper_poses"], atol=1e-6)
+    env.close()
+
+
+@pytest.mark.parametrize("cls", [RLS, LKF, LSMC, FTSMC])
+def test_from_env_sets_the_guard_where_the_object_imposes_a_closure(cls):
+    wallet = gym.make("ShapeServo/ArticulatedWallet-v1")
+    on = cls.from_env(wallet, closure_guard=True)
+    assert on.grasp_closure == grasp_closure(wallet.unwrapped.preset)
+    assert on.workspace == (0.8, 0.6)
+    assert cls.from_env(wallet, closure_guard=False).grasp_closure is None
+    cable = gym.make("ShapeServo/ElasticCable-v1")
+    assert cls.from_env(cable, closure_guard=True).grasp_closure is None
+    with pytest.raises(TypeError, match="closure_guard"):
+        cls.from_env(wallet, closure_guard="yes")
+    pixels = gym.make("ShapeServo/ArticulatedWallet-v1", obs_mode="pixels")
+    with pytest.raises(ValueError, match="observation"):
+        cls.from_env(pixels, closure_guard=True)
+
+
+def test_the_guard_s_arguments_are_checked():
+    closure = grasp_closure(make_preset("RigidBox"))
+    with pytest.raises(ValueError, match="workspace"):
+        FTSMC(grasp_closure=closure)
+    with pytest.raises(TypeError, match="grasp_closure"):
+        FTSMC(grasp_closure="box", workspace=(0.8, 0.6))
+    with pytest.raises(ValueError, match="workspace"):
+        FTSMC(grasp_closure=closure, workspace=(0.8, 0.0))
+    with pytest.raises(ValueError, match="closure_gain"):
+        FTSMC(grasp_closure=closure, workspace=(0.8, 0.6), closure_gain=-1.0)
+    law = FTSMC(grasp_closure=closure, workspace=(0.8, 0.6))
+    goals = {"achieved_goal": np.zeros(10), "desired_goal": np.zeros(10)}
+    with pytest.raises(ValueError, match="observation"):
+        law.predict(goals)
+    with pytest.raises(ValueError, match="16 components"):
+        law.predict({**goals, "observation": np.zeros(12)})
+
+
+def _max_strain_of_the_law(env: gym.Env, policy, seed: int) -> float:
+    """The largest grasp strain (m) after the exploration, over a full episode."""
+    policy.reset()
+    obs, _ = env.reset(seed=seed)
+    worst, done = 0.0, False
+    while not done:
+        action, _ = policy.predict(obs, deterministic=True)
+        exploring = policy.is_exploring
+        obs, _, terminated, truncated, info = env.step(action)
+        if not exploring:
+            worst = max(worst, float(np.max(info["grasp_strain"])))
+        done = terminated or truncated
+    return worst
+
+
+def test_on_the_wallet_the_guard_keeps_the_grasps_from_slipping():
+    # tuning task 2005: every controller without the guard drives a grasp past the slip distance
+    env = gym.make("ShapeServo/ArticulatedWallet-v1", terminate_on_success=False)
+    slip = env.unwrapped.gripper_config.slip_distance
+    unguarded = _max_strain_of_the_law(env, FTSMC.from_env(env, closure_guard=False), 2005)
+    guarded = _max_strain_of_the_law(env, FTSMC.from_env(env, closure_guard=True), 2005)
+    assert unguarded > 2 * slip
+    assert guarded < 0.1 * slip
+    env.close()
