@@ -9,7 +9,7 @@ import pytest
 
 import shapeservo_gym  # noqa: F401
 from baselines.controllers import FTSMC, LKF, LSMC, RLS
-from baselines.controllers.grasp_closure import guard_closure, poses_from_observation
+from baselines.controllers.grasp_closure import allowed_basis, guard_closure, poses_from_observation
 from shapeservo_gym.presets import make_preset
 from shapeservo_gym.sim.objects import grasp_closure
 
@@ -114,3 +114,53 @@ def test_on_the_wallet_the_guard_keeps_the_grasps_from_slipping():
     assert unguarded > 2 * slip
     assert guarded < 0.1 * slip
     env.close()
+
+
+@pytest.mark.parametrize("name", ["RigidBox", "ArticulatedWallet"])
+def test_allowed_basis_is_orthonormal_and_spans_the_motions_that_keep_the_closure(name):
+    closure = grasp_closure(make_preset(name))
+    poses = np.array([[0.25, 0.3, 0.1], [0.54, 0.31, 0.05]])
+    A = closure.jacobian(poses)
+    metric = np.array([0.06, 0.05, 0.2, 0.04, 0.06, 0.3])  # unequal scales: the metric's side matters
+    N = allowed_basis(A, metric)
+    assert N.shape == (6, 6 - closure.size)
+    np.testing.assert_allclose(N.T @ N, np.eye(6 - closure.size), atol=1e-12)
+    np.testing.assert_allclose(A @ (metric[:, None] * N), 0.0, atol=1e-12)
+
+
+def test_the_observed_poses_are_float64_from_a_float32_observation():
+    values = np.array([-0.3, 0.1, 0.25, 0.4, -0.2, -0.9], dtype=np.float32)
+    poses = poses_from_observation(values, (0.8, 0.6))
+    assert poses.dtype == np.float64
+    expected = np.array([[0.7 * 0.4, 1.1 * 0.3, 0.25 * np.pi], [1.4 * 0.4, 0.8 * 0.3, -0.9 * np.pi]])
+    np.testing.assert_allclose(poses, expected, rtol=1e-7)
+    # float64 arithmetic on the float32 values, not float32 arithmetic
+    assert poses[0, 0] == (float(values[0]) + 1.0) * 0.4
+
+
+def test_the_guard_is_on_by_default_and_reads_a_batched_observation():
+    env = gym.make("ShapeServo/ArticulatedWallet-v1")
+    law = FTSMC.from_env(env)
+    assert law.grasp_closure == grasp_closure(env.unwrapped.preset)
+    obs, _ = env.reset(seed=2000)
+    batched = {key: value[None, :] for key, value in obs.items()}
+    action, _ = law.predict(batched, episode_start=np.array([True]))
+    assert action.shape == (1, 6)
+    env.close()
+
+
+def test_from_env_leaves_the_guard_off_where_the_stand_in_env_cannot_give_it():
+    import types
+
+    from gymnasium import spaces
+
+    limits = METRIC
+    wallet = make_preset("ArticulatedWallet")
+    base = types.SimpleNamespace(control_dt=1 / 30, velocity_limits=limits)
+    assert FTSMC.from_env(types.SimpleNamespace(unwrapped=base)).grasp_closure is None  # no preset
+    with_preset = types.SimpleNamespace(control_dt=1 / 30, velocity_limits=limits, preset=wallet)
+    assert FTSMC.from_env(types.SimpleNamespace(unwrapped=with_preset)).grasp_closure is None  # no observation space
+    flat = types.SimpleNamespace(unwrapped=with_preset, observation_space=spaces.Box(-1.0, 1.0, (16,)))
+    assert FTSMC.from_env(flat).grasp_closure is None  # not a Dict observation
+    with pytest.raises(ValueError, match="observation"):
+        FTSMC.from_env(flat, closure_guard=True)
