@@ -268,6 +268,7 @@ COLUMNS = [
     "killed",
     "timeout",
     "survived",
+    "not checked",
     "equivalent",
     "kill rate",
     "raw kill rate",
@@ -280,12 +281,14 @@ def _counts(mutants: list[Mutant]) -> dict[str, int]:
     c = Counter(m.status for m in core)
     eq = sum(1 for m in core if m.equivalent is not None)
     killed, timeout = c["killed"], c["timeout"]
+    unchecked = sum(1 for m in core if m.status == "not checked" and m.equivalent is None)
     val = [m for m in mutants if m.validation]
     return {
         "mutants": len(core),
         "killed": killed,
         "timeout": timeout,
-        "survived": len(core) - killed - timeout - eq,
+        "survived": len(core) - killed - timeout - eq - unchecked,
+        "core_not_checked": unchecked,
         "equivalent": eq,
         "validation": len(val),
         "validation_killed": sum(1 for m in val if m.status in ("killed", "timeout")),
@@ -294,7 +297,8 @@ def _counts(mutants: list[Mutant]) -> dict[str, int]:
 
 
 def kill_rate(c: dict[str, int]) -> float | None:
-    denominator = c["mutants"] - c["equivalent"]
+    """``(killed + timeout) / (mutants - equivalent - not checked)``: over the mutants the last run checked."""
+    denominator = c["mutants"] - c["equivalent"] - c.get("core_not_checked", 0)
     return None if denominator == 0 else (c["killed"] + c["timeout"]) / denominator
 
 
@@ -306,6 +310,7 @@ def _row(name: str, c: dict[str, int]) -> str:
         c["killed"],
         c["timeout"],
         c["survived"],
+        c.get("core_not_checked", 0),
         c["equivalent"],
         "-" if rate is None else f"{100 * rate:.1f} %",
         "-" if not c["mutants"] else f"{100 * (c['killed'] + c['timeout']) / c['mutants']:.1f} %",
@@ -357,9 +362,10 @@ def render(results: dict[str, ModuleResult], stale: list[str], run_info: dict, t
     lines += [
         "",
         "*mutants*: outside argument validation; *killed*: a test failed; *timeout*: the tests ran past mutmut's "
-        "limit (an endless loop: detected); *survived*: not killed and not judged equivalent; *equivalent*: "
-        "survivors judged equivalent or harmless (listed below); *kill rate*: (killed + timeout) / (mutants - "
-        f"equivalent), target {100 * target:.0f} %; *raw kill rate*: (killed + timeout) / mutants; *validation*: "
+        "limit (an endless loop: detected); *survived*: checked, not killed and not judged equivalent; *not "
+        "checked*: not run yet by the last (interrupted) run, in no other column; *equivalent*: survivors judged "
+        "equivalent or harmless (listed below); *kill rate*: (killed + timeout) / (mutants - equivalent - not "
+        f"checked), target {100 * target:.0f} %; *raw kill rate*: (killed + timeout) / mutants; *validation*: "
         "mutants inside argument validation, not in the other columns (with how many the tests kill; their "
         "survivors are not judged one by one).",
     ]

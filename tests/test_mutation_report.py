@@ -39,3 +39,23 @@ def test_sync_data_files_copies_changed_package_data_and_leaves_code_and_the_res
     assert (mutants / "pkg" / "code.py").read_text() == "x = 1  # mutmut's own copy\n"  # mutmut regenerates code
     assert not (mutants / "pkg" / "__pycache__").exists()
     assert mr.sync_data_files() == []  # nothing left to refresh
+
+
+def test_the_counts_keep_mutants_not_checked_apart_from_survivors():
+    mr = _load()
+
+    def mutant(status, equivalent=None, validation=False):
+        return mr.Mutant("x", "m.py", status, None, validation=validation, equivalent=equivalent)
+
+    mutants = [mutant("killed")] * 6 + [
+        mutant("timeout"),
+        mutant("survived"),
+        mutant("survived", {"kind": "equivalent"}),
+    ]
+    mutants += [mutant("not checked")] * 3 + [mutant("not checked", validation=True)]
+    c = mr._counts(mutants)
+    assert (c["mutants"], c["killed"], c["timeout"], c["equivalent"]) == (12, 6, 1, 1)
+    assert (c["survived"], c["core_not_checked"], c["not_checked"]) == (1, 3, 4)
+    assert mr.kill_rate(c) == 7 / 8  # over the 8 checked and not judged equivalent
+    row = mr._row("m", c).split(" | ")
+    assert row[4:7] == ["1", "3", "1"]  # survived, not checked, equivalent
