@@ -86,7 +86,8 @@ pose). The pseudo-inverse then solves within those motions, ``J^+ b = L_w N (J L
 of the null space of ``A L_w``, and the velocity of the law or the return rule is made to satisfy
 ``A u = -closure_gain c`` (default 1/s) by its nearest correction in the metric ``L_w^2``, so a strain left
 by the exploration decays and the law never pulls a grasp apart (without it the laws drove the wallet's grasps
-up to 15 cm past their slip distance of 1 cm). The exploration's strokes are left as they are.
+far past their slip distance of 1 cm: a median largest strain of 7 cm in the tuning episodes they lost). The
+exploration's strokes are left as they are.
 The measurements behind the band, the cutoff, the slew-rate, the stall-rule, the lead and the guard's defaults:
 ``docs/design_notes.md``.
 """
