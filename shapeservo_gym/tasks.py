@@ -152,24 +152,23 @@ def project_to_closure(scene: Scene, poses: np.ndarray, iterations: int = 10) ->
     """The gripper poses nearest to ``poses`` (2, 3) that satisfy the object's loop closure.
 
     Objects with few internal degrees of freedom (the box, the wallet) constrain the two grasps
-    (:meth:`Scene.closure_residual`); Gauss-Newton steps of minimum weighted norm (angles weighted by
+    (:class:`~shapeservo_gym.sim.objects.GraspClosure`); Gauss-Newton steps of minimum weighted norm (angles weighted by
     :data:`ANGLE_SCALE` m/rad; central-difference Jacobian) bring the residual below 1e-12 m.
     Unconstrained objects are returned unchanged.
     """
     x = np.asarray(poses, dtype=np.float64).reshape(6).copy()
-    r = scene.closure_residual(x.reshape(2, 3))
-    if r.size == 0:
+    closure = scene.object.closure()
+    if closure is None:
         return x.reshape(2, 3)
+    r = closure.residual(x.reshape(2, 3))
     w_inv = np.array([1.0, 1.0, ANGLE_SCALE**-2] * 2)
-    probes = np.concatenate([np.eye(6), -np.eye(6)]) * 1e-7
     for _ in range(iterations):
         if np.max(np.abs(r)) < 1e-12:
             break
-        around = scene.closure_residual((x + probes).reshape(12, 2, 3))
-        jac = (around[:6] - around[6:]).T / 2e-7  # (r, 6)
+        jac = closure.jacobian(x)  # (r, 6), central differences
         jw = jac * w_inv
         x -= jw.T @ np.linalg.solve(jw @ jac.T + 1e-12 * np.eye(r.size), r)
-        r = scene.closure_residual(x.reshape(2, 3))
+        r = closure.residual(x.reshape(2, 3))
     return x.reshape(2, 3)
 
 

@@ -437,7 +437,9 @@ class ShapeServoController:
         if self.stall_band > self.release_band:
             raise ValueError(f"stall_band ({stall_band!r}) must be <= release_band ({release_band!r})")
         self._schedule = self._exploration_schedule()
-        # the closure guard's (c, A) at the gripper poses of the observation of this step (set by predict)
+        # the closure guard: the gripper poses of this step's observation (set by predict) and, on the steps the law
+        # runs, (c, A) at them
+        self._poses: np.ndarray | None = None
         self._closure: tuple[np.ndarray, np.ndarray] | None = None
         self.reset()
 
@@ -479,7 +481,8 @@ class ShapeServoController:
             raise TypeError(f"object_defaults must be a bool, got {object_defaults!r}")
         if closure_guard is not None and not isinstance(closure_guard, bool):
             raise TypeError(f"closure_guard must be a bool or None, got {closure_guard!r}")
-        kwargs.update(cls._closure_options(env, closure_guard))
+        for key, value in cls._closure_options(env, closure_guard).items():
+            kwargs.setdefault(key, value)
         tuned = tuned_for_object(getattr(base, "object_name", None)) if object_defaults else {}
         prior_by_default = bool(tuned.pop("jacobian_prior", False))
         for key, value in tuned.items():
@@ -652,8 +655,7 @@ class ShapeServoController:
         """
         s, s_d, batched = self._read(observation)
         if self.grasp_closure is not None:
-            poses = self._read_poses(observation)
-            self._closure = (self.grasp_closure.residual(poses), self.grasp_closure.jacobian(poses))
+            self._poses = self._read_poses(observation)
         action = self._step(s, s_d, episode_start, None)
         return (action[None, :] if batched else action), state
 
@@ -722,6 +724,7 @@ class ShapeServoController:
             elif holding:
                 u = np.zeros(N_INPUTS)
             else:
+                self._closure = self._closure_at_poses()
                 u = self._return_velocity(r)
                 if u is None:
                     u = self._control()
@@ -730,6 +733,12 @@ class ShapeServoController:
         action = self._output(u)
         self.step_count += 1
         return action
+
+    def _closure_at_poses(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The closure residual ``c`` and its Jacobian ``A`` at the observed gripper poses (None: no guard)."""
+        if self.grasp_closure is None or self._poses is None:
+            return None
+        return self.grasp_closure.residual(self._poses), self.grasp_closure.jacobian(self._poses)
 
     def _explore_again(self, s: np.ndarray) -> bool:
         """At the end of an exploration: True (one retry used) if the features did not come back."""

@@ -174,9 +174,13 @@ class ObjectHandle:
         """Loop-closure constraints that rigid grasps of both ends impose on the gripper poses (m).
 
         Zero when the poses ``[[x1, y1, th1], [x2, y2, th2]]`` can be held without straining the grasps.
-        Objects with at least three internal degrees of freedom impose none (an empty array).
+        Objects with at least three internal degrees of freedom impose none (an empty array). Vectorised: poses
+        ``(..., 2, 3)`` give residuals ``(..., r)`` (:meth:`GraspClosure.residual`).
         """
-        return np.zeros(0)
+        closure = self.closure()
+        if closure is None:
+            return np.zeros(np.shape(gripper_poses)[:-2] + (0,))
+        return closure.residual(gripper_poses)
 
     def closure(self) -> GraspClosure | None:
         """The object's :class:`GraspClosure` (pure geometry, picklable), or None if it imposes none."""
@@ -202,21 +206,15 @@ class ChainHandle(ObjectHandle):
         self._half = 0.5 * np.asarray(preset.link_lengths(), dtype=np.float64)[:, None]  # (n, 1)
         self._half_width = preset.width / 2.0
         self._chamfer = float(preset.chamfer)
+        self._closure = grasp_closure(preset)
         super().__init__(preset, bodies, constraints, ends)
 
     def _centerline(self, positions: np.ndarray, angles: np.ndarray) -> np.ndarray:
         return self._geometry(positions, angles)[0]
 
-    def closure_residual(self, gripper_poses: np.ndarray) -> np.ndarray:
-        """Closure of a chain of ``n <= 3`` rigid links held at both end links: :meth:`GraspClosure.residual`."""
-        closure = self.closure()
-        if closure is None:
-            return np.zeros(np.shape(gripper_poses)[:-2] + (0,))
-        return closure.residual(gripper_poses)
-
     def closure(self) -> GraspClosure | None:
         """The grasp closure of a chain of at most three links (box, wallet), None for a longer chain."""
-        return grasp_closure(self.preset)
+        return self._closure
 
     def _geometry(self, positions: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Centre line (n+1, 2) and link axes (n, 2) of the chain."""
