@@ -317,6 +317,7 @@ class ShapeServoEnv(gym.Env):
         self._pert_info: dict[str, Any] = {}
         self._step0 = 0  # scene step count at the episode's start (time-varying stiffness clock)
         self._stiffness_cap = math.inf
+        self._probe_twin: tuple[Scene, Scene] | None = None  # (scene, its copy) reused by deformation_jacobian
 
     def _set_up_perturbations(self, perturbations: Any, camera_noise: Any, obs_mode: Any, contour_source: Any) -> Any:
         """Validate ``perturbations`` (None when no family is on); return the camera noise the observer gets."""
@@ -682,10 +683,22 @@ class ShapeServoEnv(gym.Env):
             jac[:, j] = (plus - minus) / (2.0 * speed * steps * self.control_dt)
         return jac
 
-    @staticmethod
-    def _probe(scene: Scene, observer: ContourObserver, axis: int, speed: float, steps: int, settle: int) -> np.ndarray:
+    def _probe_copy(self, scene: Scene) -> Scene:
+        """A copy of ``scene`` for one probe: restored into the last probe's copy when it was built for this
+        very scene (:meth:`Scene.copy` with ``into``, the same bits without rebuilding the object).
+        """
+        twin = self._probe_twin
+        if twin is not None and twin[0] is scene:
+            return scene.copy(into=twin[1])
+        copy = scene.copy()
+        self._probe_twin = (scene, copy)
+        return copy
+
+    def _probe(
+        self, scene: Scene, observer: ContourObserver, axis: int, speed: float, steps: int, settle: int
+    ) -> np.ndarray:
         """Features of a copy of ``scene`` after ``steps`` periods at ``speed`` on ``axis``, then ``settle`` still."""
-        copy, velocity, rest = scene.copy(), np.zeros(ACTION_DIM), np.zeros(ACTION_DIM)
+        copy, velocity, rest = self._probe_copy(scene), np.zeros(ACTION_DIM), np.zeros(ACTION_DIM)
         velocity[axis] = speed
         for _ in range(steps):
             copy.step(velocity)

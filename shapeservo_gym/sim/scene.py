@@ -136,8 +136,9 @@ class Scene:
         self._n_impulses = self._io.n_impulses
 
         margin = cfg.workspace_margin
-        self._low = np.array([margin, margin])
-        self._high = np.array([self.camera_config.width_m - margin, self.camera_config.height_m - margin])
+        self._low_xy = (float(margin), float(margin))
+        self._high_xy = (float(self.camera_config.width_m - margin), float(self.camera_config.height_m - margin))
+        self._control_dt = float(cfg.control_dt)
         self._max_speed_sq = float(cfg.max_speed) ** 2
         self._max_w = float(cfg.max_angular_speed)
 
@@ -214,40 +215,65 @@ class Scene:
             TypeError: ``velocity`` does not hold real numbers (before anything is applied).
             ValueError: ``velocity`` is not a finite (6,) array (before anything is applied).
         """
-        v = real_array(velocity, "velocity", shape=(6,)).copy()  # a copy: the clamp below writes into it
+        v = real_array(velocity, "velocity", shape=(6,))
         if self.failure is not None:
             self._applied = np.zeros(6)
             return
+        # Plain floats from here: a control period's bookkeeping on six numbers costs more in NumPy calls than
+        # in arithmetic (the same IEEE operations, so the same bits as the array form).
+        vx1, vy1, w1, vx2, vy2, w2 = v.tolist()
+        records = self._records
+        n, dt = self._n_object, self._control_dt
+        (x1, y1), (x2, y2) = records[n:, _X : _Y + 1].tolist()
+        (lx, ly), (hx, hy) = self._low_xy, self._high_xy
         # workspace clamp: zero a component that would leave [low, high] during this control period
-        pos = self._records[self._n_object :, _X : _Y + 1]
-        lin = v.reshape(2, 3)[:, :2]
-        pred = pos + lin * self.control_dt
-        lin[((pred < self._low) & (lin < 0.0)) | ((pred > self._high) & (lin > 0.0))] = 0.0
-        self._applied = v
+        if (vx1 < 0.0 and x1 + vx1 * dt < lx) or (vx1 > 0.0 and x1 + vx1 * dt > hx):
+            vx1 = 0.0
+        if (vy1 < 0.0 and y1 + vy1 * dt < ly) or (vy1 > 0.0 and y1 + vy1 * dt > hy):
+            vy1 = 0.0
+        if (vx2 < 0.0 and x2 + vx2 * dt < lx) or (vx2 > 0.0 and x2 + vx2 * dt > hx):
+            vx2 = 0.0
+        if (vy2 < 0.0 and y2 + vy2 * dt < ly) or (vy2 > 0.0 and y2 + vy2 * dt > hy):
+            vy2 = 0.0
+        applied = np.array([vx1, vy1, w1, vx2, vy2, w2])
+        self._applied = applied
 
-        g1, g2 = self.grippers
-        g1.velocity = (v[0], v[1])
-        g1.angular_velocity = v[2]
-        g2.velocity = (v[3], v[4])
-        g2.angular_velocity = v[5]
+        # A kinematic gripper keeps its velocity (the solver never changes it), and the records hold it: set
+        # it only when it changes, compared bit for bit (Pymunk's setter only assigns it).
+        if applied[0:3].tobytes() != records[n, _VX : _W + 1].tobytes():
+            g1 = self.grippers[0]
+            g1.velocity = (vx1, vy1)
+            g1.angular_velocity = w1
+        if applied[3:6].tobytes() != records[n + 1, _VX : _W + 1].tobytes():
+            g2 = self.grippers[1]
+            g2.velocity = (vx2, vy2)
+            g2.angular_velocity = w2
         io = self._io
         io.step(self._dt, self._substeps)
 
-        records = io.read_bodies()
-        speed_sq = records[:, _VX] ** 2 + records[:, _VY] ** 2
-        healthy = (
-            np.isfinite(records).all()
-            and speed_sq.max() <= self._max_speed_sq
-            and np.abs(records[:, _W]).max() <= self._max_w
-        )
-        if healthy:
-            self._records = records
+        new = io.read_bodies()
+        if self._healthy(new):
+            self._records = new
             self._steps += 1
         else:
             self.failure = "physics"
             self._applied = np.zeros(6)
             io.write_bodies(self._records)
             io.write_impulses(None)
+
+    def _healthy(self, records: np.ndarray) -> bool:
+        """All finite, every speed ``sqrt(vx^2 + vy^2) <= max_speed`` and every ``|w| <= max_angular_speed``.
+
+        One reduction for the common case: the column maxima of ``|records|`` (NaN and inf propagate) bound
+        every body's speed by ``sqrt(max|vx|^2 + max|vy|^2)``; only when that bound exceeds the limit are the
+        bodies' speeds computed one by one (rounding is monotone, so the bound never admits a faster body).
+        """
+        peaks = np.abs(records).max(axis=0).tolist()
+        if not all(map(math.isfinite, peaks)) or peaks[_W] > self._max_w:
+            return False
+        if peaks[_VX] * peaks[_VX] + peaks[_VY] * peaks[_VY] <= self._max_speed_sq:
+            return True
+        return bool((records[:, _VX] ** 2 + records[:, _VY] ** 2).max() <= self._max_speed_sq)
 
     @property
     def stiffness_scale(self) -> float:
@@ -382,13 +408,30 @@ class Scene:
         self.failure = failure or None
         self._applied = arrays["applied_velocity"].copy()
 
-    def copy(self) -> Scene:
-        """An independent scene in the same state (rebuilt from the preset, then :meth:`set_state`)."""
-        twin = Scene(self.preset, self.scene_config, self.gripper_config, self.camera_config, self.pose)
-        if self._stiffness_scale != 1.0:
-            twin.set_stiffness_scale(self._stiffness_scale)
-        twin.set_state(self.get_state())
-        return twin
+    def copy(self, into: Scene | None = None) -> Scene:
+        """An independent scene in the same state (rebuilt from the preset, then :meth:`set_state`).
+
+        ``into``: a scene built from the same preset, configs and pose (the same objects, e.g. an earlier
+        copy of this scene) to restore into instead of building a new one: it is returned, in this scene's
+        state and stiffness scale, and steps on bit for bit as a new copy would (every body, the solver's
+        warm-start impulses, the step count, the failure flag and the applied velocity are overwritten; a
+        space without contacts keeps no other state between steps). A probe loop's way to skip rebuilding
+        the object.
+
+        Raises:
+            ValueError: ``into`` was not built from this scene's preset, configs and pose.
+        """
+        args = (self.preset, self.scene_config, self.gripper_config, self.camera_config)
+        if into is None:
+            into = Scene(*args, self.pose)
+        elif into.pose != self.pose or any(
+            a is not b for a, b in zip(args, (into.preset, into.scene_config, into.gripper_config, into.camera_config))
+        ):
+            raise ValueError("copy(into=...): that scene was built from another preset, config or pose")
+        if into._stiffness_scale != self._stiffness_scale:
+            into.set_stiffness_scale(self._stiffness_scale)
+        into.set_state(self.get_state())
+        return into
 
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
         """Pickle (and ``copy.deepcopy``) as the constructor's arguments plus :meth:`get_state`.

@@ -239,3 +239,27 @@ def test_quasi_static_oracle_leaves_env_untouched():
         for key in obs:
             np.testing.assert_array_equal(obs[key], obs_twin[key], err_msg=key)
         assert reward == reward_twin
+
+
+@pytest.mark.parametrize("name", ["ElasticCable", "ArticulatedWallet"])
+def test_quasi_static_probe_copy_is_reused_bit_for_bit(name, monkeypatch):
+    """The probes restore into one copy per scene; the Jacobian is the one fresh copies give."""
+    env = gym.make(f"ShapeServo/{name}-v1").unwrapped
+    env.reset(seed=3)
+    fresh_env = gym.make(f"ShapeServo/{name}-v1").unwrapped
+    fresh_env.reset(seed=3)
+    monkeypatch.setattr(fresh_env, "_probe_copy", lambda scene: scene.copy())  # the definition: a new copy each
+    rng = np.random.default_rng(0)
+    twins = set()
+    for _ in range(3):
+        J = env.deformation_jacobian(method="quasi_static")
+        np.testing.assert_array_equal(J, fresh_env.deformation_jacobian(method="quasi_static"))
+        twins.add(id(env._probe_twin[1]))
+        action = rng.uniform(-1.0, 1.0, 6)
+        for _ in range(10):
+            env.step(action)
+            fresh_env.step(action)
+    assert len(twins) == 1  # one copy served every probe of the episode
+    env.reset(seed=4)
+    env.deformation_jacobian(method="quasi_static")
+    assert env._probe_twin[0] is env.scene and id(env._probe_twin[1]) not in twins  # a new scene, a new copy

@@ -272,6 +272,79 @@ def test_copy_is_independent_and_replays_bit_for_bit(name):
     assert twin.space is not scene.space
 
 
+@pytest.mark.parametrize("name", ["ElasticCable", "NHBeam", "ArticulatedWallet"])
+def test_copy_into_an_earlier_copy_replays_bit_for_bit(name):
+    velocities = random_velocities(6, 120)
+    scene = Scene(make_preset(name))
+    for v in velocities[:30]:
+        scene.step(v)
+    twin = scene.copy()
+    for v in velocities[30:60]:  # the copy goes its own way, at another stiffness
+        twin.step(v[::-1])
+    twin.set_stiffness_scale(1.7)
+    scene.set_stiffness_scale(0.8)
+    for v in velocities[30:60]:
+        scene.step(v)
+    before = scene.get_state()
+    assert scene.copy(into=twin) is twin
+    assert twin.stiffness_scale == 0.8
+    assert_states_equal(twin.get_state(), before)
+    new = scene.copy()
+    for v in velocities[60:]:
+        twin.step(v)
+        new.step(v)
+        scene.step(v)
+    assert_states_equal(twin.get_state(), new.get_state())
+    assert_states_equal(twin.get_state(), scene.get_state())
+    # back to the built stiffness: the springs' built values exactly
+    scene.set_stiffness_scale(1.0)
+    scene.copy(into=twin)
+    kinds = (pymunk.DampedSpring, pymunk.DampedRotarySpring)
+    built = Scene(make_preset(name))
+    assert [c.stiffness for c in twin.space.constraints if isinstance(c, kinds)] == [
+        c.stiffness for c in built.space.constraints if isinstance(c, kinds)
+    ]
+
+
+def test_copy_into_a_scene_of_another_build_raises():
+    scene = Scene(make_preset("NHBeam"))
+    for other in (Scene(make_preset("NHBeam")), Scene(make_preset("NHBeam"), pose=(0.3, 0.3, 0.1))):
+        with pytest.raises(ValueError, match="another preset, config or pose"):
+            scene.copy(into=other)  # an equal preset is not enough: the same objects, the same pose
+    twin = scene.copy()
+    assert scene.copy(into=twin) is twin
+
+
+def test_health_check_bound_agrees_with_the_per_body_rule():
+    """The one-reduction bound decides as the rule on every body does, at and around the limits."""
+    scene = Scene(make_preset("ElasticCable"))
+    cfg = scene.scene_config
+    v_max, w_max = float(cfg.max_speed), float(cfg.max_angular_speed)
+    rng = np.random.default_rng(0)
+    n = len(scene.object.bodies) + 2
+
+    def rule(rec):
+        speed_sq = rec[:, 3] ** 2 + rec[:, 4] ** 2
+        return bool(np.isfinite(rec).all() and speed_sq.max() <= v_max**2 and np.abs(rec[:, 5]).max() <= w_max)
+
+    decided = {True: 0, False: 0}
+    for k in range(3000):
+        rec = rng.normal(size=(n, 6)) * 0.1
+        i, j = rng.integers(n, size=2)
+        # one body fast along x, another (or the same) along y: the bound can exceed the limit while no body does
+        rec[i, 3] = rng.choice([-1.0, 1.0]) * v_max * rng.uniform(0.5, 1.05)
+        rec[j, 4] = rng.choice([-1.0, 1.0]) * v_max * rng.uniform(0.5, 1.05)
+        rec[rng.integers(n), 5] = w_max * rng.uniform(0.9, 1.05)
+        if k % 50 == 0:
+            rec[rng.integers(n), rng.integers(6)] = rng.choice([math.nan, math.inf, -math.inf])
+        if k % 97 == 0:
+            rec[i, 3], rec[i, 4], rec[i, 5] = v_max, 0.0, w_max  # exactly at the limits: healthy
+        expected = rule(rec)
+        assert scene._healthy(rec) is expected, rec
+        decided[expected] += 1
+    assert min(decided.values()) > 300  # both answers were exercised
+
+
 def test_set_state_rejects_malformed_states():
     scene = Scene(make_preset("NHBeam"))
     state = scene.get_state()
