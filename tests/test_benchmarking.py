@@ -281,3 +281,25 @@ def test_restored_reset_time_resets_through_the_cache_and_fresh_draws_do_not():
     env.reset(seed=1)
     assert env.unwrapped.task_cache.hits == 0
     env.close()
+
+
+def _compare_revisions():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "compare_revisions.py"
+    spec = importlib.util.spec_from_file_location("compare_revisions", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_compare_revisions_workload_runs_and_rejects_bad_arguments(tmp_path):
+    module = _compare_revisions()
+    compile(module.WORKLOAD, "<workload>", "exec")
+    for bad in (["--base", "HEAD", "--rounds", "0"], ["--base", "HEAD", "--steps", "0"], []):
+        with pytest.raises(SystemExit) as exc:
+            module.main(bad)
+        assert exc.value.code == 2
+    # one step of the workload in this checkout: a digest, the same on a second run (bit for bit)
+    first, second = (module._run(module.ROOT, 1) for _ in range(2))
+    assert len(first["digest"]) == 64 and first["digest"] == second["digest"] and first["seconds"] > 0
