@@ -164,3 +164,36 @@ def test_from_env_leaves_the_guard_off_where_the_stand_in_env_cannot_give_it():
     assert FTSMC.from_env(flat).grasp_closure is None  # not a Dict observation
     with pytest.raises(ValueError, match="observation"):
         FTSMC.from_env(flat, closure_guard=True)
+
+
+@pytest.mark.parametrize("rcond", [0.0, 0.3])
+def test_the_guarded_pseudo_inverse_is_the_damped_least_squares_within_the_allowed_motions(rcond):
+    """``J^+ b = L_w N (J L_w N)^+_damped b``: the law's damping and cutoff, in any basis N of the allowed motions."""
+    env = gym.make("ShapeServo/ArticulatedWallet-v1")
+    obs, _ = env.reset(seed=2000)
+    law = FTSMC.from_env(env, damping=0.1, pinv_rcond=rcond)
+    law.predict(obs, episode_start=np.array([True]))  # reads the gripper poses
+    c, A = law._closure_at_poses()
+    np.testing.assert_array_equal(c, law.grasp_closure.residual(law._poses))
+    lim = law._pinv_scale
+    # an independent basis of the allowed motions (x with A (lim x) = 0), rotated: the result must not depend on it
+    rng = np.random.default_rng(0)
+    null = np.linalg.svd(A * lim)[2][A.shape[0] :].T
+    N = null @ np.linalg.qr(rng.normal(size=(null.shape[1], null.shape[1])))[0]
+    # J chosen so that J L_w N has singular values from 1 down to 0.02: the cutoff 0.3 drops the small ones
+    k = N.shape[1]
+    U = np.linalg.qr(rng.normal(size=(10, k)))[0]
+    V = np.linalg.qr(rng.normal(size=(k, k)))[0]
+    sv = np.array([1.0, 0.6, 0.4, 0.1, 0.05, 0.02][:k])
+    M = U @ np.diag(sv) @ V.T
+    law._J = (M @ N.T) / lim
+    law._closure = (c, A)
+    b = rng.normal(size=10)
+    mu2 = 0.1**2 * float(sv @ sv) / k + 1e-12
+    f = sv / (sv * sv + mu2)
+    f[sv < rcond * sv[0]] = 0.0
+    expected = lim * (N @ (V @ (f * (U.T @ b))))
+    got = law._pinv(b)
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(A @ got, 0.0, atol=1e-10)  # an allowed motion
+    env.close()
