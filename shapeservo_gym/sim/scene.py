@@ -72,6 +72,11 @@ STATE_KEYS = (
 )
 
 
+def _clamped(v: float, x: float, low: float, high: float, dt: float) -> float:
+    """``v``, or 0 when moving at ``v`` for ``dt`` from ``x`` would leave ``[low, high]`` (the workspace clamp)."""
+    return 0.0 if (v < 0.0 and x + v * dt < low) or (v > 0.0 and x + v * dt > high) else v
+
+
 def _as_pose(pose: Any, camera: CameraConfig) -> tuple[float, float, float]:
     if pose is None:
         return (camera.width_m / 2.0, camera.height_m / 2.0, 0.0)
@@ -227,14 +232,8 @@ class Scene:
         (x1, y1), (x2, y2) = records[n:, _X : _Y + 1].tolist()
         (lx, ly), (hx, hy) = self._low_xy, self._high_xy
         # workspace clamp: zero a component that would leave [low, high] during this control period
-        if (vx1 < 0.0 and x1 + vx1 * dt < lx) or (vx1 > 0.0 and x1 + vx1 * dt > hx):
-            vx1 = 0.0
-        if (vy1 < 0.0 and y1 + vy1 * dt < ly) or (vy1 > 0.0 and y1 + vy1 * dt > hy):
-            vy1 = 0.0
-        if (vx2 < 0.0 and x2 + vx2 * dt < lx) or (vx2 > 0.0 and x2 + vx2 * dt > hx):
-            vx2 = 0.0
-        if (vy2 < 0.0 and y2 + vy2 * dt < ly) or (vy2 > 0.0 and y2 + vy2 * dt > hy):
-            vy2 = 0.0
+        vx1, vx2 = _clamped(vx1, x1, lx, hx, dt), _clamped(vx2, x2, lx, hx, dt)
+        vy1, vy2 = _clamped(vy1, y1, ly, hy, dt), _clamped(vy2, y2, ly, hy, dt)
         applied = np.array([vx1, vy1, w1, vx2, vy2, w2])
         self._applied = applied
 
@@ -421,17 +420,19 @@ class Scene:
         Raises:
             ValueError: ``into`` was not built from this scene's preset, configs and pose.
         """
-        args = (self.preset, self.scene_config, self.gripper_config, self.camera_config)
         if into is None:
-            into = Scene(*args, self.pose)
-        elif into.pose != self.pose or any(
-            a is not b for a, b in zip(args, (into.preset, into.scene_config, into.gripper_config, into.camera_config))
-        ):
+            into = Scene(*self._build_args)
+        elif into.pose != self.pose or any(a is not b for a, b in zip(self._build_args[:4], into._build_args[:4])):
             raise ValueError("copy(into=...): that scene was built from another preset, config or pose")
         if into._stiffness_scale != self._stiffness_scale:
             into.set_stiffness_scale(self._stiffness_scale)
         into.set_state(self.get_state())
         return into
+
+    @property
+    def _build_args(self) -> tuple[Any, ...]:
+        """The constructor's arguments: ``(preset, scene_config, gripper_config, camera_config, pose)``."""
+        return (self.preset, self.scene_config, self.gripper_config, self.camera_config, self.pose)
 
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
         """Pickle (and ``copy.deepcopy``) as the constructor's arguments plus :meth:`get_state`.
@@ -439,7 +440,7 @@ class Scene:
         The live Pymunk space and its cffi handles do not pickle; the scene is rebuilt from its preset and the
         snapshot restored, which, like :meth:`copy`, continues bit for bit.
         """
-        args = (self.preset, self.scene_config, self.gripper_config, self.camera_config, self.pose)
+        args = self._build_args
         if self._stiffness_scale != 1.0:
             return _restore_scene, (args, self.get_state(), self._stiffness_scale)
         return _restore_scene, (args, self.get_state())
