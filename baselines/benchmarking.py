@@ -743,6 +743,8 @@ SPEED_TARGETS = {
 }  # fmt: skip
 #: The id the step and reset targets name.
 TARGET_ENV = "ShapeServo/ElasticCable-v1"
+#: A vector step's slower env at this many times one step alone or more: stepping at once slowed it.
+LOCKSTEP_SLOWDOWN = 1.15
 
 
 def _met(ok: bool) -> str:
@@ -936,6 +938,13 @@ def _lockstep_note(vector: dict[str, Any], parallel: float) -> str:
     if {"vector_step", "slower_step"} <= step.keys():
         text += (f" Its own overhead per vector step (the lockstep profile below): "
                  f"{step['vector_step'] - step['slower_step']:.0f} us of {step['vector_step']:.0f}.")
+    if {"env0_step", "worker_step", "single_step"} <= step.keys() and step["single_step"] > 0:
+        slowed = max(step["env0_step"], step["worker_step"]) / step["single_step"]
+        text += (f" While the two envs stepped at once, env 0 (in the calling process) took {step['env0_step']:.0f} us "
+                 f"and env 1 (in the worker) {step['worker_step']:.0f} us, against {step['single_step']:.0f} us for "
+                 f"one step alone, so the slower of the two ran at {slowed:.2f}x the single step's time")
+        text += (": on this host a step ran slower while the other env stepped at once, which the lockstep bound "
+                 "(from steps taken one after the other) does not count." if slowed >= LOCKSTEP_SLOWDOWN else ".")
     return text
 
 

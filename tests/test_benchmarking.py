@@ -208,6 +208,9 @@ def test_targets_table_and_the_bounds_follow_from_the_measurements():
         "bound, 1.87x) on a host that gives each of two processes 97% of a core would reach about 1.87 x 0.97 = "
         "1.81x at most, even with no overhead of its own. Its own overhead per vector step (the lockstep profile "
         "below): 80 us of 640.",
+        # concurrency: the slower of 520 and 530 us against 470 us alone, 1.13x, under the 1.15x threshold
+        "took 520 us and env 1 (in the worker) 530 us, against 470 us for one step alone, so the slower of the two "
+        "ran at 1.13x the single step's time.",
         # the per-id budget table: only ids with a profile (RigidBox has none here)
         f"| {ENV_ID} | 267 | 100 | 100 | 100 | 1.12x | -200 | 0.38x |",
         f"still miss the target there ({ENV_ID} in this run):",  # its step fits 267 us, its 0.80x does not
@@ -303,3 +306,15 @@ def test_compare_revisions_workload_runs_and_rejects_bad_arguments(tmp_path):
     # one step of the workload in this checkout: a digest, the same on a second run (bit for bit)
     first, second = (module._run(module.ROOT, 1) for _ in range(2))
     assert len(first["digest"]) == 64 and first["digest"] == second["digest"] and first["seconds"] > 0
+
+
+def test_lockstep_note_names_steps_that_slowed_each_other():
+    results = fake_results()
+    step = results["vector"]["lockstep_us"]
+    step.update(env0_step=700.0, worker_step=480.0, single_step=470.0)  # 700 / 470 = 1.49x
+    text = markdown(results)
+    assert "env 0 (in the calling process) took 700 us and env 1 (in the worker) 480 us" in text
+    assert "ran at 1.49x the single step's time: on this host a step ran slower while the other env stepped" in text
+    step["single_step"] = 650.0  # 700 / 650 = 1.08x: no slowing to name
+    assert "ran at 1.08x the single step's time." in markdown(results)
+    assert "ran slower while" not in markdown(results)
