@@ -221,17 +221,17 @@ def summarize(
     return rows
 
 
+def _cell(value: float, fmt: str) -> str:
+    return "—" if not np.isfinite(value) else format(value, fmt)
+
+
 def summary_table(rows: Sequence[dict[str, Any]]) -> str:
     """The Markdown table of :func:`summarize`'s rows (a dash where no sample was scored)."""
-
-    def cell(value: float, fmt: str) -> str:
-        return "—" if not np.isfinite(value) else format(value, fmt)
-
     return md_table(
         ["Jacobian", "acting samples", "descent cosine (median)", "descending (cosine > 0)", "relative error (median)"],
         [
-            [r["source"], str(r["samples"]), cell(r["cosine"], "+.2f"), cell(r["descending"], ".0%"),
-             cell(r["error"], ".2f")]
+            [r["source"], str(r["samples"]), _cell(r["cosine"], "+.2f"), _cell(r["descending"], ".0%"),
+             _cell(r["error"], ".2f")]
             for r in rows
         ],
     )  # fmt: skip
@@ -239,33 +239,60 @@ def summary_table(rows: Sequence[dict[str, Any]]) -> str:
 
 def run_study(
     objects: Sequence[str],
-    controller: str = "FTSMC",
+    controllers: Sequence[str] = ("FTSMC",),
     train_seeds: Sequence[int] = (),
     eval_seeds: Sequence[int] = (),
     every: int = 15,
     k: int = 5,
     workers: int | None = None,
     progress: bool = False,
-) -> dict[str, list[dict[str, Any]]]:
-    """Record the episodes (one job each) and :func:`summarize` them per object.
+) -> dict[tuple[str, str], list[dict[str, Any]]]:
+    """Record the episodes (one job each) and :func:`summarize` them per (env id, controller): each controller's
+    training episodes build the mean ``J(0)`` and the map scored on its own evaluation episodes.
 
     Raises:
-        ValueError: an unknown controller or object, no training or evaluation seeds, or a seed in both.
+        ValueError: an unknown controller or object, no controller, no training or evaluation seeds, or a seed in
+            both.
     """
-    check_choice(controller, "controller", tuple(CONTROLLERS))
+    if not controllers:
+        raise ValueError("the study needs at least one controller")
+    for name in controllers:
+        check_choice(name, "controller", tuple(CONTROLLERS))
     if not train_seeds or not eval_seeds:
         raise ValueError("the study needs training and evaluation seeds")
     shared = sorted(set(map(int, train_seeds)) & set(map(int, eval_seeds)))
     if shared:
         raise ValueError(f"training and evaluation seeds must be disjoint, both have {shared}")
     env_ids = [shapeservo_gym.resolve_env_id(o) for o in objects]
-    jobs = [(e, int(s), controller, every) for e in env_ids for s in (*train_seeds, *eval_seeds)]
+    jobs = [(e, int(s), c, every) for e in env_ids for c in controllers for s in (*train_seeds, *eval_seeds)]
     records = map_jobs(record_episode, jobs, workers=workers, progress=progress, desc="descent study")
     out = {}
     train_set = set(int(s) for s in train_seeds)
     for env_id in env_ids:
-        mine = [rec for rec in records if rec["env_id"] == env_id]
-        out[env_id] = summarize(
-            [r for r in mine if r["seed"] in train_set], [r for r in mine if r["seed"] not in train_set], every, k
-        )
+        for name in controllers:
+            mine = [rec for rec, job in zip(records, jobs) if job[0] == env_id and job[2] == name]
+            out[env_id, name] = summarize(
+                [r for r in mine if r["seed"] in train_set], [r for r in mine if r["seed"] not in train_set], every, k
+            )
     return out
+
+
+def overview_table(results: dict[tuple[str, str], list[dict[str, Any]]], env_id: str) -> str:
+    """One row per controller of ``env_id``: its estimate's median cosine and share descending, and the share
+    descending of the oldest oracle, the mean ``J(0)`` and the map on the same controller's samples.
+    """
+    header = ["controller", "acting samples", "estimate: cosine (median)", "estimate: descending"]
+    rows = []
+    for (env, name), summary in results.items():
+        if env != env_id:
+            continue
+        by = {r["source"]: r for r in summary}
+        others = [r for r in summary if r["source"] not in ("oracle", "estimate")]
+        oldest = [r for r in others if r["source"].startswith("oracle, ")][-1]
+        picks = [oldest, by["mean J(0)"], others[-1]]
+        if len(header) == 4:
+            header += [f"{r['source']}: descending" for r in picks]
+        est = by["estimate"]
+        rows.append([name, str(est["samples"]), _cell(est["cosine"], "+.2f"), _cell(est["descending"], ".0%"),
+                     *(_cell(r["descending"], ".0%") for r in picks)])  # fmt: skip
+    return md_table(header, rows)

@@ -99,6 +99,20 @@ def test_summarize_scores_each_source_on_the_acting_samples():
     assert "| estimate | 5 | -1.00 | 0% | 2.00 |" in table
 
 
+def test_the_overview_has_one_row_per_controller_of_the_object():
+    J = _rng_matrix(6, seed=4)
+    train = [_record(2.0 * J, J, [False, True, True])]
+    good = ds.summarize(train, [_record(J, J, [False, True, True, True, True, True])], every=15, k=1)
+    bad = ds.summarize(train, [_record(J, -J, [False, True, True])], every=15, k=1)
+    results = {("A", "RLS"): good, ("A", "FTSMC"): bad, ("B", "RLS"): good}
+    table = ds.overview_table(results, "A")
+    assert "| controller | acting samples | estimate: cosine (median) | estimate: descending | oracle, 60 steps old: " \
+           "descending | mean J(0): descending | 1-NN map: descending |" in table
+    assert "| RLS | 5 | +1.00 | 100% | 100% | 100% | 100% |" in table
+    assert "| FTSMC | 2 | -1.00 | 0% | — | 100% | 100% |" in table  # no sample is 60 steps old
+    assert table.count("| RLS |") == 1
+
+
 def test_a_source_with_no_sample_reads_as_a_dash():
     J = _rng_matrix(6)
     rows = ds.summarize([_record(J, J, [False])], [_record(J, J, [False, False])], every=15)
@@ -121,7 +135,8 @@ def test_one_recorded_episode_is_deterministic_and_reads_the_oracle_every_n_step
     [
         ({"train_seeds": [2000, 2001], "eval_seeds": [2001]}, r"disjoint, both have \[2001\]"),
         ({"train_seeds": [], "eval_seeds": [2001]}, "training and evaluation seeds"),
-        ({"controller": "PID", "train_seeds": [2000], "eval_seeds": [2001]}, "controller"),
+        ({"controllers": ["FTSMC", "PID"], "train_seeds": [2000], "eval_seeds": [2001]}, "controller"),
+        ({"controllers": [], "train_seeds": [2000], "eval_seeds": [2001]}, "at least one controller"),
     ],
 )
 def test_run_study_checks_its_arguments_before_running(kwargs, match):
