@@ -64,7 +64,7 @@ COMMANDS: tuple[Command, ...] = (
             "scripts/jacobian_study.py", "eval"),
     Command("descent", "baselines.cli.descent",
             "the descent study: does a Jacobian estimate point the law toward the goal? (issue #11)",
-            "scripts/descent_study.py", ""),
+            "scripts/descent_study.py", "eval"),
     Command("render", "baselines.cli.render", "render each object at its start and at its goal (README gallery)",
             "scripts/render_objects.py", ""),
     Command("representations", "baselines.cli.representations",
