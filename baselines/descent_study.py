@@ -100,16 +100,17 @@ def relative_error(J_hat: np.ndarray, J: np.ndarray, limits: np.ndarray) -> floa
     return float(np.linalg.norm((J_hat - J) * limits)) / ref if ref > 0 else float("inf")
 
 
-def record_episode(job: tuple[str, int, str, int]) -> dict[str, Any]:
+def record_episode(job: tuple) -> dict[str, Any]:
     """One controller episode on one task, sampled every ``every`` steps.
 
-    ``job`` is ``(env_id, seed, controller, every)``. Returns the arrays ``obs`` (samples, n + 6), ``e1`` (samples,
+    ``job`` is ``(env_id, seed, controller, every)`` or ``(env_id, seed, controller, every, goal_difficulty)``
+    (default ``"default"``). Returns the arrays ``obs`` (samples, n + 6), ``e1`` (samples,
     n), ``J`` (the oracle, samples x n x 6; NaN where a probe left the view), ``J_hat`` (the controller's estimate),
     ``acting`` (the law running, not exploring, bool), ``step``, and ``limits``, ``tolerance``, ``env_id``, ``seed``.
     """
-    env_id, seed, controller, every = job
+    env_id, seed, controller, every, *rest = job
     every = check_int(every, "every", low=1)
-    env = gym.make(env_id, **EVAL_ENV_KWARGS)
+    env = gym.make(env_id, **EVAL_ENV_KWARGS, goal_difficulty=rest[0] if rest else "default")
     try:
         obs, _ = env.reset(seed=seed)
         base = env.unwrapped
@@ -246,9 +247,11 @@ def run_study(
     k: int = 5,
     workers: int | None = None,
     progress: bool = False,
+    difficulty: str = "default",
 ) -> dict[tuple[str, str], list[dict[str, Any]]]:
     """Record the episodes (one job each) and :func:`summarize` them per (env id, controller): each controller's
-    training episodes build the mean ``J(0)`` and the map scored on its own evaluation episodes.
+    training episodes build the mean ``J(0)`` and the map scored on its own evaluation episodes; ``difficulty`` is the
+    goal difficulty of every episode.
 
     Raises:
         ValueError: an unknown controller or object, no controller, no training or evaluation seeds, or a seed in
@@ -264,7 +267,10 @@ def run_study(
     if shared:
         raise ValueError(f"training and evaluation seeds must be disjoint, both have {shared}")
     env_ids = [shapeservo_gym.resolve_env_id(o) for o in objects]
-    jobs = [(e, int(s), c, every) for e in env_ids for c in controllers for s in (*train_seeds, *eval_seeds)]
+    check_choice(difficulty, "difficulty", ("default", "hard"))
+    jobs = [
+        (e, int(s), c, every, difficulty) for e in env_ids for c in controllers for s in (*train_seeds, *eval_seeds)
+    ]
     records = map_jobs(record_episode, jobs, workers=workers, progress=progress, desc="descent study")
     out = {}
     train_set = set(int(s) for s in train_seeds)

@@ -130,6 +130,14 @@ def test_one_recorded_episode_is_deterministic_and_reads_the_oracle_every_n_step
         np.testing.assert_array_equal(a[key], b[key])
 
 
+def test_an_episode_on_hard_goals_is_another_task():
+    default = ds.record_episode(("ShapeServo/RigidBox-v1", 2000, "FTSMC", 150))
+    hard = ds.record_episode(("ShapeServo/RigidBox-v1", 2000, "FTSMC", 150, "hard"))
+    again = ds.record_episode(("ShapeServo/RigidBox-v1", 2000, "FTSMC", 150, "default"))
+    np.testing.assert_array_equal(default["e1"], again["e1"])
+    assert not np.array_equal(default["e1"][0], hard["e1"][0])  # another task
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
@@ -137,6 +145,7 @@ def test_one_recorded_episode_is_deterministic_and_reads_the_oracle_every_n_step
         ({"train_seeds": [], "eval_seeds": [2001]}, "training and evaluation seeds"),
         ({"controllers": ["FTSMC", "PID"], "train_seeds": [2000], "eval_seeds": [2001]}, "controller"),
         ({"controllers": [], "train_seeds": [2000], "eval_seeds": [2001]}, "at least one controller"),
+        ({"train_seeds": [2000], "eval_seeds": [2001], "difficulty": "easy"}, "difficulty"),
     ],
 )
 def test_run_study_checks_its_arguments_before_running(kwargs, match):
