@@ -44,6 +44,7 @@ from baselines.controllers.base import damped_pinv_solve
 from baselines.evaluation import EVAL_ENV_KWARGS
 from baselines.jobs import map_jobs
 from baselines.markdown import md_table
+from shapeservo_gym import metrics
 from shapeservo_gym.validation import check_choice, check_int, check_real, real_array
 
 __all__ = [
@@ -51,6 +52,7 @@ __all__ = [
     "descent_cosine",
     "knn_jacobians",
     "lagged_pairs",
+    "overview_table",
     "record_episode",
     "run_study",
     "summarize",
@@ -92,12 +94,6 @@ def descent_cosine(J_hat: Any, J: Any, e1: Any, limits: Any, damping: float = DA
     ds = J @ (-limits * damped_pinv_solve(J_hat * limits, e1, damping))
     norm_ds = float(np.linalg.norm(ds))
     return 0.0 if norm_ds == 0.0 else float(-(e1 @ ds) / (norm_e * norm_ds))
-
-
-def relative_error(J_hat: np.ndarray, J: np.ndarray, limits: np.ndarray) -> float:
-    """``||(J_hat - J) L||_F / ||J L||_F``: the relative error in limit-normalised units (inf if ``J = 0``)."""
-    ref = float(np.linalg.norm(J * limits))
-    return float(np.linalg.norm((J_hat - J) * limits)) / ref if ref > 0 else float("inf")
 
 
 def record_episode(job: tuple) -> dict[str, Any]:
@@ -179,7 +175,7 @@ def summarize(
     train: Sequence[dict[str, Any]], evaluation: Sequence[dict[str, Any]], every: int, k: int = 5
 ) -> list[dict[str, Any]]:
     """Per Jacobian source (module doc): the acting samples scored, the median descent cosine, the share of samples
-    with a positive one, and the median relative error (limit-normalised).
+    with a positive one, and the median relative error ``||(J_hat - J) L||_F / ||J L||_F`` (limit-normalised).
     """
     every = check_int(every, "every", low=1)
     limits = evaluation[0]["limits"]
@@ -209,7 +205,7 @@ def summarize(
             J, e1 = evaluation[r]["J"][i], evaluation[r]["e1"][i]
             if np.isfinite(J).all() and np.isfinite(J_hat).all():
                 cos.append(descent_cosine(J_hat, J, e1, limits))
-                err.append(relative_error(J_hat, J, limits))
+                err.append(float(metrics.relative_jacobian_error(J_hat * limits, J * limits)))
         rows.append(
             {
                 "source": name,
@@ -287,18 +283,15 @@ def overview_table(results: dict[tuple[str, str], list[dict[str, Any]]], env_id:
     """One row per controller of ``env_id``: its estimate's median cosine and share descending, and the share
     descending of the oldest oracle, the mean ``J(0)`` and the map on the same controller's samples.
     """
-    header = ["controller", "acting samples", "estimate: cosine (median)", "estimate: descending"]
-    rows = []
-    for (env, name), summary in results.items():
-        if env != env_id:
-            continue
+    mine = [(name, summary) for (env, name), summary in results.items() if env == env_id]
+    rows, picked = [], []
+    for name, summary in mine:
         by = {r["source"]: r for r in summary}
         others = [r for r in summary if r["source"] not in ("oracle", "estimate")]
         oldest = [r for r in others if r["source"].startswith("oracle, ")][-1]
-        picks = [oldest, by["mean J(0)"], others[-1]]
-        if len(header) == 4:
-            header += [f"{r['source']}: descending" for r in picks]
+        picked = [oldest, by["mean J(0)"], others[-1]]
         est = by["estimate"]
         rows.append([name, str(est["samples"]), _cell(est["cosine"], "+.2f"), _cell(est["descending"], ".0%"),
-                     *(_cell(r["descending"], ".0%") for r in picks)])  # fmt: skip
-    return md_table(header, rows)
+                     *(_cell(r["descending"], ".0%") for r in picked)])  # fmt: skip
+    header = ["controller", "acting samples", "estimate: cosine (median)", "estimate: descending"]
+    return md_table(header + [f"{r['source']}: descending" for r in picked], rows)
