@@ -18,6 +18,7 @@ finite-time settling of FTSMC against LSMC).
 from __future__ import annotations
 
 import math
+import statistics as _stdlib_statistics
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -39,6 +40,7 @@ __all__ = [
     "compare_policies",
     "paired_difference",
     "paired_values",
+    "wilson_interval",
 ]
 
 DEFAULT_N_BOOT = 10_000
@@ -107,6 +109,35 @@ class PairedDifference:
             return f"— (n=0/{self.n_total})"
         n = f"n={self.n}" if self.n == self.n_total else f"n={self.n}/{self.n_total}"
         return f"{fmt.format(self.mean)} [{fmt.format(self.low)}, {fmt.format(self.high)}] ({n})"
+
+
+def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a rate ``k / n`` (a held rate over ``n`` tasks).
+
+    With ``p = k / n`` and ``z`` the standard normal quantile at ``(1 + confidence) / 2`` (1.96 at 95%)::
+
+        centre = (p + z^2 / 2n) / (1 + z^2 / n)
+        half   = z sqrt(p (1 - p) / n + z^2 / 4n^2) / (1 + z^2 / n)
+
+    ``[centre - half, centre + half]``, which stays inside ``[0, 1]`` and, unlike ``p +- z sqrt(p(1-p)/n)``, is not
+    empty at ``k = 0`` or ``k = n`` (there the bounds are ``0`` and ``z^2 / (n + z^2)``, and ``n / (n + z^2)``
+    and ``1``).
+
+    Raises:
+        TypeError: if ``successes`` or ``trials`` is not an int, or ``confidence`` not a real number.
+        ValueError: if ``trials < 1``, ``successes`` is not in ``[0, trials]`` or ``confidence`` not in (0, 1).
+    """
+    n = check_int(trials, "trials", low=1)
+    k = check_int(successes, "successes", low=0, high=n)
+    confidence = check_real(confidence, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)
+    z = _stdlib_statistics.NormalDist().inv_cdf(0.5 + confidence / 2.0)
+    p, z2 = k / n, z * z
+    denom = 1.0 + z2 / n
+    centre = (p + z2 / (2 * n)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4 * n * n)) / denom
+    low = 0.0 if k == 0 else max(0.0, centre - half)
+    high = 1.0 if k == n else min(1.0, centre + half)
+    return low, high
 
 
 def _undefined_as_nan(values: Any) -> list[Any]:

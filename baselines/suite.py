@@ -731,6 +731,74 @@ def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: l
     ]
 
 
+def _held_counts(rows, cond: str, name: str, policy: str) -> tuple[int, int]:
+    """Held tasks and tasks of one (condition, object, policy) cell."""
+    g = [r["held"] for r in rows if r["condition"] == cond and r["object"] == name and r["policy"] == policy]
+    return sum(bool(v) for v in g), len(g)
+
+
+def held_misses_section(rows: list[dict[str, Any]], names: list[str], controllers: list[str]) -> list[str]:
+    """Every cell that misses a held-rate target of :data:`TARGETS`, with its uncertainty and its oracle's.
+
+    Per missed (object, policy) cell: the held rate with its 95% Wilson interval over the cell's tasks
+    (:func:`baselines.statistics.wilson_interval`), the target's limit oracle on the same tasks, and the paired
+    difference controller - oracle of ``held`` with its bootstrap 95% CI
+    (:func:`baselines.statistics.compare_policies`). The reading: *limit* where the oracle misses the target on
+    that object as well; otherwise *gap resolved* where the difference's CI lies below 0, *cannot separate* where
+    it contains 0. Empty if no cell misses.
+    """
+    table, readings, resolved_rates = [], [], 0
+    for cond, pols, col, stat, bound, kind, text, limit in TARGETS:
+        if col != "held" or kind != ">=":
+            continue
+        cells = _target_cells(rows, names, cond, pols or controllers, col, stat)
+        oracle = next((o for o in limit if _target_cells(rows, names, cond, (o,), col, stat)), None)
+        for value, name, policy in cells:
+            if value >= bound:
+                continue
+            k, n = _held_counts(rows, cond, name, policy)
+            low, high = statistics.wilson_interval(k, n)
+            resolved_rates += high < bound
+            line = [text, name, policy, f"{k}/{n} = {value:.0%} [{low:.1%}, {high:.1%}]"
+                    + (" (miss resolved)" if high < bound else "")]  # fmt: skip
+            if oracle is None:
+                line += ["—", "—", "no oracle ran"]
+            else:
+                ok, on = _held_counts(rows, cond, name, oracle)
+                d = statistics.compare_policies(rows, policy, oracle, "held", condition=cond, object=name)
+                if on and ok / on < bound:
+                    reading = "limit"
+                elif d.below:
+                    reading = "gap resolved"
+                else:
+                    reading = "cannot separate"
+                line += [f"{oracle}{reporting.ORACLE_MARK}: {ok}/{on}", d.text("{:+.0%}"), reading]
+            readings.append(line[-1])
+            table.append(line)
+    if not table:
+        return []
+    words = ("limit", "gap resolved", "cannot separate")
+    counts = ", ".join(f"{readings.count(w)} {w}" for w in words if w in readings)
+    return [
+        "### The held-rate misses and their uncertainty",
+        "",
+        "Each cell above that misses a held-rate target: its held rate with the 95% Wilson interval over its tasks "
+        "(`baselines.statistics.wilson_interval`; *miss resolved*: the whole interval lies below the target), the "
+        "target's limit oracle on the same tasks, and the paired difference controller - oracle of the held rate "
+        "(bootstrap 95% CI over the tasks, 10,000 resamples, seed 0). Reading: *limit*, the oracle misses the target "
+        "on that object too; *gap resolved*, the oracle meets it and the controller holds fewer of the same tasks "
+        "(the CI lies below 0); *cannot separate*, the oracle meets it but these tasks do not tell the controller "
+        "from it.",
+        "",
+        md_table(["target", "object", "policy", "held [95% CI]", "limit oracle, same tasks",
+                  "controller - oracle [95% CI]", "reading"], table),  # fmt: skip
+        "",
+        f"{len(table)} missed cells: {counts}; the rate of {resolved_rates} of them is resolved below its target "
+        f"on these tasks.",
+        "",
+    ]
+
+
 def mirror_section(rows: list[dict[str, Any]], names: list[str], controllers: list[str]) -> list[str]:
     """Mirror-end rates per object and controller for both feature variants (default goals), paired CIs."""
     sel = [r for r in rows if r["difficulty"] == "default" and r["policy"] in controllers]
@@ -872,6 +940,7 @@ def write_report(path: Path, out: Path, objects, controllers, oracles, condition
         "",
     ]
     parts += targets_section(rows, names, controllers)
+    parts += held_misses_section(rows, names, controllers)
     parts += ["## Held rate", ""]
     for c in conditions:
         sel = [r for r in rows if r["condition"] == c.name]

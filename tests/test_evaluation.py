@@ -422,6 +422,40 @@ def test_targets_section_applies_each_target_to_the_oracle_on_the_same_tasks():
     assert all(line.count(" | ") == 3 for line in plain.splitlines() if line.startswith("| "))
 
 
+def test_held_misses_section_reads_each_missed_cell_against_its_oracle():
+    from baselines.suite import held_misses_section
+
+    def rows_of(obj, pol, held, cond="default"):
+        return [{"condition": cond, "difficulty": "default", "features": "moments", "env_id": obj, "seed": i,
+                 "object": obj, "policy": pol, "held": h} for i, h in enumerate(held)]  # fmt: skip
+
+    good, half = [True] * 20, [True, False] * 10
+    rows = rows_of("A", "FTSMC", good) + rows_of("B", "FTSMC", half) + rows_of("C", "FTSMC", [True] * 17 + [False] * 3)
+    rows += rows_of("A", "Oracle-FTSMC", good) + rows_of("B", "Oracle-FTSMC", good)
+    rows += rows_of("C", "Oracle-FTSMC", [True] * 17 + [False] * 3)
+    text = "\n".join(held_misses_section(rows, ["A", "B", "C"], ["FTSMC"]))
+    lines = {(c[1], c[2], c[3]): c for c in (line.split(" | ") for line in text.splitlines() if line.startswith("| F"))}
+    ftsmc = "| FTSMC holds >= 95% of the tasks of every object"
+    # B: 10 of 20 against the oracle's 20 of 20, paired on the same tasks: a resolved gap, a resolved miss
+    b = lines[("B", "FTSMC", "10/20 = 50% [29.9%, 70.1%] (miss resolved)")]
+    assert b[0] == ftsmc and b[4] == "Oracle-FTSMC†: 20/20" and b[5].startswith("-50% [") and b[6] == "gap resolved |"
+    # C: 85% misses 95%, and the oracle misses it on the same tasks as well: a limit
+    c = lines[("C", "FTSMC", "17/20 = 85% [64.0%, 94.8%] (miss resolved)")]
+    assert c[5] == "+0% [+0%, +0%] (n=20)" and c[6] == "limit |"
+    assert not any(key[0] == "A" for key in lines)  # A meets every target
+    # "every controller >= 85%" misses only B; with one task fewer lost by B the oracle cannot be told apart
+    assert sum(1 for line in text.splitlines() if line.startswith("| every controller")) == 1
+    rows_close = [r for r in rows if not (r["object"] == "B" and r["policy"] == "FTSMC")]
+    rows_close += rows_of("B", "FTSMC", [True] * 18 + [False] * 2)
+    close = "\n".join(held_misses_section(rows_close, ["A", "B", "C"], ["FTSMC"]))
+    assert any(line.startswith(ftsmc + " | B |") and line.endswith("cannot separate |") for line in close.splitlines())
+    assert "2 missed cells: 1 limit, 1 cannot separate; the rate of 1 of them" in close  # B now meets 85%
+    # without an oracle there is no reading against it; nothing missed: no section
+    alone = "\n".join(held_misses_section([r for r in rows if r["policy"] == "FTSMC"], ["A", "B", "C"], ["FTSMC"]))
+    assert "no oracle ran" in alone
+    assert held_misses_section(rows_of("A", "FTSMC", good), ["A"], ["FTSMC"]) == []
+
+
 def test_every_controller_and_oracle_has_its_own_colour():
     """A policy without an entry would take a different fallback colour in every group of a figure."""
     from baselines import reporting

@@ -14,6 +14,7 @@ from baselines.statistics import (
     compare_policies,
     paired_difference,
     paired_values,
+    wilson_interval,
 )
 
 
@@ -152,6 +153,12 @@ def test_claims_cannot_separate_on_noise():
         (lambda: paired_difference([1.0, 2.0], [1.0, 2j]), TypeError, "b"),
         (lambda: paired_difference([None], [None], n_boot=-1), ValueError, "n_boot"),  # checked without pairs too
         (lambda: paired_difference([None], [None], confidence=0.0), ValueError, "confidence"),
+        (lambda: wilson_interval(3.0, 10), TypeError, "successes"),
+        (lambda: wilson_interval(True, 10), TypeError, "successes"),
+        (lambda: wilson_interval(11, 10), ValueError, "successes"),
+        (lambda: wilson_interval(-1, 10), ValueError, "successes"),
+        (lambda: wilson_interval(0, 0), ValueError, "trials"),
+        (lambda: wilson_interval(1, 10, confidence=1.5), ValueError, "confidence"),
     ],
 )
 def test_arguments_follow_the_rule(call, error, name):
@@ -163,3 +170,29 @@ def test_rates_count_as_zero_one_and_undefined_as_missing():
     held = np.array([True, False, True, True])
     d = paired_difference(held, [np.bool_(False), None, 1, 0.0], n_boot=100)
     assert (d.n, d.n_total) == (3, 4) and d.mean == pytest.approx(2 / 3)
+
+
+def test_wilson_interval_closed_forms():
+    z = 1.959963984540054  # the normal quantile at 0.975
+    # k = 0 and k = n: the bounds z^2 / (n + z^2) and n / (n + z^2)
+    assert wilson_interval(0, 10) == (0.0, pytest.approx(z * z / (10 + z * z)))
+    assert wilson_interval(10, 10) == (pytest.approx(10 / (10 + z * z)), 1.0)
+    # 22 of 30, by hand from the centre / half-width formula
+    p, n = 22 / 30, 30
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    assert wilson_interval(22, 30) == (pytest.approx(centre - half), pytest.approx(centre + half))
+    assert wilson_interval(22, 30) == (pytest.approx(0.5555, abs=1e-4), pytest.approx(0.8582, abs=1e-4))
+    # symmetric under k -> n - k, narrower at a lower confidence, and always holds k / n
+    lo, hi = wilson_interval(7, 30)
+    assert (1 - hi, 1 - lo) == (pytest.approx(wilson_interval(23, 30)[0]), pytest.approx(wilson_interval(23, 30)[1]))
+    lo90, hi90 = wilson_interval(7, 30, confidence=0.9)
+    assert lo < lo90 < 7 / 30 < hi90 < hi
+
+
+def test_wilson_interval_covers_the_true_rate_about_as_often_as_it_claims():
+    rng = np.random.default_rng(0)
+    for rate in (0.5, 0.85, 0.95):
+        k = rng.binomial(30, rate, size=4000)
+        covered = np.mean([lo <= rate <= hi for lo, hi in (wilson_interval(int(x), 30) for x in k)])
+        assert 0.90 < covered < 0.99

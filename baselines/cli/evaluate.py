@@ -8,9 +8,10 @@
     shapeservo evaluate --backend ray --workers 8              # one Ray task per task (the `ray` extra)
 
 (``python scripts/evaluate.py`` takes the same options.) Conditions (baselines.suite.CONDITIONS): default goals
-with the paper's features (controllers and oracles), hard goals with the paper's features (controllers and
-oracles), default goals with the reflection-aware features (controllers). Seeds are the reporting seeds 1000,
-1001, ... (the oracles on the first 10 of them); defaults are tuned on the tuning seeds 2000+ only. Writes
+with the paper's features (the controllers, Oracle-J, Oracle-pose, Oracle-FTSMC), hard goals with the paper's
+features (the controllers, Oracle-pose, Oracle-FTSMC), default goals with the reflection-aware features (the
+controllers, Oracle-J, Oracle-pose). Seeds are the reporting seeds 1000,
+1001, ... (the oracles on the same ones, ``--oracle-seeds``); defaults are tuned on the tuning seeds 2000+ only. Writes
 <out>/metrics.csv, <out>/table_*.md and <out>/*.png (and the report with --report).
 """
 
