@@ -737,7 +737,9 @@ def _held_counts(rows, cond: str, name: str, policy: str) -> tuple[int, int]:
     return sum(bool(v) for v in g), len(g)
 
 
-def held_misses_section(rows: list[dict[str, Any]], names: list[str], controllers: list[str]) -> list[str]:
+def held_misses_section(
+    rows: list[dict[str, Any]], names: list[str], controllers: list[str], heading: bool = True
+) -> list[str]:
     """Every cell that misses a held-rate target of :data:`TARGETS`, with its uncertainty and its oracle's.
 
     Per missed (object, policy) cell: the held rate with its 95% Wilson interval over the cell's tasks
@@ -745,7 +747,8 @@ def held_misses_section(rows: list[dict[str, Any]], names: list[str], controller
     difference controller - oracle of ``held`` with its bootstrap 95% CI
     (:func:`baselines.statistics.compare_policies`). The reading: *limit* where the oracle misses the target on
     that object as well; otherwise *gap resolved* where the difference's CI lies below 0, *cannot separate* where
-    it contains 0. Empty if no cell misses.
+    it contains 0. Empty if no cell misses. ``heading=False`` leaves out the heading and the paragraph that
+    explains the columns (:mod:`baselines.held_misses` prints its own).
     """
     table, readings, resolved_rates = [], [], 0
     for cond, pols, col, stat, bound, kind, text, limit in TARGETS:
@@ -777,8 +780,18 @@ def held_misses_section(rows: list[dict[str, Any]], names: list[str], controller
             table.append(line)
     if not table:
         return []
-    words = ("limit", "gap resolved", "cannot separate")
+    words = ("limit", "gap resolved", "cannot separate", "no oracle ran")
     counts = ", ".join(f"{readings.count(w)} {w}" for w in words if w in readings)
+    summary = [
+        md_table(["target", "object", "policy", "held [95% CI]", "limit oracle, same tasks",
+                  "controller - oracle [95% CI]", "reading"], table),  # fmt: skip
+        "",
+        f"{len(table)} missed cells: {counts}; the rate of {resolved_rates} of them is resolved below its target "
+        f"on these tasks.",
+        "",
+    ]
+    if not heading:
+        return summary
     return [
         "### The held-rate misses and their uncertainty",
         "",
@@ -790,12 +803,7 @@ def held_misses_section(rows: list[dict[str, Any]], names: list[str], controller
         "(the CI lies below 0); *cannot separate*, the oracle meets it but these tasks do not tell the controller "
         "from it.",
         "",
-        md_table(["target", "object", "policy", "held [95% CI]", "limit oracle, same tasks",
-                  "controller - oracle [95% CI]", "reading"], table),  # fmt: skip
-        "",
-        f"{len(table)} missed cells: {counts}; the rate of {resolved_rates} of them is resolved below its target "
-        f"on these tasks.",
-        "",
+        *summary,
     ]
 
 
