@@ -13,13 +13,12 @@ sets, 60 tasks per object and condition:
 from __future__ import annotations
 
 import argparse
-import csv
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 from baselines.controllers import CONTROLLERS
-from baselines.held_changes import _held
+from baselines.held_changes import _held, _read
 from baselines.suite import held_misses_section
 from shapeservo_gym import OBJECT_NAMES
 
@@ -50,11 +49,6 @@ def misses_markdown(rows: list[dict[str, Any]]) -> str:
     controllers = [c for c in CONTROLLERS if c in policies]
     lines = held_misses_section(rows, names, controllers, heading=False)
     return "\n".join(lines) if lines else "No cell misses a held-rate target."
-
-
-def _read(path: Path) -> list[dict[str, str]]:
-    with path.open(newline="") as fh:
-        return list(csv.DictReader(fh))
 
 
 def main(argv: Sequence[str] | None = None) -> None:
