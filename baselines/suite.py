@@ -780,14 +780,18 @@ def held_misses_section(
             table.append(line)
     if not table:
         return []
-    words = ("limit", "gap resolved", "cannot separate", "no oracle ran")
-    counts = ", ".join(f"{readings.count(w)} {w}" for w in words if w in readings)
+    # each reading, counted: (reading, one, several)
+    words = (("limit", "limit", "limits"), ("gap resolved", "resolved gap", "resolved gaps"),
+             ("cannot separate", "not separable from its oracle", "not separable from their oracle"),
+             ("no oracle ran", "without an oracle", "without an oracle"))  # fmt: skip
+    counted = [(readings.count(w), one, several) for w, one, several in words if w in readings]
+    counts = ", ".join(f"{k} {one if k == 1 else several}" for k, one, several in counted)
     summary = [
         md_table(["target", "object", "policy", "held [95% CI]", "limit oracle, same tasks",
                   "controller - oracle [95% CI]", "reading"], table),  # fmt: skip
         "",
-        f"{len(table)} missed cells: {counts}; the rate of {resolved_rates} of them is resolved below its target "
-        f"on these tasks.",
+        f"{len(table)} missed cells: {counts}. {resolved_rates} of the {len(table)} rates "
+        f"{'lies' if resolved_rates == 1 else 'lie'} wholly below the target, 95% interval included.",
         "",
     ]
     if not heading:

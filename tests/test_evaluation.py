@@ -449,7 +449,7 @@ def test_held_misses_section_reads_each_missed_cell_against_its_oracle():
     rows_close += rows_of("B", "FTSMC", [True] * 18 + [False] * 2)
     close = "\n".join(held_misses_section(rows_close, ["A", "B", "C"], ["FTSMC"]))
     assert any(line.startswith(ftsmc + " | B |") and line.endswith("cannot separate |") for line in close.splitlines())
-    assert "2 missed cells: 1 limit, 1 cannot separate; the rate of 1 of them" in close  # B now meets 85%
+    assert "2 missed cells: 1 limit, 1 not separable from its oracle. 1 of the 2 rates lies wholly" in close
     # without an oracle there is no reading against it; nothing missed: no section
     alone = "\n".join(held_misses_section([r for r in rows if r["policy"] == "FTSMC"], ["A", "B", "C"], ["FTSMC"]))
     assert "no oracle ran" in alone

@@ -35,12 +35,12 @@ def test_two_sets_that_each_cannot_separate_resolve_a_gap_together():
     alone = misses_markdown(pooled_rows([one]))
     assert "| NHBeam | FTSMC | 2/4 = 50%" in alone and "-50% [-100%, +0%] (n=4) | cannot separate |" in alone
     # the every-controller target is bounded by Oracle-J, which did not run
-    assert "2 missed cells: 1 cannot separate, 1 no oracle ran" in alone
+    assert "2 missed cells: 1 not separable from its oracle, 1 without an oracle" in alone
     # six such runs of other tasks: the same rates, and the gap is resolved over the 24 tasks
     more = [_run(1000 + 4 * k, [True, False, True, False], [True] * 4) for k in range(1, 6)]
     both = misses_markdown(pooled_rows([one, *more]))
     assert "| NHBeam | FTSMC | 12/24 = 50% [31.4%, 68.6%] (miss resolved)" in both and "Oracle-FTSMC†: 24/24" in both
-    assert "2 missed cells: 1 gap resolved, 1 no oracle ran; the rate of 2 of them" in both
+    assert "2 missed cells: 1 resolved gap, 1 without an oracle. 2 of the 2 rates lie wholly" in both
     assert misses_markdown(pooled_rows([_run(1000, [True] * 3, [True] * 3)])) == "No cell misses a held-rate target."
 
 
