@@ -119,9 +119,9 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
         centre = (p + z^2 / 2n) / (1 + z^2 / n)
         half   = z sqrt(p (1 - p) / n + z^2 / 4n^2) / (1 + z^2 / n)
 
-    ``[centre - half, centre + half]``, which stays inside ``[0, 1]`` and, unlike ``p +- z sqrt(p(1-p)/n)``, is not
-    empty at ``k = 0`` or ``k = n`` (there the bounds are ``0`` and ``z^2 / (n + z^2)``, and ``n / (n + z^2)``
-    and ``1``).
+    ``[centre - half, centre + half]``, which stays inside ``[0, 1]`` and, unlike ``p +- z sqrt(p(1-p)/n)``, does
+    not shrink to zero width at ``k = 0`` or ``k = n`` (there the bounds are ``0`` and ``z^2 / (n + z^2)``, and
+    ``n / (n + z^2)`` and ``1``).
 
     Raises:
         TypeError: if ``successes`` or ``trials`` is not an int, or ``confidence`` not a real number.

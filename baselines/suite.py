@@ -667,6 +667,11 @@ def _target_cells(rows, names, cond, pols, col, stat) -> list[tuple[float, str, 
     return cells
 
 
+def _limit_oracle(rows, names, cond, limit, col, stat) -> str | None:
+    """The first oracle of a target's ``limit`` with a cell on condition ``cond`` (None: none of them ran)."""
+    return next((o for o in limit if _target_cells(rows, names, cond, (o,), col, stat)), None)
+
+
 def _target_verdict(cells: list[tuple[float, str, str]], bound: float, kind: str) -> tuple[list[bool], tuple]:
     """Which cells meet ``value >= bound`` (``kind`` ">=") or ``value <= bound``, and the worst cell."""
     ok = [(v >= bound) if kind == ">=" else (v <= bound) for v, _, _ in cells]
@@ -689,17 +694,16 @@ def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: l
         ok, worst = _target_verdict(cells, bound, kind)
         line = [text, "yes" if all(ok) else "**no**", f"{worst[2]} on {worst[1]}: {fmt.format(worst[0])}",
                 f"{sum(ok)} of {len(ok)}"]  # fmt: skip
-        for oracle in limit:
+        oracle = _limit_oracle(rows, names, cond, limit, col, stat)
+        if oracle is not None:
+            used.append(oracle)
             ocells = _target_cells(rows, names, cond, (oracle,), col, stat)
-            if ocells:
-                used.append(oracle)
-                ook, oworst = _target_verdict(ocells, bound, kind)
-                missed = [name for (_, name, _), good in zip(ocells, ook, strict=True) if not good]
-                line.append(
-                    f"{oracle}{reporting.ORACLE_MARK}: {sum(ook)} of {len(ook)} objects"
-                    + (f"; misses {', '.join(missed)} (worst {fmt.format(oworst[0])})" if missed else "")
-                )
-                break
+            ook, oworst = _target_verdict(ocells, bound, kind)
+            missed = [name for (_, name, _), good in zip(ocells, ook, strict=True) if not good]
+            line.append(
+                f"{oracle}{reporting.ORACLE_MARK}: {sum(ook)} of {len(ook)} objects"
+                + (f"; misses {', '.join(missed)} (worst {fmt.format(oworst[0])})" if missed else "")
+            )
         else:
             line.append("—")
         table.append(line)
@@ -755,7 +759,7 @@ def held_misses_section(
         if col != "held" or kind != ">=":
             continue
         cells = _target_cells(rows, names, cond, pols or controllers, col, stat)
-        oracle = next((o for o in limit if _target_cells(rows, names, cond, (o,), col, stat)), None)
+        oracle = _limit_oracle(rows, names, cond, limit, col, stat)
         for value, name, policy in cells:
             if value >= bound:
                 continue
