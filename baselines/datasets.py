@@ -4,11 +4,11 @@
 :data:`baselines.controllers.CONTROLLERS` on the **dataset seeds** (:func:`dataset_seeds`: ``3000, 3001, ...``,
 apart from the reporting seeds 1000+ that every report is computed on and the tuning seeds 2000+) through the
 evaluation harness (:func:`baselines.evaluation.run_episode`) and writes one Minari dataset per object and
-controller, ``shapeservo/<object>/<controller>-v5`` (:func:`dataset_id`, lower case: ``shapeservo/elasticcable/
-ftsmc-v5``), under Minari's root (``~/.minari/datasets``, or ``MINARI_DATASETS_PATH``, or ``root=``)::
+controller, ``shapeservo/<object>/<controller>-v6`` (:func:`dataset_id`, lower case: ``shapeservo/elasticcable/
+ftsmc-v6``), under Minari's root (``~/.minari/datasets``, or ``MINARI_DATASETS_PATH``, or ``root=``)::
 
     import minari
-    data = minari.load_dataset("shapeservo/elasticcable/ftsmc-v5")
+    data = minari.load_dataset("shapeservo/elasticcable/ftsmc-v6")
     env = data.recover_environment(eval_env=True)       # the env the episodes were recorded on
     ok = data.filter_episodes(lambda ep: ep.infos["failure"][-1] == 0)
 
@@ -91,8 +91,9 @@ NAMESPACE = "shapeservo"
 #: FTSMC's episodes on every object. v4 (2026-12-24): the prior ``J(0)`` of the cable and the beam
 #: (``jacobian_prior``, :mod:`baselines.controllers.jacobian_priors`) changed every controller's episodes there.
 #: v5 (2026-12-25): the grasp-closure guard (:mod:`baselines.controllers.grasp_closure`) changed every
-#: controller's episodes on the wallet and the box.
-DATASET_VERSION = 5
+#: controller's episodes on the wallet and the box. v6 (2026-12-25): the prior ``J(0)`` of the sponge and the
+#: folder changed every controller's episodes there.
+DATASET_VERSION = 6
 #: The ``infos`` keys of every step (``contour`` is added with ``contours=True``).
 INFO_KEYS = ("shape_error", "is_success", "failure", "features", "gripper_poses", "velocity", "grasp_strain",
              "grasp_slip")
@@ -120,7 +121,7 @@ def dataset_seeds(n: int) -> list[int]:
 
 def dataset_id(env: str, controller: str, version: int = DATASET_VERSION) -> str:
     """``shapeservo/<object>/<controller>-v<version>``, lower case: ``("ElasticCable", "FTSMC")`` ->
-    ``"shapeservo/elasticcable/ftsmc-v5"``.
+    ``"shapeservo/elasticcable/ftsmc-v6"``.
 
     Raises:
         TypeError, ValueError: ``env`` is neither an object name nor an env id.

@@ -39,10 +39,10 @@ def test_two_episodes_with_a_failure_load_and_replay(root):
     ]
     env.close()
     did = ds.dataset_id(ENV, "test")
-    assert did == "shapeservo/rigidbox/test-v5"
+    assert did == "shapeservo/rigidbox/test-v6"
     ds.write_dataset(did, episodes, ENV, algorithm_name="test", ref_min_score=-30.0, ref_max_score=-10.0,
                     description="two episodes")
-    assert (root / "shapeservo" / "rigidbox" / "test-v5" / "data" / "main_data.hdf5").exists()
+    assert (root / "shapeservo" / "rigidbox" / "test-v6" / "data" / "main_data.hdf5").exists()
 
     data = minari.load_dataset(did)
     assert data.total_episodes == 2 and data.total_steps == 30 + 97
@@ -83,7 +83,7 @@ def test_make_datasets_writes_one_dataset_per_object_and_controller(tmp_path):
     lines = []
     rows = ds.make_datasets(["RigidBox"], ["FTSMC", "RLS"], 2, root=root, contours=True, max_steps=10,
                            progress=lines.append, command="shapeservo datasets ...")
-    assert [r["dataset_id"] for r in rows] == ["shapeservo/rigidbox/ftsmc-v5", "shapeservo/rigidbox/rls-v5"]
+    assert [r["dataset_id"] for r in rows] == ["shapeservo/rigidbox/ftsmc-v6", "shapeservo/rigidbox/rls-v6"]
     assert len(lines) == 2 and "2 episodes" in lines[0]
     best = max(r["mean_return"] for r in rows)
     for row in rows:
@@ -101,7 +101,7 @@ def test_make_datasets_writes_one_dataset_per_object_and_controller(tmp_path):
         ds.make_datasets(["RigidBox"], ["FTSMC"], 1, root=root, max_steps=2)
     ds.make_datasets(["RigidBox"], ["FTSMC"], 1, root=root, max_steps=2, overwrite=True)
     with ds.datasets_root(root):
-        assert minari.load_dataset("shapeservo/rigidbox/ftsmc-v5").total_episodes == 1
+        assert minari.load_dataset("shapeservo/rigidbox/ftsmc-v6").total_episodes == 1
     with pytest.raises(ValueError, match="controllers"):
         ds.make_datasets(["RigidBox"], ["PID"], 1, root=root)
 
@@ -112,7 +112,7 @@ def test_the_datasets_cli(tmp_path, capsys):
     args = ["datasets", "--objects", "RigidBox", "--controllers", "LSMC", "--episodes", "1", "--max-steps", "3",
             "--root", str(tmp_path)]
     assert main(args) == 0
-    assert "shapeservo/rigidbox/lsmc-v5: 1 episodes" in capsys.readouterr().out
+    assert "shapeservo/rigidbox/lsmc-v6: 1 episodes" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="--overwrite"):
         main(args)
 
@@ -123,7 +123,7 @@ def test_seeds_codes_and_ids():
     with pytest.raises(ValueError):
         ds.dataset_seeds(1001)
     assert ds.failure_code(None) == 0 and ds.failure_code("physics") == 2 and ds.failure_code("new") == ds.OTHER_FAILURE
-    assert ds.DATASET_VERSION == 5
+    assert ds.DATASET_VERSION == 6
     for name in CONTROLLERS:
         assert minari.dataset.minari_dataset.parse_dataset_id(ds.dataset_id("ElasticCable", name)) == (
             "shapeservo/elasticcable", name.lower(), ds.DATASET_VERSION,

@@ -4,7 +4,7 @@
     shapeservo bc --objects RigidBox --episodes 30 --seeds 10 --rl-steps 20000   # + SAC+HER with / without demos
     shapeservo bc --objects RigidBox --episodes 3 --seeds 2 --max-steps 40 --out /tmp/bc --report /tmp/bc.md
 
-(``python scripts/bc.py`` takes the same options.) The datasets are ``shapeservo/<object>/<controller>-v5`` under
+(``python scripts/bc.py`` takes the same options.) The datasets are ``shapeservo/<object>/<controller>-v6`` under
 Minari's root (``--root``, else MINARI_DATASETS_PATH, else ~/.minari/datasets); a missing one is recorded first
 (baselines/datasets.py: dataset seeds 3000, 3001, ...). One BC policy per object (baselines/rl/bc.py) is trained on
 its dataset and saved in <out>/<Object>/; it and the demonstrating controller are scored by the harness on the

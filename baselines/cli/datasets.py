@@ -2,10 +2,10 @@
 
     shapeservo datasets                                   # 6 objects x 4 controllers, 100 episodes each
     shapeservo datasets --objects RigidBox --controllers FTSMC --episodes 10 --root /tmp/minari
-    python -c "import minari; print(minari.load_dataset('shapeservo/rigidbox/ftsmc-v5'))"
+    python -c "import minari; print(minari.load_dataset('shapeservo/rigidbox/ftsmc-v6'))"
 
 (``python scripts/make_datasets.py`` takes the same options.) The datasets are
-``shapeservo/<object>/<controller>-v5`` (lower case) under Minari's root: ``--root``, else MINARI_DATASETS_PATH,
+``shapeservo/<object>/<controller>-v6`` (lower case) under Minari's root: ``--root``, else MINARI_DATASETS_PATH,
 else ~/.minari/datasets. Episodes run from reset(seed=3000, 3001, ...) on the evaluation protocol's env
 (terminate_on_success=False), failures included and marked (infos["failure"] != 0). ref_min_score is the uniform
 random policy's mean return on the same seeds, ref_max_score the best controller's. Keys, shapes, the failure

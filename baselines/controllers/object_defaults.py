@@ -17,8 +17,13 @@ same for the four controllers:
   global fit reads that jump as the response to the strokes, the jump-aware fit takes it as a level shift.
 * ``NHBeam``: ``jacobian_prior = True``, for the same reason (the beam's prior is 0.67 of the quasi-static
   Jacobian's size from each task's own, and in closed loop it holds more tasks than the exploration's ``J(0)``).
-* ``LinearSponge``: ``exploration_pause = 6`` (0.2 s of rest after each stroke). The sponge is slow: it has not
-  followed a stroke when the next one starts, so without the rest the fit of ``J(0)`` reads a lagging response.
+* ``LinearSponge``: ``jacobian_prior = True``. The prior was first tried before LKF started from the prior's own
+  covariance, and then lost on LKF; with that covariance it holds more tasks for all four laws on the tuning
+  tasks 2048-2191 in all three conditions (114 fixed / 46 broken), and it saves the sponge's 6 s exploration.
+  ``exploration_pause = 6`` (0.2 s of rest after each stroke) stays for ``jacobian_prior=False``: the sponge is
+  slow, it has not followed a stroke when the next one starts, so without the rest the fit of ``J(0)`` reads a
+  lagging response.
+* ``PlasticFolder``: ``jacobian_prior = True``, chosen the same way (77 fixed / 36 broken on those tasks).
 * ``RigidBox``: ``exploration_steps = 2`` (4 mm strokes instead of 6 mm). The box cannot deform, so a
   differential stroke only strains the two grasps; a shorter one strains them less.
 
@@ -66,7 +71,8 @@ def _frozen(table: dict[str, dict[str, Any]]) -> Mapping[str, Mapping[str, Any]]
 OBJECT_DEFAULTS: Mapping[str, Mapping[str, Any]] = _frozen(
     {
         "ElasticCable": {"exploration_fit": "jumps", "jacobian_prior": True},
-        "LinearSponge": {"exploration_pause": 6},
+        "LinearSponge": {"exploration_pause": 6, "jacobian_prior": True},
+        "PlasticFolder": {"jacobian_prior": True},
         "NHBeam": {"jacobian_prior": True},
         "RigidBox": {"exploration_steps": 2},
     }
