@@ -41,7 +41,9 @@ candidate on the tuning tasks 2000-2095, chosen on 2000-2047, checked on 2048-20
 (``--first-seed 96``) before any reporting task was run with them; the cable's fit in "A jump-aware exploration
 fit for the cable", chosen the same way on the cable's tuning tasks; the prior of the cable and the beam in "A prior
 Jacobian for J(0)": the prior measured on 2000-2047, chosen per object on 2048-2095, checked on 2096-2191 and on
-the hard goals and the reflection-aware features before any reporting task was run with it.
+the hard goals and the reflection-aware features before any reporting task was run with it; the sponge's and the
+folder's prior in "The prior ``J(0)`` for the sponge and the folder, with LKF's covariance", chosen the same way on
+2048-2191.
 """
 
 from __future__ import annotations
