@@ -110,6 +110,20 @@ def test_the_committed_entries_reach_the_policies_and_change_the_exploration():
             env.close()
 
 
+def test_the_chosen_objects_start_from_the_prior_and_the_others_explore():
+    """The entries chosen on the tuning tasks (docs/design_notes.md): four objects start from their prior, the
+    wallet and the box explore; the sponge keeps its rests for ``jacobian_prior=False`` (6 x (4 x 3 + 3 x 6))."""
+    with_prior = {obj for obj, opts in od.OBJECT_DEFAULTS.items() if opts.get("jacobian_prior")}
+    assert with_prior == {"ElasticCable", "LinearSponge", "PlasticFolder", "NHBeam"}
+    assert not od.object_defaults("ArticulatedWallet").get("jacobian_prior")
+    env = gym.make("ShapeServo/LinearSponge-v1")
+    try:
+        assert FTSMC.from_env(env).exploration_length == 0
+        assert FTSMC.from_env(env, jacobian_prior=False).exploration_length == 180
+    finally:
+        env.close()
+
+
 PRIOR_TABLE = {"LinearSponge": {"jacobian_prior": True}}
 
 
