@@ -667,9 +667,16 @@ def _target_cells(rows, names, cond, pols, col, stat) -> list[tuple[float, str, 
     return cells
 
 
-def _limit_oracle(rows, names, cond, limit, col, stat) -> str | None:
-    """The first oracle of a target's ``limit`` with a cell on condition ``cond`` (None: none of them ran)."""
-    return next((o for o in limit if _target_cells(rows, names, cond, (o,), col, stat)), None)
+def _limit_oracle(rows, names, cond, limit, col, stat) -> tuple[str | None, list[tuple[float, str, str]]]:
+    """The first oracle of a target's ``limit`` with a cell on condition ``cond``, and its cells.
+
+    ``(None, [])`` when none of them ran.
+    """
+    for oracle in limit:
+        cells = _target_cells(rows, names, cond, (oracle,), col, stat)
+        if cells:
+            return oracle, cells
+    return None, []
 
 
 def _target_verdict(cells: list[tuple[float, str, str]], bound: float, kind: str) -> tuple[list[bool], tuple]:
@@ -694,10 +701,9 @@ def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: l
         ok, worst = _target_verdict(cells, bound, kind)
         line = [text, "yes" if all(ok) else "**no**", f"{worst[2]} on {worst[1]}: {fmt.format(worst[0])}",
                 f"{sum(ok)} of {len(ok)}"]  # fmt: skip
-        oracle = _limit_oracle(rows, names, cond, limit, col, stat)
+        oracle, ocells = _limit_oracle(rows, names, cond, limit, col, stat)
         if oracle is not None:
             used.append(oracle)
-            ocells = _target_cells(rows, names, cond, (oracle,), col, stat)
             ook, oworst = _target_verdict(ocells, bound, kind)
             missed = [name for (_, name, _), good in zip(ocells, ook, strict=True) if not good]
             line.append(
@@ -759,7 +765,7 @@ def held_misses_section(
         if col != "held" or kind != ">=":
             continue
         cells = _target_cells(rows, names, cond, pols or controllers, col, stat)
-        oracle = _limit_oracle(rows, names, cond, limit, col, stat)
+        oracle, _ = _limit_oracle(rows, names, cond, limit, col, stat)
         for value, name, policy in cells:
             if value >= bound:
                 continue
