@@ -4,8 +4,10 @@ A change of a controller default is judged on the same tasks before and after it
 condition and the policy) a task is *fixed* when it is held after the change and not before, *broken* the other
 way round; tasks in only one of the two runs are left out. The two-sided exact sign test on the changed tasks,
 ``p = min(1, 2 P[X <= min(fixed, broken)])`` with ``X ~ Binomial(fixed + broken, 1/2)``, says whether the
-change moves more tasks one way than chance would. Used for the held-out check of the stall rule
-(``docs/design_notes.md``):
+change moves more tasks one way than chance would. The pooled line also gives the share of the paired tasks that
+changed, to be read against the churn of a null change: a change of the pseudo-inverse's damping by 0.1 % changed
+4.9 % of 1152 tuning episodes (27 fixed, 29 broken; ``docs/design_notes.md``, "How large the churn is"). Used for the
+held-out check of the stall rule (``docs/design_notes.md``):
 
     git show 564e3df:docs/results/metrics.csv > /tmp/before.csv
     python -m baselines.held_changes /tmp/before.csv docs/results/metrics.csv
@@ -81,7 +83,10 @@ def markdown(changes: list[dict[str, Any]], group_keys: Sequence[str] = GROUP_KE
                   str(c["fixed"]), str(c["broken"])]
         lines.append("| " + " | ".join(cells) + " |")
     fixed, broken = sum(c["fixed"] for c in changes), sum(c["broken"] for c in changes)
-    lines += ["", f"Pooled: {fixed} fixed, {broken} broken, two-sided sign test p = {sign_test_p(fixed, broken):.3g}."]
+    n = sum(c["n"] for c in changes)
+    changed = f" ({fixed + broken} of {n} paired tasks changed, {(fixed + broken) / n:.1%})" if n else ""
+    lines += ["", f"Pooled: {fixed} fixed, {broken} broken{changed}, "
+                  f"two-sided sign test p = {sign_test_p(fixed, broken):.3g}."]
     return "\n".join(lines)
 
 

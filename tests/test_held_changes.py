@@ -34,7 +34,9 @@ def test_held_changes_pairs_tasks_and_counts_both_ways():
     ]
     text = markdown(changes)
     assert "| default | RLS | 1 | 0.0% | 100.0% | 1 | 0 |" in text
-    assert f"2 fixed, 1 broken, two-sided sign test p = {sign_test_p(2, 1):.3g}" in text
+    pooled = f"2 fixed, 1 broken (3 of 5 paired tasks changed, 60.0%), two-sided sign test p = {sign_test_p(2, 1):.3g}"
+    assert pooled in text
+    assert markdown([]).endswith("Pooled: 0 fixed, 0 broken, two-sided sign test p = 1.")
     assert math.isclose(sign_test_p(2, 1), 1.0)
 
 
