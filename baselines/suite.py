@@ -685,6 +685,48 @@ def _target_verdict(cells: list[tuple[float, str, str]], bound: float, kind: str
     return ok, (min(cells) if kind == ">=" else max(cells))
 
 
+#: The precision targets' bound (px) and the condition on which both oracles that tell the hold band's share of the
+#: precision run: Oracle-FTSMC (FTSMC's hold band on the true Jacobian) and Oracle-J (no band).
+_PRECISION_BOUND = 3.0
+_BAND_CONDITION = "default"
+
+
+def band_precision_sentence(rows: list[dict[str, Any]], names: list[str]) -> str:
+    """What the hold band costs in precision, read off the two oracles on the same tasks of the default goals.
+
+    Oracle-FTSMC runs FTSMC's hold band, stall rule and lead on the true Jacobian; Oracle-J servos on without a
+    band. Their median final contour distance per object, and on how many objects each is at most 3 px (the
+    precision targets' median bound), stated from ``rows`` whatever they show. "" unless both oracles ran there.
+    """
+    col, cond = "final_contour_distance", _BAND_CONDITION
+    band = _target_cells(rows, names, cond, ("Oracle-FTSMC",), col, "median")
+    free = _target_cells(rows, names, cond, ("Oracle-J",), col, "median")
+    if not band or not free:
+        return ""
+    mark = reporting.ORACLE_MARK
+
+    def span(cells: list[tuple[float, str, str]]) -> str:
+        lo, hi = min(v for v, _, _ in cells), max(v for v, _, _ in cells)
+        meet = sum(v <= _PRECISION_BOUND for v, _, _ in cells)
+        return f"{lo:.1f}-{hi:.1f} px, at most {_PRECISION_BOUND:g} px on {meet} of {len(cells)} objects"
+
+    n_band = sum(v <= _PRECISION_BOUND for v, _, _ in band)
+    n_free = sum(v <= _PRECISION_BOUND for v, _, _ in free)
+    reading = (
+        "so a law that stops at the hold band ends farther from the goal even on the true Jacobian, and the "
+        "controllers' misses of the precision targets are partly the price of the band that their estimates need "
+        "in order to hold"
+        if n_band < n_free
+        else "so on these tasks the band does not cost the oracle its precision"
+    )
+    return (
+        f"The hold band and the precision targets: on the default goals (the paper's features; Oracle-FTSMC{mark} "
+        f"does not run with the reflection-aware ones) Oracle-FTSMC{mark}, FTSMC's hold band on the true Jacobian, "
+        f"ends at a median final contour distance per object of {span(band)}; Oracle-J{mark}, which servos on below "
+        f"any band, {span(free)}; {reading} (`docs/design_notes.md`, \"The precision targets and the hold band\")."
+    )
+
+
 def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: list[str]) -> list[str]:
     """Each target of :data:`TARGETS`: met or not, the worst (object, policy) cell and how many cells meet it.
 
@@ -728,6 +770,9 @@ def targets_section(rows: list[dict[str, Any]], names: list[str], controllers: l
             "poses) shows what the task itself allows.",
             "",
         ]
+        band = band_precision_sentence(rows, names)
+        if band:
+            note += [band, ""]
     else:
         table = [line[:-1] for line in table]
     return [

@@ -463,3 +463,30 @@ def test_every_controller_and_oracle_has_its_own_colour():
     names = [*CONTROLLERS, *ORACLES]
     assert all(n in reporting.POLICY_COLORS for n in names)
     assert len({reporting.POLICY_COLORS[n] for n in names}) == len(names)
+
+
+def test_band_precision_sentence_reads_the_two_oracles_on_the_default_goals():
+    from baselines.suite import band_precision_sentence, targets_section
+
+    def row(obj, pol, dist, cond="default"):
+        return {"condition": cond, "object": obj, "policy": pol, "held": True, "saturation_share": 0.0,
+                "final_contour_distance": dist}  # fmt: skip
+
+    rows = [row(o, "Oracle-FTSMC", d) for o, d in (("A", 4.0), ("B", 2.5))]
+    rows += [row(o, "Oracle-J", d) for o, d in (("A", 1.0), ("B", 0.5))]
+    text = band_precision_sentence(rows, ["A", "B"])
+    assert "Oracle-FTSMC†, FTSMC's hold band on the true Jacobian, ends at a median final contour distance per " \
+           "object of 2.5-4.0 px, at most 3 px on 1 of 2 objects" in text  # fmt: skip
+    assert "Oracle-J†, which servos on below any band, 0.5-1.0 px, at most 3 px on 2 of 2 objects" in text
+    assert "the price of the band" in text
+    # the band meets the bound on as many objects as the band-free oracle: the sentence says so
+    even = [r | {"final_contour_distance": 2.0} if r["policy"] == "Oracle-FTSMC" else r for r in rows]
+    assert "the band does not cost the oracle its precision" in band_precision_sentence(even, ["A", "B"])
+    # it reads the default goals only, and needs both oracles there
+    assert band_precision_sentence([r | {"condition": "reflection"} for r in rows], ["A", "B"]) == ""
+    assert band_precision_sentence([r for r in rows if r["policy"] == "Oracle-J"], ["A", "B"]) == ""
+    rows += [row(o, "FTSMC", 5.0) for o in ("A", "B")]
+    assert text in "\n".join(targets_section(rows, ["A", "B"], ["FTSMC"]))
+    assert "The hold band and the precision" not in "\n".join(
+        targets_section([r for r in rows if r["policy"] != "Oracle-FTSMC"], ["A", "B"], ["FTSMC"])
+    )
