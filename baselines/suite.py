@@ -611,6 +611,8 @@ def hold_band_sentence(rows: list[dict[str, Any]], controllers: list[str], oracl
     )
 
 
+#: The median bound (px) of the precision target, also read by :func:`band_precision_sentence`.
+_PRECISION_BOUND = 3.0
 #: Issue #11's targets on the reporting tasks: (condition, policies, column, statistic, bound, kind, text, limit).
 #: ``limit``: the oracles that bound the target, the first one that ran on the condition is reported beside it
 #: (FTSMC's targets: its own law on the true Jacobian; the others: Oracle-J).
@@ -635,7 +637,7 @@ TARGETS = (
         None,
         "final_contour_distance",
         "median",
-        3.0,
+        _PRECISION_BOUND,
         "<=",
         "reflection-aware features: final contour distance median <= 3 px, every controller and object",
         ("Oracle-J",),
@@ -685,12 +687,6 @@ def _target_verdict(cells: list[tuple[float, str, str]], bound: float, kind: str
     return ok, (min(cells) if kind == ">=" else max(cells))
 
 
-#: The precision targets' bound (px) and the condition on which both oracles that tell the hold band's share of the
-#: precision run: Oracle-FTSMC (FTSMC's hold band on the true Jacobian) and Oracle-J (no band).
-_PRECISION_BOUND = 3.0
-_BAND_CONDITION = "default"
-
-
 def band_precision_sentence(rows: list[dict[str, Any]], names: list[str]) -> str:
     """What the hold band costs in precision, read off the two oracles on the same tasks of the default goals.
 
@@ -698,20 +694,17 @@ def band_precision_sentence(rows: list[dict[str, Any]], names: list[str]) -> str
     band. Their median final contour distance per object, and on how many objects each is at most 3 px (the
     precision targets' median bound), stated from ``rows`` whatever they show. "" unless both oracles ran there.
     """
-    col, cond = "final_contour_distance", _BAND_CONDITION
-    band = _target_cells(rows, names, cond, ("Oracle-FTSMC",), col, "median")
-    free = _target_cells(rows, names, cond, ("Oracle-J",), col, "median")
+    band = _target_cells(rows, names, "default", ("Oracle-FTSMC",), "final_contour_distance", "median")
+    free = _target_cells(rows, names, "default", ("Oracle-J",), "final_contour_distance", "median")
     if not band or not free:
         return ""
     mark = reporting.ORACLE_MARK
+    n_band, n_free = (sum(_target_verdict(cells, _PRECISION_BOUND, "<=")[0]) for cells in (band, free))
 
-    def span(cells: list[tuple[float, str, str]]) -> str:
+    def span(cells: list[tuple[float, str, str]], meet: int) -> str:
         lo, hi = min(v for v, _, _ in cells), max(v for v, _, _ in cells)
-        meet = sum(v <= _PRECISION_BOUND for v, _, _ in cells)
         return f"{lo:.1f}-{hi:.1f} px, at most {_PRECISION_BOUND:g} px on {meet} of {len(cells)} objects"
 
-    n_band = sum(v <= _PRECISION_BOUND for v, _, _ in band)
-    n_free = sum(v <= _PRECISION_BOUND for v, _, _ in free)
     reading = (
         "so a law that stops at the hold band ends farther from the goal even on the true Jacobian, and the "
         "controllers' misses of the precision targets are partly the price of the band that their estimates need "
@@ -722,8 +715,9 @@ def band_precision_sentence(rows: list[dict[str, Any]], names: list[str]) -> str
     return (
         f"The hold band and the precision targets: on the default goals (the paper's features; Oracle-FTSMC{mark} "
         f"does not run with the reflection-aware ones) Oracle-FTSMC{mark}, FTSMC's hold band on the true Jacobian, "
-        f"ends at a median final contour distance per object of {span(band)}; Oracle-J{mark}, which servos on below "
-        f"any band, {span(free)}; {reading} (`docs/design_notes.md`, \"The precision targets and the hold band\")."
+        f"ends at a median final contour distance per object of {span(band, n_band)}; Oracle-J{mark}, which servos "
+        f"on below any band, {span(free, n_free)}; {reading} "
+        "(`docs/design_notes.md`, \"The precision targets and the hold band\")."
     )
 
 
