@@ -321,6 +321,13 @@ class ShapeServoController:
         closure_gain: Rate (1/s, >= 0) at which the guard brings the closure residual back to zero; default 1.
         workspace: ``(W, H)`` (m), the camera's table area that normalises the observed gripper poses; needed
             with ``grasp_closure``.
+        goal_ramp: Seconds (>= 0) of the **goal ramp**; default 0 (off). The law servos on the reference
+            ``s_ref(k) = s_d + max(0, 1 - (k - k0) dt / goal_ramp) (s(k0) - s_d)``, which moves in a straight
+            line in feature space from the features ``s(k0)`` at the law's first step ``k0`` to the goal ``s_d``
+            in ``goal_ramp`` seconds, so ``e1 = s - s_ref`` (and every rule on it) starts near zero and the law
+            follows the reference instead of jumping at the whole error; the hold band and the stall rule do not
+            hold while the reference moves. Measured on the cable's hard goals (``docs/design_notes.md``, "A goal
+            ramp"); off by default.
 
     Raises:
         TypeError: if an argument has the wrong type (a bool or a string for a number, a non-real array).
@@ -365,6 +372,7 @@ class ShapeServoController:
         grasp_closure: GraspClosure | None = None,
         closure_gain: float = CLOSURE_GAIN,
         workspace: tuple[float, float] | None = None,
+        goal_ramp: float = 0.0,
     ) -> None:
         self.n_features = check_int(n_features, "n_features", low=1)
         self.control_dt = check_real(control_dt, "control_dt", low=0.0, low_open=True)
@@ -412,6 +420,7 @@ class ShapeServoController:
         )
         self._stall_steps = int(round(self.stall_hold / self.control_dt))
         self.hold_lead = check_real(hold_lead, "hold_lead", low=0.0)
+        self.goal_ramp = check_real(goal_ramp, "goal_ramp", low=0.0)
         self.return_ratio = check_real(return_ratio, "return_ratio", low=0.0)
         if 0.0 < self.return_ratio < 1.0:
             raise ValueError(f"return_ratio must be 0 (off) or >= 1, got {return_ratio!r}")
@@ -576,6 +585,9 @@ class ShapeServoController:
         self._explore_s: list[np.ndarray] = []
         self._explore_r: list[np.ndarray] = []
         self._J = np.zeros((p, N_INPUTS))
+        self._ramp_s0: np.ndarray | None = None  # the goal ramp: s(k0) and k0, set at the law's first step
+        self._ramp_k0 = 0
+        self._ramping = False
         self._controlling = False
         self._e1_f: np.ndarray | None = None  # low-passed e1 (the hold decision)
         self.holding = False
@@ -704,7 +716,7 @@ class ShapeServoController:
             self._history = [*self._history[1 - self.median_window :], np.concatenate((s, r))]
             x = np.median(np.asarray(self._history), axis=0)
             s, r = x[: self.n_features], x[self.n_features :]
-        self._observe(s, s_d, r)
+        self._observe(s, self._reference(s_d), r)
         if self.step_count - self._explore_from == len(self._schedule) and self._explore_again(s):
             self._explore_from = self.step_count
             self._explore_s, self._explore_r = [], []
@@ -733,6 +745,21 @@ class ShapeServoController:
         action = self._output(u)
         self.step_count += 1
         return action
+
+    def _reference(self, s_d: np.ndarray) -> np.ndarray:
+        """The goal the law servos on: ``s_d``, or the goal ramp's moving reference (``goal_ramp``)."""
+        self._ramping = False
+        if self._ramp_s0 is None:
+            return s_d
+        share = 1.0 - (self.step_count - self._ramp_k0) * self.control_dt / self.goal_ramp
+        if share > 0.0:
+            self._ramping = True
+            return s_d + share * (self._ramp_s0 - s_d)
+        # arrived: from here the stall and the return rules measure from the goal itself
+        self._ramp_s0 = None
+        self._best_err, self._best_step = np.inf, self.step_count
+        self._home_err = np.inf
+        return s_d
 
     def _closure_at_poses(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The closure residual ``c`` and its Jacobian ``A`` at the observed gripper poses (None: no guard)."""
@@ -800,6 +827,8 @@ class ShapeServoController:
                 and self.step_count - self._best_step >= self._stall_steps
             )
             self.holding = err <= self.hold_band or stalled or self._lead_enters(e1_f, err)
+        if self._ramping:  # no hold on the goal ramp's moving reference
+            self.holding = False
         return self.holding
 
     def _lead_enters(self, e1_f: np.ndarray, err: float) -> bool:
@@ -810,7 +839,7 @@ class ShapeServoController:
 
     def _return_velocity(self, r: np.ndarray) -> np.ndarray | None:
         """The return rule (module docstring): the velocity back home, or None (the law acts)."""
-        if self.return_ratio <= 0.0 or self._e1_f is None:
+        if self.return_ratio <= 0.0 or self._e1_f is None or self._ramping:
             return None
         if not self.returning:
             err = float(np.linalg.norm(self._e1_f))
@@ -841,6 +870,8 @@ class ShapeServoController:
         self._J = J0
         self._controlling = True
         self._explore_s, self._explore_r = [], []
+        if self.goal_ramp > 0.0:  # the goal ramp starts from the features at the law's first step
+            self._ramp_s0, self._ramp_k0 = s.copy(), self.step_count
         self._initialise(J0, dR)
 
     def _fit_exploration(self, S: np.ndarray, R: np.ndarray) -> np.ndarray:

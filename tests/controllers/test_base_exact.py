@@ -447,6 +447,59 @@ def test_return_rule_at_ratio_one_goes_home_and_holds_there_if_home_was_inside_t
     assert ctrl.returns_left == 1 and ctrl.returning is False and ctrl.holding is False
 
 
+# ---------------------------------------------------------------- the goal ramp
+def _ramp_policy(**kwargs):
+    kw = {"initial_jacobian": SELECT, "hold_band": 0.5, "release_band": 1.0, "stall_hold": 0.0, "hold_lead": 0.0,
+          "derivative_tau": 0.0, "velocity_limits": np.full(6, 10.0), "control_dt": 0.1, "goal_ramp": 0.4,
+          **kwargs}  # fmt: skip
+    return RLS(**kw)
+
+
+def test_goal_ramp_servos_on_a_reference_that_moves_to_the_goal_in_goal_ramp_seconds():
+    # s held at s0 (||s0 - s_d|| = 1): the law starts at k0 = 0, then e1 = s - s_ref with s_ref = s_d + share (s0 - s_d)
+    # and share = 1 - k dt / goal_ramp = 0.75, 0.5, 0.25 at k = 1, 2, 3; from k = 4 the goal itself
+    ctrl = _ramp_policy()
+    s0 = np.r_[0.6, 0.8, np.zeros(8)]
+    norms, flags, moving = [], [], []
+    for _ in range(6):
+        a, _ = ctrl.predict(obs(s0))
+        norms.append(float(np.linalg.norm(ctrl.e1)))
+        flags.append(ctrl.holding)
+        moving.append(bool(np.any(a != 0.0)))
+    np.testing.assert_allclose(norms, [1.0, 0.25, 0.5, 0.75, 1.0, 1.0], rtol=1e-6)
+    # 0.25 and 0.5 lie inside the 0.5 hold band: no hold while the reference moves, and none at the goal's 1.0
+    assert flags == [False] * 6 and all(moving)
+    # off (the default): e1 is s - s_d at every step
+    ctrl = _ramp_policy(goal_ramp=0.0)
+    for _ in range(3):
+        ctrl.predict(obs(s0))
+        assert float(np.linalg.norm(ctrl.e1)) == pytest.approx(1.0)
+
+
+def test_goal_ramp_keeps_the_return_rule_off_until_the_reference_arrives():
+    # held still, the error on the ramp rises 0.25 -> 0.5 -> 0.75, which would send a return rule at ratio 1 home
+    ctrl = _ramp_policy(return_ratio=1.0, return_band=0.0, goal_ramp=0.4)
+    s0 = np.r_[0.6, 0.8, np.zeros(8)]
+    for _ in range(4):
+        ctrl.predict(obs(s0))
+        assert not ctrl.returning and ctrl.returns_left == ctrl.return_limit
+    # on arrival home is forgotten: the rule measures from the goal's own error from there (1.2 here, above the
+    # 1.0 of the law's first step, which would otherwise send it back at once)
+    ctrl.predict(obs(1.2 * s0))
+    assert not ctrl.returning and ctrl.returns_left == ctrl.return_limit
+    assert ctrl._home_err == pytest.approx(1.2)
+
+
+def test_goal_ramp_restarts_with_the_episode():
+    ctrl = _ramp_policy()
+    s0 = np.r_[0.6, 0.8, np.zeros(8)]
+    for _ in range(5):
+        ctrl.predict(obs(s0))
+    ctrl.predict(obs(s0), episode_start=True)  # a new episode: k0 = 0 again, the ramp starts from here
+    a, _ = ctrl.predict(obs(s0))
+    assert float(np.linalg.norm(ctrl.e1)) == pytest.approx(0.25)
+
+
 # ---------------------------------------------------------------- the median window's displacement change
 def test_median_window_dr_is_the_change_of_the_median_displacement():
     # with w = 3 the estimator's dr is median(r_{k-2..k}) - median(r_{k-3..k-1}) (fewer samples at the start),

@@ -584,6 +584,25 @@ def test_hold_band_holds_under_noise_floor(name, lead):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_goal_ramp_follows_the_reference_then_holds_under_noise_floor(name):
+    """With ``goal_ramp`` (2 s, 60 steps) each law stays near the moving reference, so the true error falls
+    along the ramp instead of at once, then ends inside the tolerance and holds, at the measured noise floor."""
+    from shapeservo_gym.metrics import held
+
+    errors, actions = _converge_then_hold(name, NOISE_FLOOR, goal_ramp=2.0)
+    plain, _ = _converge_then_hold(name, NOISE_FLOOR)
+    k0 = CONTROLLERS[name]().exploration_length  # the law's first step: the ramp starts there
+    np.testing.assert_array_equal(errors[:k0], plain[:k0])  # the exploration is the same
+    # halfway along the ramp the reference has covered half the error (the law lags it by some 15 steps), while
+    # the law on the whole error has gone much further
+    k = k0 + 30
+    assert 0.6 * errors[k0] < errors[k] < 0.9 * errors[k0], f"{name}: {errors[k]:.3f} of {errors[k0]:.3f}"
+    assert errors[k] > 1.5 * plain[k], f"{name}: {errors[k]:.3f} against {plain[k]:.3f} without the ramp"
+    assert held(np.concatenate(([1.0], errors)), TOL, DT), f"{name}: last errors {errors[-60:].max():.4f}"
+    assert np.mean(np.all(actions[-200:] == 0.0, axis=1)) >= 0.9
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_without_hold_band_the_law_keeps_moving_on_noise(name):
     """The safeguard is what stills the loop: with ``hold_band=0`` the law chases the noise."""
     _, actions = _converge_then_hold(name, NOISE_FLOOR, hold_band=0.0, release_band=0.0)
@@ -650,6 +669,8 @@ def test_stall_rule_holds_an_error_that_stopped_falling_inside_the_tolerance(nam
         ({"hold_lead": -0.1}, "hold_lead"),
         ({"hold_lead": float("inf")}, "hold_lead"),
         ({"hold_band": float("nan")}, "hold_band"),
+        ({"goal_ramp": -1.0}, "goal_ramp"),
+        ({"goal_ramp": float("nan")}, "goal_ramp"),
     ],
 )
 def test_hold_band_parameters_validated(kwargs, match):
