@@ -325,9 +325,9 @@ class ShapeServoController:
             ``s_ref(k) = s_d + max(0, 1 - (k - k0) dt / goal_ramp) (s(k0) - s_d)``, which moves in a straight
             line in feature space from the features ``s(k0)`` at the law's first step ``k0`` to the goal ``s_d``
             in ``goal_ramp`` seconds, so ``e1 = s - s_ref`` (and every rule on it) starts near zero and the law
-            follows the reference instead of jumping at the whole error; the hold band and the stall rule do not
-            hold while the reference moves. Measured on the cable's hard goals (``docs/design_notes.md``, "A goal
-            ramp"); off by default.
+            follows the reference instead of jumping at the whole error; the hold band, the stall rule and the
+            return rule wait for the reference to arrive. Measured on the cable's hard goals
+            (``docs/design_notes.md``, "A goal ramp"); off by default.
 
     Raises:
         TypeError: if an argument has the wrong type (a bool or a string for a number, a non-real array).
@@ -585,9 +585,9 @@ class ShapeServoController:
         self._explore_s: list[np.ndarray] = []
         self._explore_r: list[np.ndarray] = []
         self._J = np.zeros((p, N_INPUTS))
-        self._ramp_s0: np.ndarray | None = None  # the goal ramp: s(k0) and k0, set at the law's first step
+        # the goal ramp: s(k0) and k0, set at the law's first step; None again once the reference has arrived
+        self._ramp_s0: np.ndarray | None = None
         self._ramp_k0 = 0
-        self._ramping = False
         self._controlling = False
         self._e1_f: np.ndarray | None = None  # low-passed e1 (the hold decision)
         self.holding = False
@@ -748,12 +748,10 @@ class ShapeServoController:
 
     def _reference(self, s_d: np.ndarray) -> np.ndarray:
         """The goal the law servos on: ``s_d``, or the goal ramp's moving reference (``goal_ramp``)."""
-        self._ramping = False
         if self._ramp_s0 is None:
             return s_d
         share = 1.0 - (self.step_count - self._ramp_k0) * self.control_dt / self.goal_ramp
         if share > 0.0:
-            self._ramping = True
             return s_d + share * (self._ramp_s0 - s_d)
         # arrived: from here the stall and the return rules measure from the goal itself
         self._ramp_s0 = None
@@ -827,7 +825,7 @@ class ShapeServoController:
                 and self.step_count - self._best_step >= self._stall_steps
             )
             self.holding = err <= self.hold_band or stalled or self._lead_enters(e1_f, err)
-        if self._ramping:  # no hold on the goal ramp's moving reference
+        if self._ramp_s0 is not None:  # no hold on the goal ramp's moving reference
             self.holding = False
         return self.holding
 
@@ -839,7 +837,7 @@ class ShapeServoController:
 
     def _return_velocity(self, r: np.ndarray) -> np.ndarray | None:
         """The return rule (module docstring): the velocity back home, or None (the law acts)."""
-        if self.return_ratio <= 0.0 or self._e1_f is None or self._ramping:
+        if self.return_ratio <= 0.0 or self._e1_f is None or self._ramp_s0 is not None:  # (not on the goal ramp)
             return None
         if not self.returning:
             err = float(np.linalg.norm(self._e1_f))

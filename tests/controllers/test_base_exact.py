@@ -496,7 +496,7 @@ def test_goal_ramp_restarts_with_the_episode():
     for _ in range(5):
         ctrl.predict(obs(s0))
     ctrl.predict(obs(s0), episode_start=True)  # a new episode: k0 = 0 again, the ramp starts from here
-    a, _ = ctrl.predict(obs(s0))
+    ctrl.predict(obs(s0))
     assert float(np.linalg.norm(ctrl.e1)) == pytest.approx(0.25)
 
 
