@@ -135,6 +135,59 @@ def test_quasi_static_oracle_rigid_box_closed_form():
     assert np.linalg.norm(expected[2]) > 0.5  # the angle row is exercised (a y stroke turns the box)
 
 
+def _rigid_motions(env):
+    """``R`` (6, 3), gripper velocities of rigid motions of the pair, and ``M`` (10, 3), the feature rates they give.
+
+    Columns: a translation along x and along y (1 m/s), and a rotation (1 rad/s) about the grippers' midpoint ``m``,
+    under which gripper ``i`` moves at ``(-(y_i - m_y), x_i - m_x, 1)``. A rigid motion carries the settled object
+    along rigidly (no gravity, and the table's friction is viscous, so nothing anchors it at rest): s1..s7 stay, the
+    centroid ``c`` moves by the motion (``s8 = 2 x / W - 1``, ``s9 = 1 - 2 y / H``) and the image angle turns
+    against the world angle (``s10 = angle / pi``, v pointing down).
+    """
+    poses = env.scene.gripper_poses()
+    m = poses[:, :2].mean(axis=0)
+    R = np.zeros((6, 3))
+    R[[0, 3], 0] = 1.0
+    R[[1, 4], 1] = 1.0
+    for i in range(2):
+        R[3 * i : 3 * i + 3, 2] = (-(poses[i, 1] - m[1]), poses[i, 0] - m[0], 1.0)
+    W, H = env.camera_config.width_m, env.camera_config.height_m
+    s = env.task.observe(env.scene)[1]
+    c = np.array([(s[7] + 1.0) * W / 2.0, (1.0 - s[8]) * H / 2.0])
+    M = np.zeros((10, 3))
+    M[7, 0], M[8, 1] = 2.0 / W, -2.0 / H
+    M[7, 2], M[8, 2], M[9, 2] = -2.0 / W * (c[1] - m[1]), -2.0 / H * (c[0] - m[0]), -1.0 / np.pi
+    return R, M
+
+
+@pytest.mark.parametrize("name", ["ElasticCable", "LinearSponge", "PlasticFolder", "NHBeam"])
+def test_quasi_static_oracle_follows_rigid_motions_of_the_grasps(name):
+    """The quasi-static ``J``, probed one gripper axis at a time, adds up to the closed-form response of a rigid motion.
+
+    Physics and oracle at once: a deformable held at both ends and moved rigidly by both grippers settles into the
+    same shape, moved (measured on seeds 0-9: the pose rows within 0.5 % in the median, 6 % at worst on the beam;
+    the shape rows at 0-0.7 % of the shape response's size in the median). The shape rows are checked by their median
+    over the seeds, since near a zero of phi_7, where ``log|phi_7|`` is steep, the single-axis probes do not add up
+    (the sponge's seed 3). The wallet and the box are left out: their two rigid grasps close a kinematic loop, so a
+    one-gripper probe strains the grasps and the sum is not the rigid motion (the box's pose rows are checked from
+    the box's own pose instead, ``test_quasi_static_oracle_rigid_box_closed_form``).
+    """
+    env = gym.make(f"ShapeServo/{name}-v1").unwrapped
+    shape_share = []
+    for seed in range(6):
+        env.reset(seed=seed)
+        jac = env.deformation_jacobian(method="quasi_static")
+        R, M = _rigid_motions(env)
+        JR = jac @ R
+        for col in range(3):
+            err = np.linalg.norm(JR[7:, col] - M[7:, col])
+            # a sign, a factor 2 or a missing lever arm gives an error of order 1
+            assert err <= 0.1 * np.linalg.norm(M[7:, col]), (seed, col, JR[7:, col], M[7:, col])
+        shape_share.append(np.linalg.norm(JR[:7], axis=0) / np.linalg.norm(jac[:7], axis=0).max())
+    # one gripper's stroke does change the shape: the rigid combination cancels it
+    assert np.all(np.median(shape_share, axis=0) <= 0.05), shape_share
+
+
 def _v0_dynamic_jacobian(env, delta=0.5, steps=1):
     """The v0 oracle, written out: one copy per sign and axis, ``steps`` periods, features read at once."""
     jac = np.zeros((10, 6))
