@@ -15,7 +15,10 @@ adapt proportionally less); ``sigma2^{T+} c = sigma2 c / max(||sigma2||^2, sigma
 for the scalar ``c`` it multiplies (bounded as ``sigma2 -> 0``, and one step never overshoots
 ``sigma2 = 0``: without the ``dt c`` floor the discrete gain ``dt c / ||sigma2||^2`` explodes); a
 single update is clamped to ``||dJ||_F <= max_jacobian_step * max(||J||_F, ||J(0)||_F)``; a
-non-finite ``J`` is rejected.
+non-finite ``J`` is rejected. Opt-in (``udot_gate > 0``, off by default): the update is also skipped while the
+filtered input rate is above ``udot_gate`` limits per second on some axis, ``max_j |udot_j| / limit_j > udot_gate``.
+A deformable object's response lags a grasp velocity that changes fast, and there the instantaneous model
+``sdot = J u`` behind ``e2`` is poorest (``docs/design_notes.md``, "An adaptation gate on the input's rate").
 The goal is constant within an episode, so ``sd_dot = 0``, ``e1dot = sdot``, ``e1ddot = sddot``.
 """
 
@@ -69,6 +72,7 @@ class _AdaptiveSlidingMode(ShapeServoController):
         sigma2_min: float,
         sigma2_damping: float,
         max_jacobian_step: float,
+        udot_gate: float = 0.0,
         **kwargs: Any,
     ) -> None:
         self.chi = check_real(chi, "chi", low=0.0, low_open=True)
@@ -79,6 +83,7 @@ class _AdaptiveSlidingMode(ShapeServoController):
         self.sigma2_min = check_real(sigma2_min, "sigma2_min", low=0.0)
         self.sigma2_damping = check_real(sigma2_damping, "sigma2_damping", low=0.0)
         self.max_jacobian_step = check_real(max_jacobian_step, "max_jacobian_step", low=0.0, low_open=True)
+        self.udot_gate = check_real(udot_gate, "udot_gate", low=0.0)
         super().__init__(**kwargs)
 
     def _reset_law(self) -> None:
@@ -118,6 +123,8 @@ class _AdaptiveSlidingMode(ShapeServoController):
         n2 = float(self.sigma2 @ self.sigma2)
         if nu2 < self.u_min**2 or n2 < self.sigma2_min**2:
             return
+        if self.udot_gate > 0.0 and float(np.max(np.abs(self.udot) / self.velocity_limits)) > self.udot_gate:
+            return  # the input changes fast: the object's response lags it (module docstring)
         v = direction_fn(tnu, n2)
         dJ = np.outer(v * self.control_dt, u / max(nu2, self.u_reg**2))
         size = float(np.linalg.norm(dJ))
@@ -167,6 +174,8 @@ class LSMC(_AdaptiveSlidingMode):
         sigma2_min: Skip the ``J`` update below ``||sigma2|| = sigma2_min``, >= 0; default 1e-6.
         sigma2_damping: Damping of ``sigma2^{T+}`` (feature/s), >= 0; default 0.2.
         max_jacobian_step: Largest single update relative to ``||J||_F``, > 0; default 0.05.
+        udot_gate: Skip the ``J`` update while ``max_j |udot_j| / limit_j > udot_gate`` (1/s: limits per second of
+            the filtered input rate), >= 0; default 0 (off; see the module docstring).
         **kwargs: Those of :class:`~baselines.controllers.base.ShapeServoController`.
 
     Raises:
@@ -188,6 +197,7 @@ class LSMC(_AdaptiveSlidingMode):
         sigma2_min: float = 1e-6,
         sigma2_damping: float = 0.2,
         max_jacobian_step: float = 0.05,
+        udot_gate: float = 0.0,
         **kwargs: Any,
     ) -> None:
         n = check_int(kwargs.get("n_features", N_FEATURES), "n_features", low=1)
@@ -204,6 +214,7 @@ class LSMC(_AdaptiveSlidingMode):
             sigma2_min=sigma2_min,
             sigma2_damping=sigma2_damping,
             max_jacobian_step=max_jacobian_step,
+            udot_gate=udot_gate,
             **kwargs,
         )
 
@@ -265,6 +276,7 @@ class FTSMC(_AdaptiveSlidingMode):
         sigma2_min: As for :class:`LSMC`; default 1e-6.
         sigma2_damping: As for :class:`LSMC`; default 0.2.
         max_jacobian_step: As for :class:`LSMC`; default 0.05.
+        udot_gate: As for :class:`LSMC`; default 0 (off).
         **kwargs: Those of :class:`~baselines.controllers.base.ShapeServoController`.
 
     Raises:
@@ -296,6 +308,7 @@ class FTSMC(_AdaptiveSlidingMode):
         sigma2_min: float = 1e-6,
         sigma2_damping: float = 0.2,
         max_jacobian_step: float = 0.05,
+        udot_gate: float = 0.0,
         **kwargs: Any,
     ) -> None:
         for name, value in (("a1", a1), ("b1", b1), ("a2", a2), ("b2", b2), ("eps1", eps1), ("eps2", eps2)):
@@ -318,6 +331,7 @@ class FTSMC(_AdaptiveSlidingMode):
             sigma2_min=sigma2_min,
             sigma2_damping=sigma2_damping,
             max_jacobian_step=max_jacobian_step,
+            udot_gate=udot_gate,
             **kwargs,
         )
 

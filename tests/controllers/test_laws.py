@@ -760,6 +760,9 @@ def test_base_arguments_follow_the_rule(cls, kwargs, error, name):
         (LSMC, {"sigma2_min": -1}, ValueError, "sigma2_min"),
         (LSMC, {"sigma2_damping": "0.2"}, TypeError, "sigma2_damping"),
         (LSMC, {"max_jacobian_step": 0.0}, ValueError, "max_jacobian_step"),
+        (LSMC, {"udot_gate": -1.0}, ValueError, "udot_gate"),
+        (FTSMC, {"udot_gate": True}, TypeError, "udot_gate"),
+        (FTSMC, {"udot_gate": NAN}, ValueError, "udot_gate"),
         (FTSMC, {"a1": True}, TypeError, "a1"),
         (FTSMC, {"b2": NAN}, ValueError, "b2"),
         (FTSMC, {"p1": "1.5"}, TypeError, "p1"),
@@ -998,3 +1001,59 @@ def test_lkf_weighs_a_prior_by_its_covariance():
         )
     prior_error = np.linalg.norm(J0 - J) / np.linalg.norm(J)
     assert errors["prior"] < 1.5 * prior_error < errors["p0"], (errors, prior_error)
+
+
+# ---------------------------------------------------------------- the adaptation gate on the input's rate (udot_gate)
+def _gated_run(policy, J, tau, steps=600, seed=0):
+    """``_lagged_plant_run``'s open loop, recording ``J_hat`` and the filtered input rate at every step."""
+    rng = np.random.default_rng(seed)
+    s0, s_d = rng.normal(size=10) * 0.1, np.zeros(10)
+    r, q, u = np.zeros(6), np.zeros(6), np.zeros(6)
+    a = DT / (tau + DT)
+    jacobians, rates = [], []
+    for k in range(steps):
+        if k % 6 == 0:
+            u = rng.uniform(-1.0, 1.0, size=6) * LIMITS
+        policy.observe(obs(s0 + J @ q + 1e-4 * rng.normal(size=10), s_d), u)
+        jacobians.append(policy.jacobian)
+        rates.append(float(np.max(np.abs(policy.udot) / LIMITS)))
+        r = r + u * DT
+        q = q + a * (r - q)
+    return np.array(jacobians), np.array(rates)
+
+
+@pytest.mark.parametrize("cls", [LSMC, FTSMC])
+def test_udot_gate_freezes_the_adaptation_while_the_input_changes_fast(cls):
+    J = well_conditioned_jacobian(4)
+    start = J * 1.3
+    off, _ = _gated_run(cls(initial_jacobian=start), J, tau=0.3)
+    never, _ = _gated_run(cls(initial_jacobian=start, udot_gate=1e9), J, tau=0.3)
+    np.testing.assert_array_equal(off, never)  # 0 is off: a gate that never closes changes nothing
+    jacobians, rates = _gated_run(cls(initial_jacobian=start, udot_gate=1.5), J, tau=0.3)
+    moved = np.any(np.diff(jacobians, axis=0) != 0.0, axis=(1, 2))
+    fast = rates[1:] > 1.5
+    assert fast.sum() > 50 and (~fast).sum() > 50  # the velocity jumps every 6 steps: both kinds of step occur
+    assert not moved[fast].any()  # no update while the input changes faster than the gate
+    assert moved[~fast].mean() > 0.9  # and the update runs otherwise
+
+
+@pytest.mark.parametrize("cls", [LSMC, FTSMC])
+def test_udot_gate_on_a_lagging_object(cls):
+    """An object that follows the grasp through a 0.3 s lag: the update learns a worse ``J`` from the steps where the
+    input changes fast (measured final relative error 0.45-0.53 without the gate, 0.34-0.41 with it). Without a lag
+    the gate only slows the learning down (0.003-0.004 -> 0.02-0.06 after 900 steps)."""
+    J = well_conditioned_jacobian(4)
+    start = J * 1.3
+    gated = _lagged_plant_run(cls(initial_jacobian=start, udot_gate=1.5), J, tau=0.3, noise=1e-4)
+    plain = _lagged_plant_run(cls(initial_jacobian=start), J, tau=0.3, noise=1e-4)
+    assert gated < 0.85 * plain, (gated, plain)
+    assert _lagged_plant_run(cls(initial_jacobian=start, udot_gate=1.5), J, tau=1e-9, noise=1e-4) < 0.1
+
+
+@pytest.mark.parametrize("name", ["LSMC", "FTSMC"])
+def test_udot_gate_holds_under_noise_floor(name):
+    from shapeservo_gym.metrics import held
+
+    errors, actions = _converge_then_hold(name, NOISE_FLOOR, udot_gate=1.5)
+    assert held(np.concatenate(([1.0], errors)), TOL, DT), f"{name}: last errors {errors[-60:].max():.4f}"
+    assert np.mean(np.all(actions[-200:] == 0.0, axis=1)) >= 0.9
