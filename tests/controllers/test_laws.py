@@ -898,10 +898,11 @@ def test_return_rule_parameters_validated(kwargs, error, name):
             cls(**kwargs)
 
 
-def _lagged_plant_run(policy, J, tau, steps=900, noise=0.0, seed=0):
+def _lagged_plant_run(policy, J, tau, steps=900, noise=0.0, seed=0, trace=None):
     """Impose piecewise-constant random velocities on the plant ``s = s0 + J q``, ``q`` the first-order lag of ``r``.
 
-    The policy only observes (``observe``); returns the true J's relative error of the final estimate.
+    The policy only observes (``observe``); returns the true J's relative error of the final estimate. ``trace``, a
+    list, also gets ``(J_hat, max_j |udot_j| / limit_j)`` after every step.
     """
     rng = np.random.default_rng(seed)
     s0, s_d = rng.normal(size=10) * 0.1, np.zeros(10)
@@ -913,6 +914,8 @@ def _lagged_plant_run(policy, J, tau, steps=900, noise=0.0, seed=0):
         if k % 6 == 0:
             u = rng.uniform(-1.0, 1.0, size=6) * LIMITS
         policy.observe(obs(s + noise * rng.normal(size=10), s_d), u)
+        if trace is not None:
+            trace.append((policy.jacobian, float(np.max(np.abs(policy.udot) / LIMITS))))
         r = r + u * DT
         q = q + a * (r - q)
     return np.linalg.norm(policy.jacobian - J) / np.linalg.norm(J)
@@ -1004,21 +1007,11 @@ def test_lkf_weighs_a_prior_by_its_covariance():
 
 
 # ---------------------------------------------------------------- the adaptation gate on the input's rate (udot_gate)
-def _gated_run(policy, J, tau, steps=600, seed=0):
-    """``_lagged_plant_run``'s open loop, recording ``J_hat`` and the filtered input rate at every step."""
-    rng = np.random.default_rng(seed)
-    s0, s_d = rng.normal(size=10) * 0.1, np.zeros(10)
-    r, q, u = np.zeros(6), np.zeros(6), np.zeros(6)
-    a = DT / (tau + DT)
-    jacobians, rates = [], []
-    for k in range(steps):
-        if k % 6 == 0:
-            u = rng.uniform(-1.0, 1.0, size=6) * LIMITS
-        policy.observe(obs(s0 + J @ q + 1e-4 * rng.normal(size=10), s_d), u)
-        jacobians.append(policy.jacobian)
-        rates.append(float(np.max(np.abs(policy.udot) / LIMITS)))
-        r = r + u * DT
-        q = q + a * (r - q)
+def _gated_run(policy, J, tau):
+    """``_lagged_plant_run`` for 600 steps (noise 1e-4): ``J_hat`` and the filtered input rate at every step."""
+    trace = []
+    _lagged_plant_run(policy, J, tau, steps=600, noise=1e-4, trace=trace)
+    jacobians, rates = zip(*trace)
     return np.array(jacobians), np.array(rates)
 
 
